@@ -1,0 +1,1 @@
+"""Differential-flatness control for coordinated flight (paper Sec. III)."""

@@ -1,0 +1,1 @@
+"""Trajectory planning: Bernstein legs solved by OSQP, loiters, replanning (paper Sec. IV)."""
