@@ -1,0 +1,85 @@
+"""Geodetic <-> local ENU conversions on the WGS-84 ellipsoid (DESIGN 2).
+
+The world frame W is local East-North-Up in metres with its origin at the mission home
+(latitude, longitude, altitude above mean sea level). The conversions are pymap3d's exact
+ellipsoidal ones, never a flat-earth shortcut, so that a mission a few kilometres wide
+keeps centimetre accuracy.
+
+Altitudes here are heights above the WGS-84 ellipsoid, written ``alt_amsl_m`` because
+home and every mission item use the same vertical datum: the geoid offset is common to
+both and cancels in the local frame over mission distances.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import pymap3d
+
+__all__ = ["GeodeticOrigin", "enu_from_geodetic", "geodetic_from_enu"]
+
+ArrayLike = float | np.ndarray
+
+
+class GeodeticOrigin(Protocol):
+    """Anything with a geodetic position, e.g. :class:`gcs.mission.Home`."""
+
+    @property
+    def latitude_deg(self) -> float: ...
+
+    @property
+    def longitude_deg(self) -> float: ...
+
+    @property
+    def altitude_amsl_m(self) -> float: ...
+
+
+def _as_output(value: np.ndarray) -> float | np.ndarray:
+    """Scalars in, Python floats out; arrays in, arrays out."""
+    array = np.asarray(value, dtype=float)
+    return float(array) if array.ndim == 0 else array
+
+
+def enu_from_geodetic(
+    home: GeodeticOrigin,
+    lat_deg: ArrayLike,
+    lon_deg: ArrayLike,
+    alt_amsl_m: ArrayLike,
+) -> tuple[float | np.ndarray, float | np.ndarray, float | np.ndarray]:
+    """East, north and up in metres of geodetic point(s) relative to ``home``.
+
+    Vectorised: the three inputs broadcast against each other like numpy arrays.
+    """
+    e, n, u = pymap3d.geodetic2enu(
+        np.asarray(lat_deg, dtype=float),
+        np.asarray(lon_deg, dtype=float),
+        np.asarray(alt_amsl_m, dtype=float),
+        home.latitude_deg,
+        home.longitude_deg,
+        home.altitude_amsl_m,
+        deg=True,
+    )
+    return _as_output(e), _as_output(n), _as_output(u)
+
+
+def geodetic_from_enu(
+    home: GeodeticOrigin,
+    e_m: ArrayLike,
+    n_m: ArrayLike,
+    u_m: ArrayLike,
+) -> tuple[float | np.ndarray, float | np.ndarray, float | np.ndarray]:
+    """Latitude (deg), longitude (deg) and altitude AMSL (m) of local ENU point(s).
+
+    The inverse of :func:`enu_from_geodetic`; vectorised the same way.
+    """
+    lat, lon, alt = pymap3d.enu2geodetic(
+        np.asarray(e_m, dtype=float),
+        np.asarray(n_m, dtype=float),
+        np.asarray(u_m, dtype=float),
+        home.latitude_deg,
+        home.longitude_deg,
+        home.altitude_amsl_m,
+        deg=True,
+    )
+    return _as_output(lat), _as_output(lon), _as_output(alt)

@@ -1,0 +1,198 @@
+"""The mission model: home, pass-through waypoints, loiter circles and settings (DESIGN 4).
+
+Everything here is a frozen dataclass: a mission is a value. Change one with
+:func:`dataclasses.replace` or :meth:`Mission.with_items`. Constructors do not check
+anything (so that :func:`gcs.mission.validate` can report every problem at once);
+loading a file always validates.
+
+Flight order: the aircraft flies ``items[0]``, ``items[1]``, ... ``items[-1]`` and then,
+when ``settings.loop_to`` is set, jumps back to ``items[loop_to]`` (a MAVLink DO_JUMP).
+Waypoints are the Bernstein waypoints of paper Sec. IV; loiters are the circles the
+Bernstein legs leave and join at tangent points (paper Sec. V, Fig. "planned mission").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import ClassVar
+
+import numpy as np
+
+from gcs.geodesy import enu_from_geodetic
+
+__all__ = [
+    "GRAVITY_M_S2",
+    "AltitudeFrame",
+    "Home",
+    "Item",
+    "Loiter",
+    "LoiterExit",
+    "Mission",
+    "MissionSettings",
+    "Waypoint",
+]
+
+#: Standard gravity (DESIGN 2: g = [0, 0, -9.80665] in W).
+GRAVITY_M_S2 = 9.80665
+
+
+class AltitudeFrame(StrEnum):
+    """What an item's ``altitude_m`` is measured from."""
+
+    RELATIVE = "relative"  # above home (MAVLink MAV_FRAME_GLOBAL_RELATIVE_ALT)
+    AMSL = "amsl"  # above mean sea level (MAVLink MAV_FRAME_GLOBAL)
+
+
+class LoiterExit(StrEnum):
+    """When the aircraft leaves a loiter for the next leg."""
+
+    TURNS = "turns"  # after ``turns`` full circles (NAV_LOITER_TURNS)
+    TIME = "time"  # after ``time_s`` seconds on the circle (NAV_LOITER_TIME)
+    UNLIMITED = "unlimited"  # never by itself; the operator moves on (NAV_LOITER_UNLIM)
+    ALTITUDE = "altitude"  # once at the loiter's altitude (NAV_LOITER_TO_ALT)
+
+
+@dataclass(frozen=True)
+class Home:
+    """Origin of the world frame W (local ENU) and the datum of relative altitudes."""
+
+    latitude_deg: float
+    longitude_deg: float
+    altitude_amsl_m: float
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A point the Bernstein leg passes through (MAVLink NAV_WAYPOINT).
+
+    ``hold_s`` and ``acceptance_radius_m`` are kept so a mission survives a round trip
+    through QGroundControl; the planner passes through the point without stopping.
+    """
+
+    kind: ClassVar[str] = "waypoint"
+
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    altitude_frame: AltitudeFrame = AltitudeFrame.RELATIVE
+    hold_s: float = 0.0
+    acceptance_radius_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class Loiter:
+    """A circle flown at constant speed (MAVLink NAV_LOITER_*).
+
+    ``radius_m`` is always positive; the direction is ``clockwise`` seen from above
+    (MAVLink and QGroundControl encode it as the sign of the radius: positive is CW).
+    ``turns`` applies to ``exit == TURNS``, ``time_s`` to ``exit == TIME``.
+    ``heading_required`` is NAV_LOITER_TO_ALT's param1 (leave only when heading to the
+    next waypoint).
+    """
+
+    kind: ClassVar[str] = "loiter"
+
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    radius_m: float
+    clockwise: bool = True
+    exit: LoiterExit = LoiterExit.TURNS
+    turns: float = 1.0
+    time_s: float = 0.0
+    altitude_frame: AltitudeFrame = AltitudeFrame.RELATIVE
+    heading_required: bool = False
+
+
+Item = Waypoint | Loiter
+
+
+@dataclass(frozen=True)
+class MissionSettings:
+    """How the mission is flown and planned.
+
+    ``kappa_max`` bounds the horizontal curvature of the Bernstein legs (paper Sec. IV-B,
+    1/m); ``degree`` is the Bernstein degree per segment; ``replan_rate_hz`` the rate of
+    the re-linearised replans (paper: 10 Hz). ``loop_to`` is the 0-based index of the
+    item flown after the last one (DO_JUMP), None for no loop; ``loop_repeat`` is the
+    DO_JUMP repeat count, -1 for forever.
+    """
+
+    cruise_airspeed_m_s: float = 14.0
+    bank_limit_deg: float = 35.0
+    kappa_max: float = 0.02
+    degree: int = 9
+    replan_rate_hz: float = 10.0
+    loop_to: int | None = None
+    loop_repeat: int = -1
+
+    @property
+    def kappa_bank(self) -> float:
+        """Largest curvature (1/m) the bank limit allows at cruise: g tan(phi) / V^2."""
+        return (
+            GRAVITY_M_S2 * math.tan(math.radians(self.bank_limit_deg)) / self.cruise_airspeed_m_s**2
+        )
+
+    @property
+    def min_loiter_radius_m(self) -> float:
+        """Smallest circle (m) flyable within the bank limit at cruise: V^2 / (g tan(phi))."""
+        return self.cruise_airspeed_m_s**2 / (
+            GRAVITY_M_S2 * math.tan(math.radians(self.bank_limit_deg))
+        )
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A named mission: home, items in flight order, and settings."""
+
+    name: str
+    home: Home
+    items: tuple[Item, ...]
+    settings: MissionSettings = dataclasses.field(default_factory=MissionSettings)
+
+    def __post_init__(self) -> None:
+        # Accept any iterable (a list from a form, a generator) but store a tuple, so the
+        # mission stays hashable-in-spirit and compares equal however it was built.
+        if not isinstance(self.items, tuple):
+            object.__setattr__(self, "items", tuple(self.items))
+
+    def with_items(self, items: Iterable[Item]) -> Mission:
+        """The same mission with other items."""
+        return dataclasses.replace(self, items=tuple(items))
+
+    def with_settings(self, **changes: object) -> Mission:
+        """The same mission with some settings changed, e.g. ``with_settings(loop_to=0)``."""
+        return dataclasses.replace(self, settings=dataclasses.replace(self.settings, **changes))
+
+    def altitude_amsl_m(self, item: Item) -> float:
+        """An item's altitude above mean sea level, whatever its frame."""
+        if item.altitude_frame is AltitudeFrame.AMSL:
+            return float(item.altitude_m)
+        return float(self.home.altitude_amsl_m + item.altitude_m)
+
+    def enu_positions(self) -> np.ndarray:
+        """Item positions (waypoints, loiter centres) in W: shape (N, 3), metres, z up."""
+        if not self.items:
+            return np.zeros((0, 3))
+        lat = np.array([item.latitude_deg for item in self.items], dtype=float)
+        lon = np.array([item.longitude_deg for item in self.items], dtype=float)
+        alt = np.array([self.altitude_amsl_m(item) for item in self.items], dtype=float)
+        e, n, u = enu_from_geodetic(self.home, lat, lon, alt)
+        return np.column_stack([e, n, u])
+
+    def flight_order(self) -> list[tuple[int, int]]:
+        """Index pairs ``(i, j)`` of consecutive items in flight order.
+
+        ``(0, 1), (1, 2), ...`` and, when the mission loops, the wrap ``(last, loop_to)``
+        (left out when the loop goes back to the last item itself: no leg is flown).
+        """
+        last = len(self.items) - 1
+        pairs = [(i, i + 1) for i in range(last)]
+        loop_to = self.settings.loop_to
+        if loop_to is not None and 0 <= loop_to < last:
+            pairs.append((last, loop_to))
+        return pairs
