@@ -1,0 +1,167 @@
+"""The project's own mission JSON: a direct, versioned serialisation of the model.
+
+::
+
+    {"format": "gcs-mission", "version": 1, "name": "...",
+     "home": {"latitude_deg": ..., "longitude_deg": ..., "altitude_amsl_m": ...},
+     "settings": {"cruise_airspeed_m_s": 14.0, ..., "loop_to": 0, "loop_repeat": -1},
+     "items": [{"kind": "loiter", "latitude_deg": ..., "radius_m": 45.0, ...},
+               {"kind": "waypoint", ...}]}
+
+Keys are the model's field names. Optional fields may be left out (they take the model's
+defaults); unknown keys are refused, so that a typo never silently becomes a default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+from ..errors import MissionError, Problem
+from ..model import (
+    AltitudeFrame,
+    Home,
+    Item,
+    Loiter,
+    LoiterExit,
+    Mission,
+    MissionSettings,
+    Waypoint,
+)
+from ..validate import validate
+from ._json import Reader, parse_json
+
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "dumps_json", "loads_json", "mission_from_json"]
+
+FORMAT_NAME = "gcs-mission"
+FORMAT_VERSION = 1
+
+_FRAMES = tuple(frame.value for frame in AltitudeFrame)
+_EXITS = tuple(exit_.value for exit_ in LoiterExit)
+
+
+def _item_dict(item: Item) -> dict[str, Any]:
+    out: dict[str, Any] = {"kind": item.kind}
+    for field in dataclasses.fields(item):
+        value = getattr(item, field.name)
+        # StrEnum values serialise as their text; keep plain str for clarity.
+        out[field.name] = value.value if isinstance(value, AltitudeFrame | LoiterExit) else value
+    return out
+
+
+def json_from_mission(mission: Mission) -> dict[str, Any]:
+    """The JSON object for a mission."""
+    return {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "name": mission.name,
+        "home": dataclasses.asdict(mission.home),
+        "settings": dataclasses.asdict(mission.settings),
+        "items": [_item_dict(item) for item in mission.items],
+    }
+
+
+def dumps_json(mission: Mission) -> str:
+    """The mission as the project's JSON text."""
+    try:
+        return json.dumps(json_from_mission(mission), indent=2, allow_nan=False) + "\n"
+    except ValueError:
+        raise MissionError.single(
+            None, "file", "cannot write a non-finite number (NaN or infinity) to JSON"
+        ) from None
+
+
+def loads_json(text: str) -> Mission:
+    """A validated mission from the project's JSON text."""
+    return validate(mission_from_json(parse_json(text)))
+
+
+def mission_from_json(data: object) -> Mission:
+    """A mission (not yet validated) from a parsed JSON value in the project's format."""
+    top = Reader(data, what="a gcs-mission file")
+    if top.raw("format", None) != FORMAT_NAME:
+        raise MissionError.single(
+            None, "file", f"not a gcs-mission file: 'format' is not '{FORMAT_NAME}'"
+        )
+    version = top.integer("version")
+    if version != FORMAT_VERSION:
+        raise MissionError.single(
+            None,
+            "version",
+            f"gcs-mission version {version} is not supported (this version reads {FORMAT_VERSION})",
+        )
+    top.reject_unknown(("format", "version", "name", "home", "settings", "items"))
+    name = top.string("name", "mission")
+    home = _home(top.raw("home"))
+    settings = _settings(top.raw("settings", {}))
+    raw_items = top.raw("items")
+    if not isinstance(raw_items, list):
+        raise MissionError.single(None, "items", "'items' must be a list")
+    problems: list[Problem] = []
+    items: list[Item] = []
+    for index, raw in enumerate(raw_items):
+        try:
+            items.append(_item(index, raw))
+        except MissionError as err:
+            problems.extend(err.problems)
+    if problems:
+        raise MissionError(problems)
+    return Mission(name=name, home=home, items=tuple(items), settings=settings)
+
+
+def _home(raw: object) -> Home:
+    home = Reader(raw, where="home.", what="'home'")
+    home.reject_unknown(tuple(field.name for field in dataclasses.fields(Home)))
+    return Home(
+        latitude_deg=home.number("latitude_deg"),
+        longitude_deg=home.number("longitude_deg"),
+        altitude_amsl_m=home.number("altitude_amsl_m"),
+    )
+
+
+def _settings(raw: object) -> MissionSettings:
+    settings = Reader(raw, where="settings.", what="'settings'")
+    settings.reject_unknown(tuple(field.name for field in dataclasses.fields(MissionSettings)))
+    defaults = MissionSettings()
+    return MissionSettings(
+        cruise_airspeed_m_s=settings.number("cruise_airspeed_m_s", defaults.cruise_airspeed_m_s),
+        bank_limit_deg=settings.number("bank_limit_deg", defaults.bank_limit_deg),
+        kappa_max=settings.number("kappa_max", defaults.kappa_max),
+        degree=settings.integer("degree", defaults.degree),
+        replan_rate_hz=settings.number("replan_rate_hz", defaults.replan_rate_hz),
+        loop_to=settings.optional_integer("loop_to"),
+        loop_repeat=settings.integer("loop_repeat", defaults.loop_repeat),
+    )
+
+
+def _item(index: int, raw: object) -> Item:
+    reader = Reader(raw, item=index, what=f"item {index}")
+    kind = reader.choice("kind", (Waypoint.kind, Loiter.kind))
+    reader.kind = kind
+    cls: type[Waypoint] | type[Loiter] = Waypoint if kind == Waypoint.kind else Loiter
+    reader.reject_unknown(("kind", *(field.name for field in dataclasses.fields(cls))))
+    common: dict[str, Any] = {
+        "latitude_deg": reader.number("latitude_deg"),
+        "longitude_deg": reader.number("longitude_deg"),
+        "altitude_m": reader.number("altitude_m"),
+        "altitude_frame": AltitudeFrame(
+            reader.choice("altitude_frame", _FRAMES, AltitudeFrame.RELATIVE.value)
+        ),
+    }
+    if cls is Waypoint:
+        return Waypoint(
+            **common,
+            hold_s=reader.number("hold_s", 0.0),
+            acceptance_radius_m=reader.number("acceptance_radius_m", 0.0),
+        )
+    defaults = Loiter(0.0, 0.0, 0.0, 1.0)
+    return Loiter(
+        **common,
+        radius_m=reader.number("radius_m"),
+        clockwise=reader.boolean("clockwise", defaults.clockwise),
+        exit=LoiterExit(reader.choice("exit", _EXITS, defaults.exit.value)),
+        turns=reader.number("turns", defaults.turns),
+        time_s=reader.number("time_s", defaults.time_s),
+        heading_required=reader.boolean("heading_required", defaults.heading_required),
+    )

@@ -1,0 +1,499 @@
+"""Checks that a mission can be planned and flown (DESIGN 3 and 4).
+
+:func:`validate` collects every problem before raising, so that the editor can mark all
+offending items at once. Geometry is checked in the world frame W (local ENU around
+home): Bernstein legs leave and join loiters at tangent points (paper Sec. V), so a
+waypoint next to a loiter must lie outside its circle, and every leg between two loiters
+needs at least one waypoint.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Callable
+
+import numpy as np
+
+from .errors import MissionError, Problem
+from .model import AltitudeFrame, Home, Loiter, LoiterExit, Mission, MissionSettings, Waypoint
+
+__all__ = [
+    "MAX_ITEMS",
+    "MIN_POINT_SPACING_M",
+    "MissionError",
+    "Problem",
+    "find_problems",
+    "validate",
+]
+
+#: Largest mission accepted (QGroundControl and PX4 keep missions well below this).
+MAX_ITEMS = 2000
+#: Consecutive points closer than this (horizontally) give a degenerate Bernstein segment.
+MIN_POINT_SPACING_M = 1.0
+
+# Ranges of the settings (exclusive/inclusive as the names say).
+_MAX_AIRSPEED_M_S = 60.0
+_MAX_BANK_DEG = 75.0
+_DEGREE_RANGE = (7, 15)
+_MAX_REPLAN_RATE_HZ = 50.0
+
+
+def validate(mission: Mission) -> Mission:
+    """Return ``mission`` unchanged if it can be flown, else raise :class:`MissionError`.
+
+    The error carries every problem found (``err.problems``), not just the first.
+    """
+    problems = find_problems(mission)
+    if problems:
+        raise MissionError(problems)
+    return mission
+
+
+def find_problems(mission: Mission) -> list[Problem]:
+    """Every problem :func:`validate` would report, in a stable order; empty when fine."""
+    problems: list[Problem] = []
+    if not isinstance(mission, Mission):
+        return [Problem(None, "mission", f"expected a Mission, got {type(mission).__name__}")]
+    if not isinstance(mission.name, str):
+        problems.append(Problem(None, "name", "the mission name must be text"))
+    settings_ok = _check_settings(mission.settings, problems)
+    home_ok = _check_home(mission.home, problems)
+    items_ok = _check_items(mission, settings_ok, problems)
+    _check_loop(mission, problems)
+    if home_ok and items_ok:
+        _check_geometry(mission, problems)
+    # A two-item loop flies the same pair of items twice (there and back): report once.
+    return list(dict.fromkeys(problems))
+
+
+# --- numbers ---------------------------------------------------------------------------
+
+
+def _is_number(value: object) -> bool:
+    # bool is an int in Python, but True as an altitude is a bug, not a number.
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _m(value: float) -> str:
+    """Metres, speeds and similar to one decimal: 30.0, 35.2."""
+    return f"{value:.1f}"
+
+
+def _g(value: float) -> str:
+    """A number as short as it can be read: 35, 0.05, 1e-05."""
+    return f"{value:g}"
+
+
+def _bare(field: str) -> str:
+    """``settings.kappa_max`` -> ``kappa_max``: the message already says where."""
+    return field.rsplit(".", 1)[-1]
+
+
+def _number(
+    value: object,
+    item: int | None,
+    field: str,
+    problems: list[Problem],
+    kind: str | None = None,
+) -> bool:
+    """Check that ``value`` is a finite real number; report and return False if not."""
+    name = _bare(field)
+    if not _is_number(value):
+        problems.append(
+            Problem(item, field, f"{name} must be a number, not {type(value).__name__}", kind)
+        )
+        return False
+    if not math.isfinite(float(value)):  # type: ignore[arg-type]
+        problems.append(Problem(item, field, f"{name} is {value}, not a finite number", kind))
+        return False
+    return True
+
+
+def _range(
+    value: float,
+    ok: Callable[[float], bool],
+    expected: str,
+    item: int | None,
+    field: str,
+    problems: list[Problem],
+    unit: str = "",
+    kind: str | None = None,
+) -> bool:
+    if ok(value):
+        return True
+    shown = f"{_g(value)} {unit}".rstrip()
+    problems.append(Problem(item, field, f"{_bare(field)} {shown} is outside {expected}", kind))
+    return False
+
+
+# --- settings and home -----------------------------------------------------------------
+
+
+def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
+    """Check the settings; True when the curvature limits can be computed from them."""
+    if not isinstance(settings, MissionSettings):
+        problems.append(Problem(None, "settings", "settings must be MissionSettings"))
+        return False
+
+    def setting(name: str) -> str:
+        return f"settings.{name}"
+
+    airspeed_ok = _number(
+        settings.cruise_airspeed_m_s, None, setting("cruise_airspeed_m_s"), problems
+    ) and _range(
+        settings.cruise_airspeed_m_s,
+        lambda v: 0.0 < v <= _MAX_AIRSPEED_M_S,
+        f"(0, {_g(_MAX_AIRSPEED_M_S)}] m/s",
+        None,
+        setting("cruise_airspeed_m_s"),
+        problems,
+        "m/s",
+    )
+    bank_ok = _number(
+        settings.bank_limit_deg, None, setting("bank_limit_deg"), problems
+    ) and _range(
+        settings.bank_limit_deg,
+        lambda v: 0.0 < v < _MAX_BANK_DEG,
+        f"(0, {_g(_MAX_BANK_DEG)}) deg",
+        None,
+        setting("bank_limit_deg"),
+        problems,
+        "deg",
+    )
+    if _number(settings.kappa_max, None, setting("kappa_max"), problems):
+        if settings.kappa_max <= 0.0:
+            problems.append(
+                Problem(
+                    None,
+                    setting("kappa_max"),
+                    f"kappa_max {_g(settings.kappa_max)} must be above 0 (it is a curvature "
+                    "bound in 1/m)",
+                )
+            )
+        elif airspeed_ok and bank_ok and settings.kappa_max > settings.kappa_bank:
+            problems.append(
+                Problem(
+                    None,
+                    setting("kappa_max"),
+                    f"kappa_max {_g(settings.kappa_max)} is above "
+                    f"{settings.kappa_bank:.4f}, the curvature the "
+                    f"{_g(settings.bank_limit_deg)} deg bank limit allows at "
+                    f"{_m(settings.cruise_airspeed_m_s)} m/s",
+                )
+            )
+    if not _is_int(settings.degree):
+        problems.append(
+            Problem(
+                None,
+                setting("degree"),
+                f"degree must be an integer, not {type(settings.degree).__name__}",
+            )
+        )
+    else:
+        lo, hi = _DEGREE_RANGE
+        _range(
+            settings.degree,
+            lambda v: lo <= v <= hi,
+            f"[{lo}, {hi}] (the planner needs degree >= 7 for C3 legs)",
+            None,
+            setting("degree"),
+            problems,
+        )
+    if _number(settings.replan_rate_hz, None, setting("replan_rate_hz"), problems):
+        _range(
+            settings.replan_rate_hz,
+            lambda v: 0.0 < v <= _MAX_REPLAN_RATE_HZ,
+            f"(0, {_g(_MAX_REPLAN_RATE_HZ)}] Hz",
+            None,
+            setting("replan_rate_hz"),
+            problems,
+            "Hz",
+        )
+    if not _is_int(settings.loop_repeat):
+        problems.append(
+            Problem(
+                None,
+                setting("loop_repeat"),
+                f"loop_repeat must be an integer, not {type(settings.loop_repeat).__name__}",
+            )
+        )
+    elif settings.loop_repeat < -1:
+        problems.append(
+            Problem(
+                None,
+                setting("loop_repeat"),
+                f"loop_repeat {settings.loop_repeat} must be -1 (forever) or a count >= 0",
+            )
+        )
+    return airspeed_ok and bank_ok
+
+
+def _check_home(home: Home, problems: list[Problem]) -> bool:
+    if not isinstance(home, Home):
+        problems.append(Problem(None, "home", "home must be a Home"))
+        return False
+    ok = _check_lat_lon(home.latitude_deg, home.longitude_deg, None, problems, prefix="home.")
+    ok &= _number(home.altitude_amsl_m, None, "home.altitude_amsl_m", problems)
+    return ok
+
+
+def _check_lat_lon(
+    lat: object,
+    lon: object,
+    item: int | None,
+    problems: list[Problem],
+    prefix: str = "",
+    kind: str | None = None,
+) -> bool:
+    ok = True
+    if _number(lat, item, f"{prefix}latitude_deg", problems, kind):
+        ok &= _range(
+            lat,  # type: ignore[arg-type]
+            lambda v: -90.0 <= v <= 90.0,
+            "[-90, 90] deg",
+            item,
+            f"{prefix}latitude_deg",
+            problems,
+            "deg",
+            kind,
+        )
+    else:
+        ok = False
+    if _number(lon, item, f"{prefix}longitude_deg", problems, kind):
+        ok &= _range(
+            lon,  # type: ignore[arg-type]
+            lambda v: -180.0 <= v <= 180.0,
+            "[-180, 180] deg",
+            item,
+            f"{prefix}longitude_deg",
+            problems,
+            "deg",
+            kind,
+        )
+    else:
+        ok = False
+    return ok
+
+
+# --- items -----------------------------------------------------------------------------
+
+
+def _check_items(mission: Mission, settings_ok: bool, problems: list[Problem]) -> bool:
+    """Check each item on its own; True when all positions can be converted to ENU."""
+    items = mission.items
+    if len(items) == 0:
+        problems.append(Problem(None, "items", "the mission has no items"))
+        return False
+    if len(items) > MAX_ITEMS:
+        problems.append(
+            Problem(None, "items", f"the mission has {len(items)} items, more than {MAX_ITEMS}")
+        )
+    positions_ok = True
+    for index, item in enumerate(items):
+        if not isinstance(item, Waypoint | Loiter):
+            problems.append(
+                Problem(
+                    index,
+                    "kind",
+                    f"expected a waypoint or a loiter, got {type(item).__name__}",
+                )
+            )
+            positions_ok = False
+            continue
+        kind = item.kind
+        positions_ok &= _check_lat_lon(
+            item.latitude_deg, item.longitude_deg, index, problems, kind=kind
+        )
+        positions_ok &= _number(item.altitude_m, index, "altitude_m", problems, kind)
+        if not isinstance(item.altitude_frame, AltitudeFrame):
+            problems.append(
+                Problem(
+                    index,
+                    "altitude_frame",
+                    f"altitude_frame {item.altitude_frame!r} is not one of "
+                    + ", ".join(frame.value for frame in AltitudeFrame),
+                    kind,
+                )
+            )
+            positions_ok = False
+        if isinstance(item, Waypoint):
+            _check_waypoint(index, item, problems)
+        else:
+            _check_loiter(index, item, mission.settings, settings_ok, problems)
+    return positions_ok
+
+
+def _check_non_negative(
+    value: object, index: int, field: str, unit: str, problems: list[Problem], kind: str
+) -> None:
+    if _number(value, index, field, problems, kind) and value < 0:  # type: ignore[operator]
+        shown = f"{_g(value)} {unit}".rstrip()  # type: ignore[arg-type]
+        problems.append(Problem(index, field, f"{field} {shown} must not be negative", kind))
+
+
+def _check_waypoint(index: int, item: Waypoint, problems: list[Problem]) -> None:
+    _check_non_negative(item.hold_s, index, "hold_s", "s", problems, item.kind)
+    _check_non_negative(
+        item.acceptance_radius_m, index, "acceptance_radius_m", "m", problems, item.kind
+    )
+
+
+def _check_loiter(
+    index: int,
+    item: Loiter,
+    settings: MissionSettings,
+    settings_ok: bool,
+    problems: list[Problem],
+) -> None:
+    kind = item.kind
+    if _number(item.radius_m, index, "radius_m", problems, kind):
+        if item.radius_m <= 0.0:
+            problems.append(
+                Problem(
+                    index,
+                    "radius_m",
+                    f"radius_m {_g(item.radius_m)} m must be above 0 (the direction is "
+                    "'clockwise', not the sign)",
+                    kind,
+                )
+            )
+        elif settings_ok and item.radius_m < settings.min_loiter_radius_m:
+            problems.append(
+                Problem(
+                    index,
+                    "radius_m",
+                    f"radius_m {_m(item.radius_m)} m is below the smallest radius "
+                    f"{_m(settings.min_loiter_radius_m)} m the "
+                    f"{_g(settings.bank_limit_deg)} deg bank limit allows at "
+                    f"{_m(settings.cruise_airspeed_m_s)} m/s",
+                    kind,
+                )
+            )
+    if not isinstance(item.clockwise, bool):
+        problems.append(Problem(index, "clockwise", "clockwise must be true or false", kind))
+    if not isinstance(item.heading_required, bool):
+        problems.append(
+            Problem(index, "heading_required", "heading_required must be true or false", kind)
+        )
+    if not isinstance(item.exit, LoiterExit):
+        problems.append(
+            Problem(
+                index,
+                "exit",
+                f"exit {item.exit!r} is not one of "
+                + ", ".join(exit_.value for exit_ in LoiterExit),
+                kind,
+            )
+        )
+    _check_non_negative(item.turns, index, "turns", "", problems, kind)
+    _check_non_negative(item.time_s, index, "time_s", "s", problems, kind)
+
+
+# --- loop and geometry -----------------------------------------------------------------
+
+
+def _loop_index(mission: Mission) -> int | None:
+    """``loop_to`` when it is a usable index, else None (reported by _check_loop)."""
+    loop_to = mission.settings.loop_to
+    if _is_int(loop_to) and 0 <= loop_to < len(mission.items):  # type: ignore[operator]
+        return int(loop_to)  # type: ignore[arg-type]
+    return None
+
+
+def _check_loop(mission: Mission, problems: list[Problem]) -> None:
+    if not isinstance(mission.settings, MissionSettings):
+        return
+    loop_to = mission.settings.loop_to
+    if loop_to is None:
+        return
+    count = len(mission.items)
+    if not _is_int(loop_to):
+        problems.append(
+            Problem(
+                None,
+                "settings.loop_to",
+                f"loop_to must be an item index, not {type(loop_to).__name__}",
+            )
+        )
+        return
+    if not 0 <= loop_to < count:
+        valid = f"0..{count - 1}" if count else "none: the mission is empty"
+        problems.append(
+            Problem(
+                None,
+                "settings.loop_to",
+                f"loop_to {loop_to} is not an item index (valid: {valid})",
+            )
+        )
+        return
+    if not any(isinstance(item, Loiter) for item in mission.items[loop_to:]):
+        problems.append(
+            Problem(
+                None,
+                "settings.loop_to",
+                f"a loop must contain at least one loiter (items {loop_to}..{count - 1} have none)",
+            )
+        )
+
+
+def _check_geometry(mission: Mission, problems: list[Problem]) -> None:
+    """Spacing, tangent existence and waypoint-free legs, in flight order."""
+    items = mission.items
+    xy_m = mission.enu_positions()[:, :2]
+    last = len(items) - 1
+    loop_to = _loop_index(mission)
+    pairs = [(i, i + 1) for i in range(last)]
+    if loop_to is not None and loop_to < last:
+        pairs.append((last, loop_to))
+    for i, j in pairs:
+        wrap = j < i
+        # The problem belongs to the later item in flight order; across the wrap that
+        # is the last item (the one the jump leaves from), so indices read naturally.
+        at, other = (i, j) if wrap else (j, i)
+        via = " it loops back to" if wrap else ""
+        a, b = items[i], items[j]
+        distance_m = float(np.hypot(*(xy_m[j] - xy_m[i])))
+        if distance_m < MIN_POINT_SPACING_M:
+            problems.append(
+                Problem(
+                    at,
+                    "position",
+                    f"is {distance_m:.2f} m from item {other}{via}; consecutive points must "
+                    f"be at least {_g(MIN_POINT_SPACING_M)} m apart",
+                    items[at].kind,
+                )
+            )
+            continue
+        if isinstance(a, Loiter) and isinstance(b, Loiter):
+            problems.append(
+                Problem(
+                    at,
+                    "kind",
+                    f"loiter follows loiter {other}{via} with no waypoint between them; "
+                    "a leg needs at least one waypoint",
+                    "loiter",
+                )
+            )
+            continue
+        for point, circle, point_index, circle_index in ((a, b, i, j), (b, a, j, i)):
+            if not (isinstance(point, Waypoint) and isinstance(circle, Loiter)):
+                continue
+            radius_m = circle.radius_m
+            if not (_is_number(radius_m) and math.isfinite(radius_m) and radius_m > 0):
+                continue
+            centre_m = float(np.hypot(*(xy_m[point_index] - xy_m[circle_index])))
+            if centre_m <= radius_m:
+                problems.append(
+                    Problem(
+                        point_index,
+                        "position",
+                        f"is {_m(centre_m)} m from the centre of loiter {circle_index}, "
+                        f"inside its {_m(radius_m)} m circle: no tangent leg can join them",
+                        "waypoint",
+                    )
+                )
