@@ -41,12 +41,20 @@ _FRAMES = tuple(frame.value for frame in AltitudeFrame)
 _EXITS = tuple(exit_.value for exit_ in LoiterExit)
 
 
-def _item_dict(item: Item) -> dict[str, Any]:
-    out: dict[str, Any] = {"kind": item.kind}
-    for field in dataclasses.fields(item):
-        value = getattr(item, field.name)
-        # StrEnum values serialise as their text; keep plain str for clarity.
-        out[field.name] = value.value if isinstance(value, AltitudeFrame | LoiterExit) else value
+def _as_dict(value: Any) -> dict[str, Any]:
+    """A model dataclass as JSON values: enums as their text, float fields as floats.
+
+    Writing ``50.0`` rather than ``50`` for a float field keeps the file's types
+    stable however the mission was built (``altitude_m=50`` is legal Python).
+    """
+    out: dict[str, Any] = {}
+    for field in dataclasses.fields(value):
+        entry = getattr(value, field.name)
+        if isinstance(entry, AltitudeFrame | LoiterExit):
+            entry = entry.value
+        elif field.type == "float" and isinstance(entry, int) and not isinstance(entry, bool):
+            entry = float(entry)
+        out[field.name] = entry
     return out
 
 
@@ -56,9 +64,9 @@ def json_from_mission(mission: Mission) -> dict[str, Any]:
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "name": mission.name,
-        "home": dataclasses.asdict(mission.home),
-        "settings": dataclasses.asdict(mission.settings),
-        "items": [_item_dict(item) for item in mission.items],
+        "home": _as_dict(mission.home),
+        "settings": _as_dict(mission.settings),
+        "items": [{"kind": item.kind, **_as_dict(item)} for item in mission.items],
     }
 
 

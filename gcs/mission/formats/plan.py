@@ -74,23 +74,24 @@ def plan_from_mission(mission: Mission) -> dict[str, Any]:
     items: list[dict[str, Any]] = []
     for index, item in enumerate(mission.items):
         command, frame, (p1, p2, p3, p4) = command_from_item(item)
+        altitude_m = float(item.altitude_m)
         items.append(
             {
                 "AMSLAltAboveTerrain": None,
-                "Altitude": item.altitude_m,
+                "Altitude": altitude_m,
                 "AltitudeMode": _QGC_ALTITUDE_MODE[AltitudeFrame(item.altitude_frame)],
                 "autoContinue": True,
                 "command": command,
                 "doJumpId": index + 1,
                 "frame": frame,
                 "params": [
-                    p1,
-                    p2,
-                    p3,
-                    p4,
-                    item.latitude_deg,
-                    item.longitude_deg,
-                    item.altitude_m,
+                    float(p1),
+                    float(p2),
+                    float(p3),
+                    None if p4 is None else float(p4),
+                    float(item.latitude_deg),
+                    float(item.longitude_deg),
+                    altitude_m,
                 ],
                 "type": "SimpleItem",
             }
@@ -117,15 +118,15 @@ def plan_from_mission(mission: Mission) -> dict[str, Any]:
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "groundStation": "QGroundControl",
         "mission": {
-            "cruiseSpeed": settings.cruise_airspeed_m_s,
+            "cruiseSpeed": float(settings.cruise_airspeed_m_s),
             "firmwareType": _FIRMWARE_PX4,
             "globalPlanAltitudeMode": global_mode,
             "hoverSpeed": 5,
             "items": items,
             "plannedHomePosition": [
-                mission.home.latitude_deg,
-                mission.home.longitude_deg,
-                mission.home.altitude_amsl_m,
+                float(mission.home.latitude_deg),
+                float(mission.home.longitude_deg),
+                float(mission.home.altitude_amsl_m),
             ],
             "vehicleType": _VEHICLE_FIXED_WING,
             "version": 2,
