@@ -22,7 +22,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from gcs.geodesy import enu_from_geodetic
+from gcs.geodesy import enu_from_geodetic, geodetic_from_enu
 
 __all__ = [
     "GRAVITY_M_S2",
@@ -82,6 +82,26 @@ class Waypoint:
     hold_s: float = 0.0
     acceptance_radius_m: float = 0.0
 
+    @classmethod
+    def at_enu(
+        cls,
+        home: Home,
+        e_m: float,
+        n_m: float,
+        altitude_m: float,
+        altitude_frame: AltitudeFrame = AltitudeFrame.RELATIVE,
+        **fields: float,
+    ) -> Waypoint:
+        """A waypoint placed in the world frame: ``e_m``, ``n_m`` east and north of home.
+
+        The editor and tests think in metres around home; ``altitude_m`` is in
+        ``altitude_frame`` as usual. :meth:`Mission.enu_positions` gives back ``e_m`` and
+        ``n_m`` (to well under a millimetre); its up is the altitude above home less the
+        Earth's curvature drop (about 8 mm at 300 m).
+        """
+        lat, lon = _lat_lon_at(home, e_m, n_m, altitude_m, altitude_frame)
+        return cls(lat, lon, altitude_m, altitude_frame, **fields)
+
 
 @dataclass(frozen=True)
 class Loiter:
@@ -106,6 +126,38 @@ class Loiter:
     time_s: float = 0.0
     altitude_frame: AltitudeFrame = AltitudeFrame.RELATIVE
     heading_required: bool = False
+
+    @classmethod
+    def at_enu(
+        cls,
+        home: Home,
+        e_m: float,
+        n_m: float,
+        altitude_m: float,
+        radius_m: float,
+        altitude_frame: AltitudeFrame = AltitudeFrame.RELATIVE,
+        **fields: object,
+    ) -> Loiter:
+        """A loiter centred ``e_m``, ``n_m`` east and north of home (see Waypoint.at_enu)."""
+        lat, lon = _lat_lon_at(home, e_m, n_m, altitude_m, altitude_frame)
+        return cls(
+            lat,
+            lon,
+            altitude_m,
+            radius_m,
+            altitude_frame=altitude_frame,
+            **fields,  # type: ignore[arg-type]
+        )
+
+
+def _lat_lon_at(
+    home: Home, e_m: float, n_m: float, altitude_m: float, frame: AltitudeFrame
+) -> tuple[float, float]:
+    # Convert at the item's own height: ENU "up" is not the local vertical away from
+    # home, so a point 50 m up would otherwise land a fraction of a millimetre off.
+    up_m = altitude_m - home.altitude_amsl_m if frame is AltitudeFrame.AMSL else altitude_m
+    lat, lon, _ = geodetic_from_enu(home, e_m, n_m, up_m)
+    return float(lat), float(lon)
 
 
 Item = Waypoint | Loiter
