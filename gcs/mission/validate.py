@@ -59,10 +59,10 @@ def find_problems(mission: Mission) -> list[Problem]:
         problems.append(Problem(None, "name", "the mission name must be text"))
     settings_ok = _check_settings(mission.settings, problems)
     home_ok = _check_home(mission.home, problems)
-    items_ok = _check_items(mission, settings_ok, problems)
+    usable = _check_items(mission, settings_ok, problems)
     _check_loop(mission, problems)
-    if home_ok and items_ok:
-        _check_geometry(mission, problems)
+    if home_ok and any(usable):
+        _check_geometry(mission, usable, problems)
     # A two-item loop flies the same pair of items twice (there and back): report once.
     return list(dict.fromkeys(problems))
 
@@ -283,18 +283,19 @@ def _check_lat_lon(
 # --- items -----------------------------------------------------------------------------
 
 
-def _check_items(mission: Mission, settings_ok: bool, problems: list[Problem]) -> bool:
-    """Check each item on its own; True when all positions can be converted to ENU."""
+def _check_items(mission: Mission, settings_ok: bool, problems: list[Problem]) -> list[bool]:
+    """Check each item on its own; per item, whether its position can go into ENU."""
     items = mission.items
+    usable: list[bool] = []
     if len(items) == 0:
         problems.append(Problem(None, "items", "the mission has no items"))
-        return False
+        return usable
     if len(items) > MAX_ITEMS:
         problems.append(
             Problem(None, "items", f"the mission has {len(items)} items, more than {MAX_ITEMS}")
         )
-    positions_ok = True
     for index, item in enumerate(items):
+        positions_ok = True
         if not isinstance(item, Waypoint | Loiter):
             problems.append(
                 Problem(
@@ -303,7 +304,7 @@ def _check_items(mission: Mission, settings_ok: bool, problems: list[Problem]) -
                     f"expected a waypoint or a loiter, got {type(item).__name__}",
                 )
             )
-            positions_ok = False
+            usable.append(False)
             continue
         kind = item.kind
         positions_ok &= _check_lat_lon(
@@ -325,7 +326,8 @@ def _check_items(mission: Mission, settings_ok: bool, problems: list[Problem]) -
             _check_waypoint(index, item, problems)
         else:
             _check_loiter(index, item, mission.settings, settings_ok, problems)
-    return positions_ok
+        usable.append(bool(positions_ok))
+    return usable
 
 
 def _check_non_negative(
@@ -441,16 +443,32 @@ def _check_loop(mission: Mission, problems: list[Problem]) -> None:
         )
 
 
-def _check_geometry(mission: Mission, problems: list[Problem]) -> None:
-    """Spacing, tangent existence and waypoint-free legs, in flight order."""
+def _horizontal_positions(mission: Mission, usable: list[bool]) -> np.ndarray:
+    """East, north (m) of the usable items; NaN rows for the others."""
+    xy_m = np.full((len(mission.items), 2), np.nan)
+    indices = [index for index, ok in enumerate(usable) if ok]
+    if indices:
+        usable_mission = mission.with_items(mission.items[index] for index in indices)
+        xy_m[indices] = usable_mission.enu_positions()[:, :2]
+    return xy_m
+
+
+def _check_geometry(mission: Mission, usable: list[bool], problems: list[Problem]) -> None:
+    """Spacing, tangent existence and waypoint-free legs, in flight order.
+
+    Pairs with an item whose position is already reported as broken are skipped, so
+    that one bad number does not hide the geometry problems elsewhere.
+    """
     items = mission.items
-    xy_m = mission.enu_positions()[:, :2]
+    xy_m = _horizontal_positions(mission, usable)
     last = len(items) - 1
     loop_to = _loop_index(mission)
     pairs = [(i, i + 1) for i in range(last)]
     if loop_to is not None and loop_to < last:
         pairs.append((last, loop_to))
     for i, j in pairs:
+        if not (usable[i] and usable[j]):
+            continue
         wrap = j < i
         # The problem belongs to the later item in flight order; across the wrap that
         # is the last item (the one the jump leaves from), so indices read naturally.
