@@ -193,8 +193,14 @@ class LegQP:
         self._b2_all = self._b2[sidx]
         self._b1_int = self._b1_all[:, 1:n]
         self._b2_int = self._b2_all[:, 1:n]
-        self._b1_ends = self._b1_all[:, [0, n]]
-        self._b2_ends = self._b2_all[:, [0, n]]
+        # Weights of each segment's fixed end points in v and a at every sample.
+        self._W_ends = np.zeros((2 * self.n_kappa, M + 1))
+        rows = np.arange(self.n_kappa)
+        seg = self._kappa_seg
+        self._W_ends[rows, seg] = self._b1_all[:, 0]
+        self._W_ends[rows, seg + 1] = self._b1_all[:, n]
+        self._W_ends[self.n_kappa + rows, seg] = self._b2_all[:, 0]
+        self._W_ends[self.n_kappa + rows, seg + 1] = self._b2_all[:, n]
         self._zero_grad = np.zeros((self.n_kappa, 4))
         self._ones_kappa = np.ones(self.n_kappa)
         self._minus_inf_kappa = np.full(self.n_kappa, -OSQP_INFINITY)
@@ -261,6 +267,7 @@ class LegQP:
         self._A.data[self._A.data == 0.0] = 1e-12
         self._P.data[:] = self._P_values(durations)[self._P_perm]
         self._P.data[self._P.data == 0.0] = 1e-12
+        self._prepare_csc_values()
         self._solver = osqp.OSQP()
         self._solver.setup(
             self._P,
@@ -278,6 +285,77 @@ class LegQP:
             adaptive_rho=True,
         )
         self._first = True
+
+    def sample_taus(self, durations_s: np.ndarray) -> np.ndarray:
+        """Local times of the curvature samples, shape (M * S,)."""
+        T = np.asarray(durations_s, dtype=float)
+        t0 = np.concatenate([[0.0], np.cumsum(T)[:-1]])
+        return (t0[:, None] + self.u_samples[None, :] * T[:, None]).ravel()
+
+    def velocity_acceleration_xy(
+        self, ctrl: np.ndarray, durations_s: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Horizontal velocity and acceleration of ``ctrl`` at the curvature samples.
+
+        This is where each replan re-linearises: the previous solution's control points,
+        timed by the new allocation (paper Sec. IV-B, continuous linearisation).
+        """
+        T = np.asarray(durations_s, dtype=float)[:, None, None]
+        v = (self._b1[None, :, :] @ ctrl[:, :, :2]) / T  # (M, S, 2)
+        a = (self._b2[None, :, :] @ ctrl[:, :, :2]) / (T * T)
+        return v.reshape(-1, 2), a.reshape(-1, 2)
+
+    def _prepare_csc_values(self) -> None:
+        """Per CSC data position: what each stored value is made of.
+
+        Matrix values are recomputed on every solve; doing it directly in CSC order
+        (instead of building COO values and permuting) keeps the numpy call count low.
+        """
+        n_eq = self._eq_w.size
+        inv = np.empty_like(self._A_perm)
+        inv[self._A_perm] = np.arange(self._A_perm.size)
+        # COO order: eq entries for x, y, z, then kappa x entries, then kappa y entries.
+        eq_pos = [inv[a * n_eq : (a + 1) * n_eq] for a in range(3)]
+        self._Aeq_pos = np.concatenate(eq_pos)
+        self._Aeq_w = np.tile(self._eq_w, 3)
+        self._Aeq_row = np.tile(self._eq_rows, 3)
+        self._Aeq_seg = np.tile(self._eq_seg, 3)
+        self._Aeq_k = np.tile(self._eq_k, 3)
+        nk = self.n_kappa * self.n_int
+        base = 3 * n_eq
+        self._Ak_pos = inv[base : base + 2 * nk]
+        s_idx = np.repeat(np.arange(self.n_kappa), self.n_int)
+        self._Ak_sample = np.tile(s_idx, 2)
+        self._Ak_seg = self._kappa_seg[self._Ak_sample]
+        self._Ak_b1 = np.tile(self._b1_int.ravel(), 2)
+        self._Ak_b2 = np.tile(self._b2_int.ravel(), 2)
+        axis = np.repeat([0, 1], nk)
+        self._Ak_gv = self._Ak_sample * 4 + axis  # flat index of dkappa/dv_axis
+        self._Ak_ga = self._Ak_gv + 2  # and of dkappa/da_axis
+        # Cost: value of each stored entry before the per-segment weight.
+        tri = np.tile(self._P_tri, 3 * self.M)
+        seg = np.tile(np.repeat(np.arange(self.M), self._P_tri.size), 3)
+        self._Px_base = 2.0 * tri[self._P_perm]
+        self._Px_seg = seg[self._P_perm]
+        self._Ax = np.empty(self._A_perm.size)
+
+    def _A_csc(self, durations: np.ndarray, grad: np.ndarray, row_scale: np.ndarray) -> np.ndarray:
+        """A's values in CSC order (same as ``_A_values(...)[_A_perm]``, faster)."""
+        Ax = self._Ax
+        tref = self._tref(durations)
+        Ax[self._Aeq_pos] = (
+            self._Aeq_w * (tref[self._Aeq_row] / durations[self._Aeq_seg]) ** self._Aeq_k
+        )
+        inv_T = 1.0 / durations[self._Ak_seg]
+        g = grad.ravel()
+        Ax[self._Ak_pos] = (
+            g[self._Ak_gv] * self._Ak_b1 * inv_T + g[self._Ak_ga] * self._Ak_b2 * (inv_T * inv_T)
+        ) * row_scale[self._Ak_sample]
+        return Ax.copy()
+
+    def _P_csc(self, durations: np.ndarray) -> np.ndarray:
+        w = (np.sum(durations) / (self.M * durations)) ** 5
+        return self._Px_base * w[self._Px_seg]
 
     # ------------------------------------------------------------------ values
     def _tref(self, durations: np.ndarray) -> np.ndarray:
@@ -336,17 +414,13 @@ class LegQP:
         if linearisation is not None:
             kbar, grad = curvature_and_gradient(linearisation.v_xy, linearisation.a_xy)
             row_scale = 1.0 / np.maximum(np.abs(linearisation.kappa_hi), 1e-6)
-            Ts = T[self._kappa_seg][:, None]
-            seg = self._kappa_seg
+            inv_T = 1.0 / T[self._kappa_seg]
             # The fixed end points' share of v and a at each sample, x and y.
-            Pj, Pj1 = P[seg, :2], P[seg + 1, :2]
-            v_fix = (self._b1_ends[:, :1] * Pj + self._b1_ends[:, 1:] * Pj1) / Ts
-            a_fix = (self._b2_ends[:, :1] * Pj + self._b2_ends[:, 1:] * Pj1) / (Ts * Ts)
-            offset = (
-                -kbar
-                + (grad[:, :2] * (linearisation.v_xy - v_fix)).sum(axis=1)
-                + (grad[:, 2:] * (linearisation.a_xy - a_fix)).sum(axis=1)
-            )
+            fixed = self._W_ends @ P[:, :2]  # (2S, 2): rows of v then rows of a, before 1/T^k
+            dev = np.empty((self.n_kappa, 4))
+            dev[:, :2] = linearisation.v_xy - fixed[: self.n_kappa] * inv_T[:, None]
+            dev[:, 2:] = linearisation.a_xy - fixed[self.n_kappa :] * (inv_T * inv_T)[:, None]
+            offset = (grad * dev).sum(axis=1) - kbar
             k_lo = (linearisation.kappa_lo + offset) * row_scale
             k_hi = (linearisation.kappa_hi + offset) * row_scale
         else:
@@ -356,7 +430,7 @@ class LegQP:
             k_hi = self._plus_inf_kappa
 
         # Cost: linear term from the fixed end points of every segment.
-        w = (T.mean() / T) ** 5
+        w = (np.sum(T) / (M * T)) ** 5
         q = (2.0 * w)[:, None, None] * (
             P[:-1, None, :] * self._Q_i0[None, :, None] + P[1:, None, :] * self._Q_in[None, :, None]
         )
@@ -364,8 +438,8 @@ class LegQP:
             q=q.transpose(2, 0, 1).ravel(),
             l=np.concatenate([b_eq, k_lo]),
             u=np.concatenate([b_eq, k_hi]),
-            Px=self._P_values(T)[self._P_perm],
-            Ax=self._A_values(T, grad, row_scale)[self._A_perm],
+            Px=self._P_csc(T),
+            Ax=self._A_csc(T, grad, row_scale),
         )
         res = self._solver.solve(raise_error=False)
         info = res.info

@@ -1,0 +1,226 @@
+"""Solving one Bernstein leg: time allocation, curvature bounds, fallbacks (paper Sec. IV).
+
+:class:`LegSolver` owns one :class:`~gcs.planner.leg_qp.LegQP` per problem structure and
+turns a leg's points, boundary states and durations into an arc-length
+:class:`~gcs.planner.pieces.LegPiece` with its diagnostics.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import bernstein
+from .leg_qp import BoundaryState, LegQP, Linearisation
+from .pieces import LegPiece, PolyLeg, horizontal_curvature
+
+#: Samples per segment for the curvature rows: dense enough that |kappa| between samples
+#: exceeds the bound by about 1% at most on legs like the paper's.
+SAMPLES_PER_SEGMENT = 16
+#: Shortest segment the QP is asked to plan; shorter ones make the problem ill-conditioned.
+MIN_SEGMENT_S = 0.4
+
+
+@dataclass(frozen=True)
+class LegDiagnostics:
+    """What one leg solve did and how good its result is."""
+
+    solve_ms: float
+    core_ms: float
+    osqp_ms: float
+    iterations: int
+    status: str
+    curvature_rows: bool
+    max_abs_kappa: float
+    worst_violation: float
+    fallback: str = "none"
+
+
+@dataclass(frozen=True)
+class LegResult:
+    piece: LegPiece
+    diagnostics: LegDiagnostics
+    ok: bool
+
+
+def chord_durations(points_enu_m: np.ndarray, speed_m_s: float) -> np.ndarray:
+    """First time allocation: straight-line distance over cruise speed."""
+    d = np.linalg.norm(np.diff(points_enu_m, axis=0), axis=1)
+    return np.maximum(d / speed_m_s, MIN_SEGMENT_S)
+
+
+class LegSolver:
+    """Plans legs for one mission's settings; one OSQP problem per structure."""
+
+    def __init__(
+        self,
+        speed_m_s: float,
+        kappa_max: float,
+        degree: int = 9,
+        samples_per_segment: int = SAMPLES_PER_SEGMENT,
+        easement_s: float = 2.0,
+    ) -> None:
+        self.speed_m_s = float(speed_m_s)
+        self.kappa_max = float(kappa_max)
+        self.degree = int(degree)
+        self.samples_per_segment = int(samples_per_segment)
+        self.easement_m = easement_s * self.speed_m_s
+        self._problems: dict[int, LegQP] = {}
+
+    def problem(self, n_segments: int) -> LegQP:
+        qp = self._problems.get(n_segments)
+        if qp is None:
+            qp = LegQP(n_segments, self.degree, self.samples_per_segment)
+            self._problems[n_segments] = qp
+        return qp
+
+    # ------------------------------------------------------------------ bounds
+    def kappa_bounds(
+        self, qp: LegQP, durations_s: np.ndarray, start: BoundaryState, end: BoundaryState
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Curvature bounds at the samples: ``kappa_max``, eased near the leg's ends.
+
+        A leg joins its loiters with matching acceleration, so at a junction it has the
+        loiter's curvature, which may exceed ``kappa_max`` (the paper's 45 m loiters have
+        0.0222 1/m against legs bounded at 0.02). Within ``easement_m`` of such an end the
+        bound relaxes linearly to the end's curvature, which keeps the QP feasible.
+        """
+        return self.bounds_at(qp.sample_taus(durations_s), durations_s, start, end)
+
+    # ------------------------------------------------------------------ solve
+    def solve(
+        self,
+        points_enu_m: np.ndarray,
+        start: BoundaryState,
+        end: BoundaryState,
+        durations_s: np.ndarray,
+        linearise_ctrl: np.ndarray | None,
+        dense_check: bool = True,
+    ) -> LegResult:
+        """One solve; curvature rows when ``linearise_ctrl`` (the previous solution) is given.
+
+        On a failed solve with curvature rows, retries once without them (DESIGN 3).
+        ``core_ms`` in the diagnostics covers assembly, OSQP's update and solve, and the
+        extraction of the control points; ``solve_ms`` adds the arc-length table and the
+        curvature check (dense along the curve, or at the QP's samples when
+        ``dense_check`` is off, as the replanner does at 10 Hz).
+        """
+        t_wall = time.perf_counter()
+        points = np.asarray(points_enu_m, dtype=float)
+        T = np.maximum(np.asarray(durations_s, dtype=float), MIN_SEGMENT_S)
+        qp = self.problem(points.shape[0] - 1)
+        lin = None
+        if linearise_ctrl is not None:
+            v_xy, a_xy = qp.velocity_acceleration_xy(linearise_ctrl, T)
+            lo, hi = self.kappa_bounds(qp, T, start, end)
+            lin = Linearisation(v_xy=v_xy, a_xy=a_xy, kappa_lo=lo, kappa_hi=hi)
+        res = qp.solve(points, start, end, T, lin)
+        fallback = "none"
+        osqp_s, iters = res.osqp_s, res.iterations
+        if not res.ok and lin is not None:
+            res = qp.solve(points, start, end, T, None)
+            osqp_s += res.osqp_s
+            iters += res.iterations
+            fallback = "no-curvature"
+        poly = PolyLeg(res.ctrl, T)
+        core_ms = (time.perf_counter() - t_wall) * 1e3
+        piece = LegPiece(poly, self.speed_m_s, start, end, points)
+        if dense_check:
+            max_k, worst = self.check_curvature(piece, T, start, end)
+        else:
+            v_xy, a_xy = qp.velocity_acceleration_xy(res.ctrl, T)
+            kappa = horizontal_curvature(v_xy, a_xy)
+            if lin is not None:
+                lo, hi = lin.kappa_lo, lin.kappa_hi
+            else:
+                lo, hi = self.kappa_bounds(qp, T, start, end)
+            max_k = float(np.max(np.abs(kappa)))
+            worst = max(float(np.max(np.maximum(kappa - hi, lo - kappa))), 0.0)
+        solve_ms = (time.perf_counter() - t_wall) * 1e3
+        ok = res.ok and bool(np.all(np.isfinite(res.ctrl)))
+        return LegResult(
+            piece=piece,
+            diagnostics=LegDiagnostics(
+                solve_ms=solve_ms,
+                core_ms=core_ms,
+                osqp_ms=osqp_s * 1e3,
+                iterations=iters,
+                status=res.status,
+                curvature_rows=lin is not None and fallback == "none",
+                max_abs_kappa=max_k,
+                worst_violation=worst,
+                fallback=fallback,
+            ),
+            ok=ok,
+        )
+
+    def check_curvature(
+        self,
+        piece: LegPiece,
+        durations_s: np.ndarray,
+        start: BoundaryState,
+        end: BoundaryState,
+        per_segment: int = 64,
+    ) -> tuple[float, float]:
+        """Worst |kappa| of the planned curve, and its worst excess over the bound (1/m).
+
+        Curvature is geometric, so the polynomial's own parameterisation gives the same
+        value as the arc-length reference; this avoids re-parameterising every sample.
+        """
+        poly = piece.poly
+        u = np.linspace(0.0, 1.0, per_segment + 1)
+        n = poly.degree
+        B1 = _dense_basis(n - 1, per_segment)
+        B2 = _dense_basis(n - 2, per_segment)
+        v = B1 @ poly.dctrl[1]  # (M, K+1, 3)
+        a = B2 @ poly.dctrl[2]
+        kappa = horizontal_curvature(v, a)
+        max_abs = float(np.max(np.abs(kappa))) if kappa.size else 0.0
+        # Bound at the same points, interpolated from the sample bounds by arc position.
+        T = np.asarray(durations_s, dtype=float)
+        t0 = np.concatenate([[0.0], np.cumsum(T)[:-1]])
+        taus = (t0[:, None] + u[None, :] * T[:, None]).ravel()
+        lo, hi = self.bounds_at(taus, T, start, end)
+        k = kappa.ravel()
+        worst = float(np.max(np.maximum(k - hi, lo - k), initial=0.0))
+        return max_abs, max(worst, 0.0)
+
+    def bounds_at(
+        self, taus: np.ndarray, durations_s: np.ndarray, start: BoundaryState, end: BoundaryState
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Curvature bounds at local times ``taus`` of a leg with these durations."""
+        d = taus * self.speed_m_s
+        length = float(np.sum(durations_s)) * self.speed_m_s
+        hi = np.full(d.shape, self.kappa_max)
+        lo = -hi
+        for k_end, dist in ((_curvature_of(start), d), (_curvature_of(end), length - d)):
+            excess = abs(k_end) * 1.02 - self.kappa_max
+            if excess <= 0.0:  # the usual case: the end is within the bound, nothing to ease
+                continue
+            eased = self.kappa_max + excess * np.clip(1.0 - dist / self.easement_m, 0.0, 1.0)
+            if k_end > 0:
+                hi = np.maximum(hi, eased)
+            else:
+                lo = np.minimum(lo, -eased)
+        return lo, hi
+
+
+def _curvature_of(state: BoundaryState) -> float:
+    vx, vy = float(state.v_enu_m_s[0]), float(state.v_enu_m_s[1])
+    ax, ay = float(state.a_enu_m_s2[0]), float(state.a_enu_m_s2[1])
+    s2 = max(vx * vx + vy * vy, 1e-12)
+    return (vx * ay - vy * ax) / (s2 * s2**0.5)
+
+
+_DENSE_CACHE: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _dense_basis(m: int, per_segment: int) -> np.ndarray:
+    key = (m, per_segment)
+    B = _DENSE_CACHE.get(key)
+    if B is None:
+        B = bernstein.basis(m, np.linspace(0.0, 1.0, per_segment + 1))
+        _DENSE_CACHE[key] = B
+    return B

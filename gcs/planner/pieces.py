@@ -1,0 +1,353 @@
+"""The pieces a mission reference is made of: loiter circles and arc-length Bernstein legs.
+
+Every piece is flown at the constant cruise speed ``V`` and answers, at local times
+``tau`` (seconds from the piece's start), the flat output and its first three
+derivatives (paper Sec. III-D: the reference is parameterised by arc length so that the
+commanded speed stays at cruise).
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass, field
+from functools import lru_cache
+from math import comb, sqrt
+from typing import Protocol
+
+import numpy as np
+
+from . import bernstein
+from .leg_qp import BoundaryState
+
+TWO_PI = 2.0 * np.pi
+
+
+def horizontal_curvature(v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Signed curvature of the horizontal projection, 1/m (DESIGN 3); CCW is positive."""
+    s2 = np.maximum(v[..., 0] ** 2 + v[..., 1] ** 2, 1e-12)
+    return (v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0]) / (s2 * np.sqrt(s2))
+
+
+class Piece(Protocol):
+    """A stretch of reference trajectory flown at constant speed."""
+
+    @property
+    def duration_s(self) -> float: ...
+
+    @property
+    def length_m(self) -> float: ...
+
+    def evaluate(self, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(p, v, a, j)``, each ``(N, 3)``, at local times ``tau_s`` (clipped to the piece)."""
+        ...
+
+
+# --------------------------------------------------------------------------- loiters
+@dataclass(frozen=True)
+class Circle:
+    """A horizontal circle flown at ``speed_m_s``; ``ccw`` seen from above (ENU)."""
+
+    centre_enu_m: np.ndarray
+    radius_m: float
+    ccw: bool
+    speed_m_s: float
+
+    @property
+    def sign(self) -> float:
+        return 1.0 if self.ccw else -1.0
+
+    @property
+    def rate_rad_s(self) -> float:
+        return self.speed_m_s / self.radius_m
+
+    def state(self, theta_rad: np.ndarray) -> BoundaryState:
+        """Flat state on the circle at polar angles ``theta_rad`` (arrays of shape (N, 3))."""
+        theta = np.atleast_1d(np.asarray(theta_rad, dtype=float))
+        c, s = np.cos(theta), np.sin(theta)
+        zeros = np.zeros_like(theta)
+        r, V, sg = self.radius_m, self.speed_m_s, self.sign
+        radial = np.stack([c, s, zeros], axis=-1)
+        tangent = sg * np.stack([-s, c, zeros], axis=-1)
+        p = self.centre_enu_m + r * radial
+        return BoundaryState(
+            p_enu_m=p,
+            v_enu_m_s=V * tangent,
+            a_enu_m_s2=-(V * V / r) * radial,
+            j_enu_m_s3=-(V**3 / r**2) * tangent,
+        )
+
+    def _tangent_angles(self, point_enu_m: np.ndarray) -> tuple[float, float]:
+        d = np.asarray(point_enu_m[:2], dtype=float) - self.centre_enu_m[:2]
+        dist = float(np.hypot(d[0], d[1]))
+        if dist <= self.radius_m:
+            raise ValueError("point inside the circle: no tangent exists")
+        phi = float(np.arctan2(d[1], d[0]))
+        beta = float(np.arccos(self.radius_m / dist))
+        return phi + beta, phi - beta
+
+    def exit_angle_towards(self, point_enu_m: np.ndarray) -> float:
+        """Angle of the tangent point where flying the circle heads straight at ``point``."""
+        for theta in self._tangent_angles(point_enu_m):
+            st = self.state(theta)
+            if np.dot(st.v_enu_m_s[0, :2], point_enu_m[:2] - st.p_enu_m[0, :2]) > 0.0:
+                return theta
+        raise AssertionError("no exit tangent")  # one of the two always qualifies
+
+    def entry_angle_from(self, point_enu_m: np.ndarray) -> float:
+        """Angle of the tangent point that a straight line from ``point`` joins smoothly."""
+        for theta in self._tangent_angles(point_enu_m):
+            st = self.state(theta)
+            if np.dot(st.v_enu_m_s[0, :2], st.p_enu_m[0, :2] - point_enu_m[:2]) > 0.0:
+                return theta
+        raise AssertionError("no entry tangent")
+
+    def arc_to(self, theta_from: float, theta_to: float) -> float:
+        """Angle (rad, in [0, 2 pi)) flown from one angle to the other in the circle's sense."""
+        return float(np.mod(self.sign * (theta_to - theta_from), TWO_PI))
+
+
+@dataclass(frozen=True)
+class LoiterPiece:
+    """A stretch of circle from ``theta0_rad``, flown for ``duration_s`` (may be inf)."""
+
+    circle: Circle
+    theta0_rad: float
+    duration_s: float
+
+    @property
+    def length_m(self) -> float:
+        return self.duration_s * self.circle.speed_m_s
+
+    def angle_at(self, tau_s: np.ndarray) -> np.ndarray:
+        return self.theta0_rad + self.circle.sign * self.circle.rate_rad_s * np.asarray(tau_s)
+
+    def evaluate(self, tau_s: np.ndarray):
+        st = self.circle.state(self.angle_at(tau_s))
+        return st.p_enu_m, st.v_enu_m_s, st.a_enu_m_s2, st.j_enu_m_s3
+
+
+# --------------------------------------------------------------------------- legs
+_BINOMIALS = [np.array([comb(m, i) for i in range(m + 1)], dtype=float) for m in range(32)]
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(5)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+@dataclass(frozen=True)
+class PolyLeg:
+    """A solved piecewise Bernstein leg in its own (polynomial) time (paper eq. piecewise).
+
+    ``ctrl`` has shape ``(M, n + 1, 3)``; segment ``j`` lasts ``durations_s[j]``.
+    """
+
+    ctrl: np.ndarray
+    durations_s: np.ndarray
+    _dctrl: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def dctrl(self) -> list[np.ndarray]:
+        """Control points of the time derivatives 0..3 per segment, ``(M, n + 1 - r, 3)``.
+
+        Made on first use (paper eq. bernstein_derivative), not when the solver hands
+        the leg over, so the replanner's hot path does not pay for it.
+        """
+        if not self._dctrl:
+            n = self.degree
+            T = self.durations_s[:, None, None]
+            for r in range(4):
+                D = bernstein.derivative_matrix(n, r)
+                self._dctrl.append((D @ self.ctrl) / T**r)
+        return self._dctrl
+
+    @property
+    def n_segments(self) -> int:
+        return int(self.ctrl.shape[0])
+
+    @property
+    def degree(self) -> int:
+        return int(self.ctrl.shape[1] - 1)
+
+    def derivatives_one(self, seg: int, u: float) -> list[np.ndarray]:
+        """Position and its first three polynomial-time derivatives at one ``(seg, u)``."""
+        n = self.degree
+        powers = np.arange(n + 1)
+        upow = u**powers
+        vpow = (1.0 - u) ** powers
+        out = []
+        for r in range(4):
+            m = n - r
+            B = _BINOMIALS[m] * upow[: m + 1] * vpow[m::-1]
+            out.append(B @ self.dctrl[r][seg])
+        return out
+
+    def derivatives(self, seg: np.ndarray, u: np.ndarray, orders=(0, 1, 2, 3)) -> list[np.ndarray]:
+        """Derivatives with respect to polynomial time at ``(seg, u)`` pairs, each (N, 3)."""
+        n = self.degree
+        N = u.shape[0]
+        # Powers by cumulative products: much cheaper than ``u ** arange`` per degree.
+        upow = np.empty((N, n + 1))
+        vpow = np.empty((N, n + 1))
+        upow[:, 0] = 1.0
+        vpow[:, 0] = 1.0
+        upow[:, 1:] = u[:, None]
+        vpow[:, 1:] = (1.0 - u)[:, None]
+        np.cumprod(upow, axis=1, out=upow)
+        np.cumprod(vpow, axis=1, out=vpow)
+        out = []
+        for r in orders:
+            m = n - r
+            B = _BINOMIALS[m] * upow[:, : m + 1] * vpow[:, m::-1]
+            out.append(np.einsum("ik,ikd->id", B, self.dctrl[r][seg]))
+        return out
+
+
+@lru_cache(maxsize=32)
+def _table_bases(m: int, K: int) -> tuple[np.ndarray, np.ndarray]:
+    """Degree-m bases at the K + 1 table nodes and at the Gauss-Legendre points between."""
+    u_nodes = np.linspace(0.0, 1.0, K + 1)
+    u_quad = (u_nodes[:-1, None] + _GL_X[None, :] / K).ravel()
+    return bernstein.basis(m, u_nodes), bernstein.basis(m, u_quad)
+
+
+@dataclass(frozen=True)
+class LegPiece:
+    """A Bernstein leg re-parameterised by arc length, flown at ``speed_m_s``.
+
+    The table maps arc length to the polynomial parameter per segment (cubic Hermite
+    interpolation of ``u(s)``, whose slope ``du/ds = 1 / |dx/du|`` is known at every node),
+    so position lies on the planned curve and the speed is exactly ``speed_m_s``.
+    ``junction_tau_s`` are the local times at which the leg passes its points ``P_0..P_M``.
+    """
+
+    poly: PolyLeg
+    speed_m_s: float
+    start: BoundaryState
+    end: BoundaryState
+    points_enu_m: np.ndarray
+    nodes_per_segment: int = 48
+    _table: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        M, K = self.poly.n_segments, self.nodes_per_segment
+        n = self.poly.degree
+        B_nodes, B_quad = _table_bases(n - 1, K)
+        d1 = self.poly.dctrl[1]  # (M, n, 3): velocity control points per segment
+        T = self.poly.durations_s[:, None]
+        dsdu = np.linalg.norm(B_nodes @ d1, axis=2) * T  # (M, K+1)
+        speed_q = np.linalg.norm(B_quad @ d1, axis=2) * T  # (M, K*5)
+        # Arc length of each sub-interval by 5-point Gauss-Legendre.
+        ds = (speed_q.reshape(M, K, _GL_X.size) * _GL_W).sum(axis=2) / K
+        s_nodes = np.concatenate([np.zeros((M, 1)), np.cumsum(ds, axis=1)], axis=1)
+        seg_start = np.concatenate([[0.0], np.cumsum(s_nodes[:, -1])])
+        self._table.update(
+            s_nodes=s_nodes + seg_start[:-1, None],
+            dsdu=dsdu,
+            u_nodes=np.linspace(0.0, 1.0, K + 1),
+            seg_start=seg_start,
+        )
+
+    @property
+    def length_m(self) -> float:
+        return float(self._table["seg_start"][-1])
+
+    @property
+    def duration_s(self) -> float:
+        return self.length_m / self.speed_m_s
+
+    @property
+    def segment_lengths_m(self) -> np.ndarray:
+        return np.diff(self._table["seg_start"])
+
+    @property
+    def junction_tau_s(self) -> np.ndarray:
+        return self._table["seg_start"] / self.speed_m_s
+
+    def locate(self, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Segment index and polynomial parameter ``u`` at arc lengths ``s_m``."""
+        tab = self._table
+        s = np.clip(np.atleast_1d(np.asarray(s_m, dtype=float)), 0.0, self.length_m)
+        M, K = self.poly.n_segments, self.nodes_per_segment
+        seg = np.clip(np.searchsorted(tab["seg_start"], s, side="right") - 1, 0, M - 1)
+        sn = tab["s_nodes"][seg]  # (N, K+1)
+        k = np.clip((sn <= s[:, None]).sum(axis=1) - 1, 0, K - 1)
+        rows = np.arange(s.size)
+        s0, s1 = sn[rows, k], sn[rows, k + 1]
+        h = np.maximum(s1 - s0, 1e-12)
+        x = (s - s0) / h
+        u0 = tab["u_nodes"][k]
+        du = tab["u_nodes"][1] - tab["u_nodes"][0]
+        m0 = h / tab["dsdu"][seg, k]
+        m1 = h / tab["dsdu"][seg, k + 1]
+        x2, x3 = x * x, x * x * x
+        u = (
+            u0 * (2 * x3 - 3 * x2 + 1)
+            + m0 * (x3 - 2 * x2 + x)
+            + (u0 + du) * (-2 * x3 + 3 * x2)
+            + m1 * (x3 - x2)
+        )
+        return seg, np.clip(u, 0.0, 1.0)
+
+    def locate_one(self, s_m: float) -> tuple[int, float]:
+        """:meth:`locate` for one arc length, without numpy's per-call overhead."""
+        tab = self._table
+        if "seg_list" not in tab:
+            tab["seg_list"] = tab["seg_start"].tolist()
+            tab["node_lists"] = [row.tolist() for row in tab["s_nodes"]]
+            tab["dsdu_lists"] = [row.tolist() for row in tab["dsdu"]]
+        M, K = self.poly.n_segments, self.nodes_per_segment
+        s = min(max(float(s_m), 0.0), self.length_m)
+        seg = min(max(bisect.bisect_right(tab["seg_list"], s) - 1, 0), M - 1)
+        nodes = tab["node_lists"][seg]
+        k = min(max(bisect.bisect_right(nodes, s) - 1, 0), K - 1)
+        s0, s1 = nodes[k], nodes[k + 1]
+        h = max(s1 - s0, 1e-12)
+        x = (s - s0) / h
+        du = 1.0 / K
+        u0 = k * du
+        m0 = h / tab["dsdu_lists"][seg][k]
+        m1 = h / tab["dsdu_lists"][seg][k + 1]
+        x2, x3 = x * x, x * x * x
+        u = (
+            u0 * (2 * x3 - 3 * x2 + 1)
+            + m0 * (x3 - 2 * x2 + x)
+            + (u0 + du) * (-2 * x3 + 3 * x2)
+            + m1 * (x3 - x2)
+        )
+        return seg, min(max(u, 0.0), 1.0)
+
+    def evaluate_one(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` at one time, each result of shape (3,); the controller's path."""
+        V = self.speed_m_s
+        seg, u = self.locate_one(V * tau_s)
+        p, w1, w2, w3 = self.poly.derivatives_one(seg, u)
+        n1 = max(sqrt(float(w1 @ w1)), 1e-9)
+        w12 = float(w1 @ w2)
+        sigma = V / n1
+        sigma_p = -V * w12 / n1**3
+        sigma_pp = -V * ((float(w2 @ w2) + float(w1 @ w3)) / n1**3 - 3.0 * w12**2 / n1**5)
+        sigma_dot = sigma_p * sigma
+        sigma_ddot = sigma * (sigma_p**2 + sigma * sigma_pp)
+        v = w1 * sigma
+        a = w2 * sigma**2 + w1 * sigma_dot
+        j = w3 * sigma**3 + 3.0 * w2 * (sigma * sigma_dot) + w1 * sigma_ddot
+        return p, v, a, j
+
+    def evaluate(self, tau_s: np.ndarray):
+        """Flat state at local times, by the chain rule through ``sigma = dt_poly/dt``."""
+        V = self.speed_m_s
+        seg, u = self.locate(V * np.atleast_1d(np.asarray(tau_s, dtype=float)))
+        p, w1, w2, w3 = self.poly.derivatives(seg, u)
+        n1 = np.maximum(np.linalg.norm(w1, axis=1), 1e-9)[:, None]
+        w12 = (w1 * w2).sum(axis=1)[:, None]
+        sigma = V / n1
+        sigma_p = -V * w12 / n1**3
+        sigma_pp = -V * (
+            ((w2 * w2).sum(axis=1)[:, None] + (w1 * w3).sum(axis=1)[:, None]) / n1**3
+            - 3.0 * w12**2 / n1**5
+        )
+        sigma_dot = sigma_p * sigma
+        sigma_ddot = sigma * (sigma_p**2 + sigma * sigma_pp)
+        v = w1 * sigma
+        a = w2 * sigma**2 + w1 * sigma_dot
+        j = w3 * sigma**3 + 3.0 * w2 * sigma * sigma_dot + w1 * sigma_ddot
+        return p, v, a, j

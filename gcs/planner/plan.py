@@ -1,0 +1,373 @@
+"""Planning a whole mission: loiters joined tangentially by Bernstein legs (paper Sec. V).
+
+:func:`plan_mission` turns a validated :class:`~gcs.mission.Mission` into a
+:class:`MissionPlan`: the loiter circles with their tangent entry and exit points, every
+leg solved by the leg QP and refined (time allocation from arc length, curvature rows
+re-linearised around the last solution) until it meets ``kappa_max``, and the
+:class:`~gcs.planner.reference.MissionReference` the aircraft flies.
+
+Flight order: items in order, then, for a looping mission, back to ``loop_to``. The loop's
+cycle starts at its first loiter; a mission that does not loop ends in a loiter that
+never ends (a fixed-wing cannot stop): its last loiter, or a circle of radius
+``1 / kappa_max`` entered at its last waypoint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.mission import GRAVITY_M_S2, Loiter, LoiterExit, Mission, validate
+
+from .leg_qp import BoundaryState
+from .legs import LegDiagnostics, LegSolver, chord_durations
+from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece
+from .reference import MissionReference, PieceInfo, Scheduled
+
+#: Re-linearisation passes at a fixed start when a leg is first planned.
+DEFAULT_REFINE_ITERATIONS = 10
+
+
+class PlanningError(ValueError):
+    """A mission that validates but whose legs the QP cannot solve."""
+
+
+@dataclass(frozen=True)
+class PlannedPiece:
+    """A piece of the plan with what it is and, for legs, how its solves went."""
+
+    piece: Piece
+    info: PieceInfo
+    history: tuple[LegDiagnostics, ...] = ()
+
+    @property
+    def diagnostics(self) -> LegDiagnostics | None:
+        return self.history[-1] if self.history else None
+
+
+@dataclass(frozen=True)
+class MissionPlan:
+    """A planned mission: ``prefix`` flown once, then ``cycle`` repeated (if it loops)."""
+
+    mission: Mission
+    prefix: tuple[PlannedPiece, ...]
+    cycle: tuple[PlannedPiece, ...]
+    items_enu_m: np.ndarray
+    solver: LegSolver = field(repr=False, compare=False)
+
+    @property
+    def speed_m_s(self) -> float:
+        return self.mission.settings.cruise_airspeed_m_s
+
+    @property
+    def kappa_max(self) -> float:
+        return self.mission.settings.kappa_max
+
+    def reference(self) -> MissionReference:
+        """The time line the aircraft flies, starting at t = 0 on the first piece."""
+        entries = []
+        t = 0.0
+        for pp in self.prefix:
+            entries.append(Scheduled(t, pp.piece.duration_s, pp.piece, pp.info))
+            t += pp.piece.duration_s
+        cycle = tuple((pp.piece, pp.info) for pp in self.cycle)
+        return MissionReference(tuple(entries), cycle, self.speed_m_s)
+
+    def legs(self) -> tuple[PlannedPiece, ...]:
+        """One lap in flight order, each item once: what the report lists.
+
+        For a loop that is the pieces before the cycle's loiter, that loiter as flown on
+        every lap (entered from the last leg), then the rest of the cycle.
+        """
+        if not self.cycle:
+            return self.prefix
+        return (*self.prefix[:-1], self.cycle[-1], *self.cycle[:-1])
+
+    def lap_duration_s(self) -> float:
+        return float(sum(_finite_duration(pp) for pp in self.legs()))
+
+
+def _finite_duration(pp: PlannedPiece) -> float:
+    d = pp.piece.duration_s
+    if math.isfinite(d):
+        return d
+    piece = pp.piece
+    assert isinstance(piece, LoiterPiece)
+    return TWO_PI / piece.circle.rate_rad_s  # one turn stands for a loiter without end
+
+
+# --------------------------------------------------------------------------- structure
+@dataclass(frozen=True)
+class _Visit:
+    """One pass over a loiter item in flight order."""
+
+    item: int
+    circle: Circle
+    loiter: Loiter
+
+
+@dataclass
+class _LegSpec:
+    items: list[int]
+    start_visit: _Visit | None = None
+    end_visit: _Visit | None = None
+
+
+def _circle(mission: Mission, enu: np.ndarray, i: int) -> Circle:
+    item = mission.items[i]
+    assert isinstance(item, Loiter)
+    return Circle(
+        centre_enu_m=enu[i].copy(),
+        radius_m=float(item.radius_m),
+        ccw=not item.clockwise,
+        speed_m_s=mission.settings.cruise_airspeed_m_s,
+    )
+
+
+def flight_order(mission: Mission) -> tuple[list[int], int | None]:
+    """Item indices in the order they are flown once, and where the cycle starts.
+
+    A loop flies ``items[loop_to:]`` again and again; it is unrolled up to the first
+    loiter of the cycle, so that every leg of the cycle appears once. The second value
+    is the position (in the returned order) of the cycle's first loiter's first visit.
+    """
+    n = len(mission.items)
+    order = list(range(n))
+    loop_to = mission.settings.loop_to
+    if loop_to is None or (loop_to >= n - 1 and isinstance(mission.items[-1], Loiter)):
+        return order, None
+    first_loiter = next(i for i in range(loop_to, n) if isinstance(mission.items[i], Loiter))
+    order += list(range(loop_to, first_loiter + 1))
+    return order, first_loiter
+
+
+def plan_mission(
+    mission: Mission,
+    refine_iterations: int = DEFAULT_REFINE_ITERATIONS,
+    solver: LegSolver | None = None,
+) -> MissionPlan:
+    """Validate and plan a mission (raises MissionError or PlanningError, never NaN)."""
+    mission = validate(mission)
+    s = mission.settings
+    V = s.cruise_airspeed_m_s
+    solver = solver or LegSolver(V, s.kappa_max, s.degree)
+    enu = mission.enu_positions()
+    order, cycle_item = flight_order(mission)
+    loops = cycle_item is not None
+
+    # Split the flight order at loiter visits: legs between them.
+    visits: list[_Visit] = []
+    legs: list[_LegSpec] = []
+    current = _LegSpec(items=[])
+    sequence: list[tuple[str, int]] = []  # ("visit", k) | ("leg", k) in flight order
+    for i in order:
+        item = mission.items[i]
+        if isinstance(item, Loiter):
+            visit = _Visit(i, _circle(mission, enu, i), item)
+            if current.items:
+                current.end_visit = visit
+                legs.append(current)
+                sequence.append(("leg", len(legs) - 1))
+            visits.append(visit)
+            sequence.append(("visit", len(visits) - 1))
+            current = _LegSpec(items=[], start_visit=visit)
+        else:
+            current.items.append(i)
+    if current.items:  # trailing waypoints: the mission ends in a circle at the last one
+        legs.append(current)
+        sequence.append(("leg", len(legs) - 1))
+
+    planned_legs = [_plan_leg(mission, enu, spec, solver, refine_iterations) for spec in legs]
+
+    # Loiter visits: entry from the leg before, exit towards the leg after.
+    pieces: list[PlannedPiece] = []
+    for pos, (kind, k) in enumerate(sequence):
+        if kind == "leg":
+            piece, history = planned_legs[k]
+            items = tuple(legs[k].items)
+            pieces.append(PlannedPiece(piece, PieceInfo("bernstein", pos, items), history))
+            if legs[k].end_visit is None:
+                pieces.append(_terminal_loiter(piece, pos + 1, s.kappa_max, V))
+        else:
+            before = sequence[pos - 1] if pos > 0 else None
+            after = sequence[pos + 1] if pos + 1 < len(sequence) else None
+            if after is None and loops:  # the loop closes here: leave as on the first lap
+                first = next(
+                    q
+                    for q, (kd, kk) in enumerate(sequence)
+                    if kd == "visit" and visits[kk].item == visits[k].item
+                )
+                after = sequence[first + 1]
+            visit = visits[k]
+            theta_in = theta_out = None
+            if before is not None:
+                theta_in = _angle_of(visit.circle, planned_legs[before[1]][0].end.p_enu_m)
+            if after is not None:
+                theta_out = _angle_of(visit.circle, planned_legs[after[1]][0].start.p_enu_m)
+            final = after is None and not loops
+            pieces.append(_loiter_piece(visit, theta_in, theta_out, pos, final))
+
+    if loops:
+        # The cycle's first loiter appears twice in the unrolled order: its first visit
+        # ends the prefix, its visit from the last leg ends the cycle.
+        first_visit = next(
+            p
+            for p, (kind, k) in enumerate(sequence)
+            if kind == "visit" and visits[k].item == cycle_item
+        )
+        prefix = tuple(pieces[: first_visit + 1])
+        cycle = list(pieces[first_visit + 1 :])
+        # The report numbers legs per lap: the closing visit takes the first visit's number.
+        last = cycle[-1]
+        cycle[-1] = PlannedPiece(
+            last.piece, _with_leg(last.info, prefix[-1].info.leg), last.history
+        )
+        plan_prefix, plan_cycle = prefix, tuple(cycle)
+    else:
+        plan_prefix, plan_cycle = tuple(pieces), ()
+    return MissionPlan(mission, plan_prefix, plan_cycle, enu, solver)
+
+
+def _with_leg(info: PieceInfo, leg: int) -> PieceInfo:
+    return PieceInfo(info.kind, leg, info.items, info.lap, info.hold)
+
+
+def _angle_of(circle: Circle, point_enu_m: np.ndarray) -> float:
+    d = np.asarray(point_enu_m, dtype=float).reshape(3)[:2] - circle.centre_enu_m[:2]
+    return float(math.atan2(d[1], d[0]))
+
+
+def _loiter_piece(
+    visit: _Visit, theta_in: float | None, theta_out: float | None, leg: int, final: bool
+) -> PlannedPiece:
+    """A loiter visit: from the entry tangent, its turns, then on to the exit tangent."""
+    circle, item = visit.circle, visit.loiter
+    omega = circle.rate_rad_s
+    if theta_in is None:  # the mission starts here: start on the exit tangent point
+        theta_in = theta_out if theta_out is not None else 0.0
+    info = PieceInfo("loiter", leg, (visit.item,), hold=item.exit is LoiterExit.UNLIMITED)
+    if final or theta_out is None:
+        return PlannedPiece(LoiterPiece(circle, theta_in, math.inf), info)
+    arc = circle.arc_to(theta_in, theta_out)
+    if item.exit is LoiterExit.TURNS:
+        angle = arc + TWO_PI * float(item.turns)
+    elif item.exit is LoiterExit.TIME:
+        extra = max(0.0, float(item.time_s) * omega - arc)
+        angle = arc + TWO_PI * math.ceil(extra / TWO_PI - 1e-9)
+    elif item.exit is LoiterExit.UNLIMITED:
+        angle = arc + TWO_PI  # timed as one turn; the flight holds until told to go on
+    else:  # ALTITUDE: the circle is flown level at its altitude, so leave at the tangent
+        angle = arc
+    return PlannedPiece(LoiterPiece(circle, theta_in, angle / omega), info)
+
+
+def _terminal_loiter(leg: LegPiece, number: int, kappa_max: float, V: float) -> PlannedPiece:
+    """The circle a mission without a final loiter ends in, entered at its last point."""
+    end = leg.end
+    radius = 1.0 / kappa_max
+    v = np.asarray(end.v_enu_m_s).reshape(3)
+    a = np.asarray(end.a_enu_m_s2).reshape(3)
+    ccw = bool(v[0] * a[1] - v[1] * a[0] > 0)
+    d = v[:2] / max(np.hypot(v[0], v[1]), 1e-9)
+    normal = np.array([-d[1], d[0]]) if ccw else np.array([d[1], -d[0]])
+    p = np.asarray(end.p_enu_m).reshape(3)
+    centre = np.array([p[0] + radius * normal[0], p[1] + radius * normal[1], p[2]])
+    circle = Circle(centre, radius, ccw, V)
+    theta = _angle_of(circle, p)
+    return PlannedPiece(LoiterPiece(circle, theta, math.inf), PieceInfo("loiter", number, ()))
+
+
+def terminal_state(point_enu_m: np.ndarray, direction: np.ndarray, kappa_max: float, V: float):
+    """Flat state entering a clockwise circle of radius 1/kappa_max at ``point``."""
+    d = np.asarray(direction[:2], dtype=float)
+    d = d / max(float(np.hypot(d[0], d[1])), 1e-9)
+    radius = 1.0 / kappa_max
+    right = np.array([d[1], -d[0], 0.0])  # clockwise: the centre is on the right
+    tangent = np.array([d[0], d[1], 0.0])
+    return BoundaryState(
+        p_enu_m=np.asarray(point_enu_m, dtype=float).reshape(3),
+        v_enu_m_s=V * tangent,
+        a_enu_m_s2=(V * V / radius) * right,
+        j_enu_m_s3=-(V**3 / radius**2) * tangent,
+    )
+
+
+def _plan_leg(
+    mission: Mission, enu: np.ndarray, spec: _LegSpec, solver: LegSolver, refine_iterations: int
+) -> tuple[LegPiece, tuple[LegDiagnostics, ...]]:
+    s = mission.settings
+    V = s.cruise_airspeed_m_s
+    wps = enu[spec.items]
+    if spec.start_visit is not None:
+        c = spec.start_visit.circle
+        theta = c.exit_angle_towards(wps[0])
+        start = _first(c.state(theta))
+        first_points = [start.p_enu_m]
+    else:
+        first_points = []
+    if spec.end_visit is not None:
+        c = spec.end_visit.circle
+        theta = c.entry_angle_from(wps[-1])
+        end = _first(c.state(theta))
+        last_points = [end.p_enu_m]
+    else:
+        last_points = []
+    points = np.vstack([*first_points, wps, *last_points])
+    if spec.start_visit is None:  # the mission starts on this leg, level, at cruise
+        d = points[1] - points[0]
+        start = BoundaryState(points[0], V * d / np.linalg.norm(d), np.zeros(3), np.zeros(3))
+    if spec.end_visit is None:
+        end = terminal_state(points[-1], points[-1] - points[-2], s.kappa_max, V)
+    return refine_leg(solver, points, start, end, refine_iterations, label=_label(spec))
+
+
+def _label(spec: _LegSpec) -> str:
+    return f"leg through items {spec.items[0]}..{spec.items[-1]}"
+
+
+def _first(state: BoundaryState) -> BoundaryState:
+    return BoundaryState(
+        state.p_enu_m[0], state.v_enu_m_s[0], state.a_enu_m_s2[0], state.j_enu_m_s3[0]
+    )
+
+
+def refine_leg(
+    solver: LegSolver,
+    points: np.ndarray,
+    start: BoundaryState,
+    end: BoundaryState,
+    iterations: int,
+    label: str = "leg",
+) -> tuple[LegPiece, tuple[LegDiagnostics, ...]]:
+    """Plan a leg from scratch, then re-linearise and re-time it at a fixed start.
+
+    Iteration 0 is the minimum-jerk leg without curvature rows and chord-length times;
+    each next one times segments by the last solution's arc lengths over cruise speed
+    and linearises the curvature rows around it, until the bound holds and the timing
+    settles, or ``iterations`` passes are done.
+    """
+    T = chord_durations(points, solver.speed_m_s)
+    result = solver.solve(points, start, end, T, None)
+    if not result.ok:
+        raise PlanningError(f"{label}: the QP could not be solved ({result.diagnostics.status})")
+    history = [result.diagnostics]
+    best = result
+    for _ in range(max(iterations, 0)):
+        prev = best.piece
+        T_new = np.maximum(prev.segment_lengths_m / solver.speed_m_s, 0.4)
+        result = solver.solve(points, start, end, T_new, prev.poly.ctrl)
+        history.append(result.diagnostics)
+        if not result.ok:
+            break
+        settled = np.max(np.abs(T_new - prev.poly.durations_s) / T_new) < 0.01
+        best = result
+        if result.diagnostics.worst_violation <= 0.005 * solver.kappa_max and settled:
+            break
+    return best.piece, tuple(history)
+
+
+def bank_angle_deg(kappa: np.ndarray, speed_m_s: float) -> np.ndarray:
+    """Bank of a coordinated level turn at this curvature: atan(V^2 kappa / g)."""
+    return np.degrees(np.arctan(speed_m_s**2 * np.abs(kappa) / GRAVITY_M_S2))

@@ -1,0 +1,193 @@
+"""The mission reference: loiters and legs on one time line (paper Sec. V, DESIGN 4).
+
+:class:`MissionReference` schedules pieces back to back and answers the flat output
+(position, velocity, acceleration, jerk) at any time, so the controller never sees a
+junction. A looping mission repeats its cycle of pieces for ever; replanning splices a
+new leg in at a switch time and shifts what follows. References are values: splicing
+returns a new reference, so a control thread can keep reading the old one while a
+planner thread builds the next.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .pieces import LegPiece, LoiterPiece, Piece, horizontal_curvature
+from .sample import ReferenceSample
+
+
+@dataclass(frozen=True)
+class PieceInfo:
+    """What a scheduled piece is in mission terms.
+
+    ``leg`` indexes the plan's legs (its report); ``items`` are the mission items the
+    piece belongs to (a loiter's item, a leg's waypoints); ``lap`` counts loop laps.
+    ``hold`` marks an unlimited loiter (the operator moves on, not the clock).
+    """
+
+    kind: str
+    leg: int
+    items: tuple[int, ...]
+    lap: int = 0
+    hold: bool = False
+
+
+@dataclass(frozen=True)
+class Scheduled:
+    """A piece on the time line: flown from ``t0_s`` for ``duration_s`` (may be inf)."""
+
+    t0_s: float
+    duration_s: float
+    piece: Piece
+    info: PieceInfo
+
+    @property
+    def t1_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+
+class MissionReference:
+    """Pieces on a time line, with an optional cycle repeated after the last one."""
+
+    def __init__(
+        self,
+        entries: tuple[Scheduled, ...],
+        cycle: tuple[tuple[Piece, PieceInfo], ...],
+        speed_m_s: float,
+    ) -> None:
+        if not entries:
+            raise ValueError("a reference needs at least one piece")
+        self.entries = tuple(entries)
+        self.cycle = tuple(cycle)
+        self._speed = float(speed_m_s)
+        self._t0 = [e.t0_s for e in self.entries]
+        self._cycle_durations = [p.duration_s for p, _ in self.cycle]
+        self._cycle_s = float(sum(self._cycle_durations))
+        self._cycle_starts = [0.0]
+        for d in self._cycle_durations[:-1]:
+            self._cycle_starts.append(self._cycle_starts[-1] + d)
+
+    @property
+    def speed_m_s(self) -> float:
+        return self._speed
+
+    @property
+    def concrete_end_s(self) -> float:
+        return self.entries[-1].t1_s
+
+    @property
+    def cycle_s(self) -> float:
+        return self._cycle_s
+
+    # ------------------------------------------------------------------ lookup
+    def entry_at(self, t_s: float) -> Scheduled:
+        """The scheduled piece flown at ``t_s`` (cycle copies are made up on the fly)."""
+        t = max(float(t_s), 0.0)
+        last = self.entries[-1]
+        if t < last.t1_s or not self.cycle:
+            i = max(bisect.bisect_right(self._t0, t) - 1, 0)
+            return self.entries[i]
+        laps, k, t_start = self._cycle_position(t)
+        piece, info = self.cycle[k]
+        return Scheduled(t_start, piece.duration_s, piece, replace(info, lap=info.lap + laps))
+
+    def _cycle_position(self, t: float) -> tuple[int, int, float]:
+        end = self.concrete_end_s
+        laps = int((t - end) // self._cycle_s)
+        r = t - end - laps * self._cycle_s
+        k = min(bisect.bisect_right(self._cycle_starts, r) - 1, len(self.cycle) - 1)
+        return laps + 1, k, end + laps * self._cycle_s + self._cycle_starts[k]
+
+    def sample(self, t_s: float | np.ndarray) -> ReferenceSample:
+        """Flat output at ``t_s``: arrays (3,) for a scalar time, (N, 3) for N times."""
+        if np.ndim(t_s) == 0:
+            e = self.entry_at(float(t_s))
+            tau = max(float(t_s), 0.0) - e.t0_s
+            if isinstance(e.piece, LegPiece):
+                p, v, a, j = e.piece.evaluate_one(tau)
+            else:
+                p, v, a, j = (x[0] for x in e.piece.evaluate(np.array([tau])))
+            return ReferenceSample(float(t_s), p, v, a, j)
+        t = np.asarray(t_s, dtype=float)
+        out = np.empty((4, t.size, 3))
+        groups: dict[tuple[int, float], list[int]] = {}
+        entries: dict[tuple[int, float], Scheduled] = {}
+        for i, ti in enumerate(t.tolist()):
+            e = self.entry_at(ti)
+            key = (id(e.piece), e.t0_s)
+            groups.setdefault(key, []).append(i)
+            entries[key] = e
+        for key, idx in groups.items():
+            e = entries[key]
+            tau = np.maximum(t[idx], 0.0) - e.t0_s
+            p, v, a, j = e.piece.evaluate(tau)
+            out[0, idx], out[1, idx], out[2, idx], out[3, idx] = p, v, a, j
+        return ReferenceSample(t, out[0], out[1], out[2], out[3])
+
+    def curvature(self, t_s: np.ndarray) -> np.ndarray:
+        s = self.sample(np.asarray(t_s, dtype=float))
+        return horizontal_curvature(s.v_enu_m_s, s.a_enu_m_s2)
+
+    # ------------------------------------------------------------------ editing
+    def extended(self, until_s: float) -> MissionReference:
+        """The same reference with cycle copies made concrete up to ``until_s``."""
+        if not self.cycle or self.concrete_end_s > until_s:
+            return self
+        entries = list(self.entries)
+        lap = max(e.info.lap for e in entries)
+        t = self.concrete_end_s
+        while t <= until_s:
+            lap += 1
+            for piece, info in self.cycle:
+                entries.append(
+                    Scheduled(t, piece.duration_s, piece, replace(info, lap=info.lap + lap))
+                )
+                t += piece.duration_s
+        return MissionReference(tuple(entries), self.cycle, self._speed)
+
+    def spliced(self, t_switch_s: float, piece: Piece) -> MissionReference:
+        """Fly ``piece`` from ``t_switch_s`` instead of the rest of the current piece.
+
+        The new piece ends where the old one did (same end state), so only the timing
+        of what follows changes: it shifts by the difference in duration.
+        """
+        ref = self.extended(t_switch_s + 1.0)
+        i = max(bisect.bisect_right(ref._t0, t_switch_s) - 1, 0)
+        old = ref.entries[i]
+        head = Scheduled(old.t0_s, t_switch_s - old.t0_s, old.piece, old.info)
+        new = Scheduled(t_switch_s, piece.duration_s, piece, old.info)
+        shift = new.t1_s - old.t1_s
+        tail = tuple(
+            Scheduled(e.t0_s + shift, e.duration_s, e.piece, e.info) for e in ref.entries[i + 1 :]
+        )
+        entries = (
+            (*ref.entries[:i], head, new, *tail)
+            if head.duration_s > 1e-9
+            else (
+                *ref.entries[:i],
+                new,
+                *tail,
+            )
+        )
+        return MissionReference(entries, ref.cycle, self._speed)
+
+    def replaced_from(self, t_switch_s: float, piece: Piece, info: PieceInfo) -> MissionReference:
+        """Drop everything from ``t_switch_s`` and fly ``piece`` instead (a safe loiter)."""
+        ref = self.extended(t_switch_s + 1.0)
+        i = max(bisect.bisect_right(ref._t0, t_switch_s) - 1, 0)
+        old = ref.entries[i]
+        head = Scheduled(old.t0_s, t_switch_s - old.t0_s, old.piece, old.info)
+        new = Scheduled(t_switch_s, piece.duration_s, piece, info)
+        entries = (
+            (*ref.entries[:i], head, new) if head.duration_s > 1e-9 else (*ref.entries[:i], new)
+        )
+        return MissionReference(entries, (), self._speed)
+
+
+def loiter_forever(piece: LoiterPiece) -> LoiterPiece:
+    """The same circle flown without end (a mission's last loiter, a fallback)."""
+    return LoiterPiece(piece.circle, piece.theta0_rad, math.inf)

@@ -1,0 +1,238 @@
+"""Continuous replanning (paper Sec. IV-B and V): re-linearise the curvature rows.
+
+At time ``t`` the replanner plans the rest of the current leg again, starting from the
+current reference's state at ``t + t_opt`` (the expected solve time), so the switch is
+continuous; the curvature rows are linearised around the last solution, so violations
+shrink from one replan to the next. It never raises and never returns NaN: on a failed
+solve it retries without curvature rows, else keeps the last plan, else (if even that is
+unusable) loiters around the current reference point.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import bernstein
+from .leg_qp import BoundaryState
+from .legs import MIN_SEGMENT_S, LegResult, LegSolver
+from .pieces import Circle, LegPiece, LoiterPiece, horizontal_curvature
+from .reference import MissionReference, PieceInfo
+
+#: The first segment of a replanned leg is at least this long; closer to a waypoint the
+#: new plan starts at the waypoint itself.
+MIN_FIRST_SEGMENT_S = 1.0
+
+
+@dataclass(frozen=True)
+class ReplanDiagnostics:
+    """One replan: when, what the solver said, and what was done."""
+
+    t_s: float
+    t_switch_s: float
+    leg: int
+    solve_ms: float
+    core_ms: float
+    osqp_ms: float
+    iterations: int
+    status: str
+    max_abs_kappa: float
+    worst_violation: float
+    action: str  # "replanned" | "skipped" | "kept" | "loiter"
+    fallback: str = "none"  # "none" | "no-curvature"
+    reason: str = ""
+    remaining_waypoints: int = 0
+
+
+@dataclass(frozen=True)
+class ReplanResult:
+    reference: MissionReference
+    diagnostics: ReplanDiagnostics
+    piece: LegPiece | None = None
+
+
+class Replanner:
+    """Replans the leg being flown; one per flight (it owns the OSQP problems)."""
+
+    def __init__(self, solver: LegSolver, t_opt_s: float = 0.005) -> None:
+        self.solver = solver
+        self.t_opt_s = float(t_opt_s)
+
+    def replan(self, reference: MissionReference, t_s: float) -> ReplanResult:
+        """The next plan from the reference's state at ``t_s + t_opt``; never raises."""
+        t_wall = time.perf_counter()
+        t_switch = float(t_s) + self.t_opt_s
+        try:
+            return self._replan(reference, float(t_s), t_switch, t_wall)
+        except Exception as exc:  # a planner bug must not take the flight down
+            return self._keep_or_loiter(reference, float(t_s), t_switch, t_wall, f"error: {exc!r}")
+
+    # ------------------------------------------------------------------ internals
+    def _replan(
+        self, reference: MissionReference, t_s: float, t_switch: float, t_wall: float
+    ) -> ReplanResult:
+        ref = reference.extended(t_switch + 1.0)
+        entry = ref.entry_at(t_switch)
+        if entry.info.kind != "bernstein" or not isinstance(entry.piece, LegPiece):
+            return self._skip(ref, t_s, t_switch, entry.info, t_wall, "on a loiter")
+        leg: LegPiece = entry.piece
+        J = leg.junction_tau_s
+        tau = t_switch - entry.t0_s
+        k = int(np.searchsorted(J, tau + 1e-9, side="right"))  # next point ahead
+        if k < len(J) and J[k] - tau < MIN_FIRST_SEGMENT_S:
+            # Too close to the next point for a well-posed first segment: start there.
+            tau = float(J[k])
+            t_switch = entry.t0_s + tau
+            k += 1
+        if k >= len(J):
+            return self._skip(ref, t_s, t_switch, entry.info, t_wall, "at the end of the leg")
+        start = ref.sample(t_switch)
+        state = (start.p_enu_m, start.v_enu_m_s, start.a_enu_m_s2, start.j_enu_m_s3)
+        if not all(np.all(np.isfinite(x)) for x in state):
+            return self._keep_or_loiter(ref, t_s, t_switch, t_wall, "non-finite reference")
+        start_state = BoundaryState(*state)
+        points = np.vstack([start.p_enu_m[None, :], leg.points_enu_m[k:]])
+        durations = np.concatenate([[J[k] - tau], np.diff(J[k:])])
+        durations = np.maximum(durations, MIN_SEGMENT_S)
+        lin = self._linearisation_ctrl(leg, tau, k)
+        result: LegResult = self.solver.solve(
+            points, start_state, leg.end, durations, lin, dense_check=False
+        )
+        d = result.diagnostics
+        if not result.ok:
+            return self._keep_or_loiter(ref, t_s, t_switch, t_wall, f"solve failed: {d.status}")
+        new_ref = ref.spliced(t_switch, result.piece)
+        return ReplanResult(
+            reference=new_ref,
+            diagnostics=ReplanDiagnostics(
+                t_s=t_s,
+                t_switch_s=t_switch,
+                leg=entry.info.leg,
+                solve_ms=(time.perf_counter() - t_wall) * 1e3,
+                core_ms=d.core_ms,
+                osqp_ms=d.osqp_ms,
+                iterations=d.iterations,
+                status=d.status,
+                max_abs_kappa=d.max_abs_kappa,
+                worst_violation=d.worst_violation,
+                action="replanned",
+                fallback=d.fallback,
+                remaining_waypoints=len(points) - 2,
+            ),
+            piece=result.piece,
+        )
+
+    @staticmethod
+    def _linearisation_ctrl(leg: LegPiece, tau: float, k: int) -> np.ndarray:
+        """The last solution from ``tau`` on, as control points of the new segments."""
+        ctrl = leg.poly.ctrl
+        seg, u = leg.locate_one(leg.speed_m_s * tau)
+        seg = min(seg, k - 1)
+        if seg < k - 1:  # tau sits exactly on a junction
+            u = 1.0
+        first = (
+            bernstein.split(ctrl[k - 1], u)[1]
+            if u < 1.0
+            else np.repeat(ctrl[k - 1][-1:], ctrl.shape[1], 0)
+        )
+        return np.concatenate([first[None], ctrl[k:]], axis=0)
+
+    def _skip(self, ref, t_s, t_switch, info: PieceInfo, t_wall, reason) -> ReplanResult:
+        return ReplanResult(
+            reference=ref,
+            diagnostics=ReplanDiagnostics(
+                t_s=t_s,
+                t_switch_s=t_switch,
+                leg=info.leg,
+                solve_ms=(time.perf_counter() - t_wall) * 1e3,
+                core_ms=0.0,
+                osqp_ms=0.0,
+                iterations=0,
+                status="skipped",
+                max_abs_kappa=0.0,
+                worst_violation=0.0,
+                action="skipped",
+                reason=reason,
+            ),
+        )
+
+    def _keep_or_loiter(self, ref, t_s, t_switch, t_wall, reason: str) -> ReplanResult:
+        """Keep flying the last plan if it is usable, else loiter where the reference is."""
+        action = "kept"
+        out = ref
+        try:
+            s = ref.sample(t_switch)
+            usable = all(
+                np.all(np.isfinite(x)) for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3)
+            )
+        except Exception:
+            usable = False
+        if not usable:
+            action = "loiter"
+            out = safe_loiter(ref, t_switch, self.solver.kappa_max, self.solver.speed_m_s)
+        leg = -1
+        with contextlib.suppress(Exception):
+            leg = ref.entry_at(t_switch).info.leg
+        return ReplanResult(
+            reference=out,
+            diagnostics=ReplanDiagnostics(
+                t_s=t_s,
+                t_switch_s=t_switch,
+                leg=leg,
+                solve_ms=(time.perf_counter() - t_wall) * 1e3,
+                core_ms=0.0,
+                osqp_ms=0.0,
+                iterations=0,
+                status="failed",
+                max_abs_kappa=0.0,
+                worst_violation=0.0,
+                action=action,
+                reason=reason,
+            ),
+        )
+
+
+def loiter_at(
+    p_enu_m: np.ndarray,
+    v_enu_m_s: np.ndarray,
+    a_enu_m_s2: np.ndarray,
+    radius_m: float,
+    speed_m_s: float,
+) -> LoiterPiece:
+    """A circle through ``p`` tangent to ``v``, turning the way the aircraft already turns."""
+    p = np.nan_to_num(np.asarray(p_enu_m, dtype=float).reshape(3))
+    v = np.nan_to_num(np.asarray(v_enu_m_s, dtype=float).reshape(3))
+    a = np.nan_to_num(np.asarray(a_enu_m_s2, dtype=float).reshape(3))
+    speed_xy = float(np.hypot(v[0], v[1]))
+    d = v[:2] / speed_xy if speed_xy > 1e-6 else np.array([1.0, 0.0])
+    ccw = bool(horizontal_curvature(v, a) > 0) if speed_xy > 1e-6 else False
+    normal = np.array([-d[1], d[0]]) if ccw else np.array([d[1], -d[0]])
+    centre = np.array([p[0] + radius_m * normal[0], p[1] + radius_m * normal[1], p[2]])
+    theta = math.atan2(p[1] - centre[1], p[0] - centre[0])
+    return LoiterPiece(Circle(centre, float(radius_m), ccw, float(speed_m_s)), theta, math.inf)
+
+
+def safe_loiter(
+    ref: MissionReference, t_s: float, kappa_max: float, speed_m_s: float
+) -> MissionReference:
+    """The reference with a loiter from ``t_s`` on, around the last usable point."""
+    for dt in (0.0, -0.1, -0.5, -1.0, -5.0):
+        try:
+            s = ref.sample(max(t_s + dt, 0.0))
+            if np.all(np.isfinite(s.p_enu_m)) and np.all(np.isfinite(s.v_enu_m_s)):
+                break
+        except Exception:
+            continue
+    else:
+        s = None
+    if s is None:
+        piece = loiter_at(
+            np.zeros(3), np.array([speed_m_s, 0, 0]), np.zeros(3), 1.0 / kappa_max, speed_m_s
+        )
+    else:
+        piece = loiter_at(s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, 1.0 / kappa_max, speed_m_s)
+    return ref.replaced_from(t_s, piece, PieceInfo("loiter", -1, ()))
