@@ -1,0 +1,75 @@
+"""``gcs sitl``: serve a simulated PX4 fixed-wing over MAVLink (UDP on 127.0.0.1)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+__all__ = ["add_sitl_parser", "run_sitl_command"]
+
+
+def _port(text: str) -> int:
+    port = int(text)
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"port {port} is outside 1..65535")
+    return port
+
+
+def _speed(text: str) -> float:
+    speed = float(text)
+    if not speed > 0.0:
+        raise argparse.ArgumentTypeError("speed must be positive")
+    return speed
+
+
+def _wind(text: str) -> str:
+    from .sitl import parse_wind
+
+    try:
+        parse_wind(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
+def add_sitl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``sitl`` sub-command to a ``gcs`` argument parser."""
+    parser = subparsers.add_parser(
+        "sitl",
+        help="simulated PX4 fixed-wing over MAVLink",
+        description=(
+            "Serve a simulated PX4 fixed-wing on UDP 127.0.0.1:PORT. Connect a ground "
+            "station with udpout:127.0.0.1:PORT (QGroundControl: a UDP link with that "
+            "server, or --gcs-port 14550)."
+        ),
+    )
+    parser.add_argument("--port", type=_port, default=14560, help="UDP port (default 14560)")
+    parser.add_argument(
+        "--speed", type=_speed, default=1.0, help="simulated seconds per second (default 1)"
+    )
+    parser.add_argument(
+        "--wind",
+        type=_wind,
+        default=None,
+        metavar="SPEED@FROM_DEG",
+        help="steady wind, e.g. 5@270 for 5 m/s from the west",
+    )
+    parser.add_argument(
+        "--gcs-port",
+        type=_port,
+        default=None,
+        help="also send to 127.0.0.1:GCS_PORT from the start (as PX4 SITL does to 14550)",
+    )
+    parser.set_defaults(handler=run_sitl_command)
+    return parser
+
+
+def run_sitl_command(args: argparse.Namespace) -> int:
+    """Handler of ``gcs sitl``: runs until Ctrl-C."""
+    from .sitl import run_sitl
+
+    if not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    gcs_address = ("127.0.0.1", args.gcs_port) if args.gcs_port else None
+    run_sitl(port=args.port, speed=args.speed, wind=args.wind, gcs_address=gcs_address)
+    return 0
