@@ -75,7 +75,7 @@ def _parse(text: str, filename_hint: str) -> Mission:
     if isinstance(data, dict) and data.get("fileType") == "Plan":
         return mission_from_plan(data, name)
     if isinstance(data, dict) and data.get("format") == FORMAT_NAME:
-        return mission_from_json(data)
+        return mission_from_json(data, name)
     raise MissionError.single(
         None,
         "file",

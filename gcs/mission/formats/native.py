@@ -80,12 +80,15 @@ def dumps_json(mission: Mission) -> str:
         ) from None
 
 
-def loads_json(text: str) -> Mission:
-    """A validated mission from the project's JSON text."""
-    return validate(mission_from_json(parse_json(text)))
+def loads_json(text: str, name: str | None = None) -> Mission:
+    """A validated mission from the project's JSON text.
+
+    ``name`` is used when the file has no ``name`` (e.g. the file's stem).
+    """
+    return validate(mission_from_json(parse_json(text), name))
 
 
-def mission_from_json(data: object) -> Mission:
+def mission_from_json(data: object, name: str | None = None) -> Mission:
     """A mission (not yet validated) from a parsed JSON value in the project's format."""
     top = Reader(data, what="a gcs-mission file")
     if top.raw("format", None) != FORMAT_NAME:
@@ -100,7 +103,7 @@ def mission_from_json(data: object) -> Mission:
             f"gcs-mission version {version} is not supported (this version reads {FORMAT_VERSION})",
         )
     top.reject_unknown(("format", "version", "name", "home", "settings", "items"))
-    name = top.string("name", "mission")
+    name = top.string("name", name or "mission")
     home = _home(top.raw("home"))
     settings = _settings(top.raw("settings", {}))
     raw_items = top.raw("items")
