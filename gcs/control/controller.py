@@ -1,0 +1,486 @@
+"""Flatness-based trajectory tracking for coordinated flight (paper Sec. III, DESIGN 5).
+
+Each step the controller
+
+1. integrates its own states: the commanded acceleration ``a_c`` (``a_c_dot`` = the
+   commanded jerk of the previous step, a dynamic extension as in Hauser et al.) and, in
+   path mode, the path parameter ``s, s_dot, s_ddot`` (``s'''`` from Eq.
+   time_param_differential_flatness);
+2. samples the reference: ``x_r(t)`` in time mode, ``x_r(s(t))`` in path mode with the
+   chain rule ``v_r = x_s s_dot``, ``a_r = x_ss s_dot^2 + x_s s_ddot``,
+   ``x_r''' = x_sss s_dot^3 + 3 x_ss s_dot s_ddot + x_s s'''``;
+3. forms the jerk feedback ``x_c''' = x_r''' + k2 e'' + k1 e' + k0 e``, ``e = x_r - x``;
+4. turns ``a_c`` into the commanded attitude ``R_c`` and ``a_vx, a_vz`` with the flat map
+   (air-relative: ``r_x`` from ``v - wind``), saturates bank, load factor, thrust and
+   angle of attack, and writes the saturated values back into ``a_c`` (anti-windup);
+5. inverts Eq. differential_flatness with ``R_c`` and ``x_c'''`` for the roll rate
+   ``w_vx`` (the pitch rate ``w_vy`` is the coordinated-flight rate), and the aero model
+   for thrust and angle of attack: ``u_c = [theta_c, phi_c, w_vx, w_vy, a_T]``.
+
+The acceleration in ``e''``: the aircraft's acceleration is not measured, and
+differentiating velocity is noisy and lags. The controller uses the model acceleration of
+its own flat state, ``a_c = g + R_c a_v``, corrected by a slow velocity observer that
+estimates the difference between what was commanded and what the aircraft really does
+(``accel_feedback="observer"``). The correction gives the loop integral action against
+model errors (wrong lift or thrust, the inner loop's lag in a steady turn) without
+feeding velocity noise into the jerk. ``accel_feedback="command"`` drops the correction.
+
+In path mode the axial acceleration is not free: ``a_vx`` holds the airspeed at cruise,
+``a_vx = -g_vx + k_V (V_c - V)`` (so ``V_dot = k_V (V_c - V)``), and ``s'''`` takes over
+the along-track error instead of thrust (the paper's decoupling matrix M). That keeps the
+airspeed near cruise when the aircraft is ahead of or behind its reference point, or
+flies a constant-ground-speed reference in wind.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from gcs.planner.sample import Reference
+from gcs.vehicle.base import AttitudeCommand, VehicleState
+
+from .aero import G_M_S2, AircraftParams, thrust_and_alpha, trim
+from .flatness import euler_f, flat_state_f
+
+Mode = Literal["path", "time"]
+AccelFeedback = Literal["observer", "command"]
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Gains and limits of :class:`FlatnessController`.
+
+    The jerk gains place the error dynamics ``e''' + k2 e'' + k1 e' + k0 e = 0`` at
+    ``(s + lam)^3`` (see :meth:`from_pole`). ``lam = 0.8 rad/s`` keeps the outer loop
+    about 4x slower than the inner attitude loop (time constant 0.3-0.4 s, i.e. 2.5-3
+    rad/s), so the lag of the inner loop costs little phase; faster poles excite the
+    roll loop, slower ones let wind push the aircraft off the path.
+    """
+
+    mode: Mode = "path"
+    k0: float = 0.8**3
+    k1: float = 3 * 0.8**2
+    k2: float = 3 * 0.8
+    accel_feedback: AccelFeedback = "observer"
+    # Velocity observer for the acceleration correction: poles at -observer_rad_s (double).
+    # Slower than the tracking loop so it only takes out steady model errors.
+    observer_rad_s: float = 0.5
+    accel_bias_max_m_s2: float = 3.0
+    # Path mode: airspeed loop V_dot = k_V (V_c - V); None cruises at the reference speed.
+    speed_gain_per_s: float = 0.6
+    cruise_airspeed_m_s: float | None = None
+    # Saturations. Bank and pitch as PX4's defaults allow with a margin (FW_R_LIM 50 deg,
+    # FW_P_LIM 30 deg); load factor 2.5 g (a foam airframe).
+    bank_limit_rad: float = math.radians(45.0)
+    pitch_max_rad: float = math.radians(25.0)
+    pitch_min_rad: float = math.radians(-25.0)
+    load_factor_max: float = 2.5
+    # |a_vz| >= this: the zero-load-factor singularity of the flat map (DESIGN 5).
+    a_vz_min_m_s2: float = 0.2 * G_M_S2
+    roll_rate_limit_rad_s: float = math.radians(90.0)
+    pitch_rate_limit_rad_s: float = math.radians(45.0)
+    jerk_limit_m_s3: float = 30.0
+    # Errors are clipped before the gains, so a huge offset (a new plan far away, a bad
+    # fix) asks for a bounded manoeuvre instead of a saturated one.
+    error_limit_m: float = 40.0
+    error_rate_limit_m_s: float = 10.0
+    error_accel_limit_m_s2: float = 10.0
+    # Path parameter: s_dot within [min, max] x the reference speed.
+    s_dot_min_ratio: float = 0.5
+    s_dot_max_ratio: float = 1.6
+    s_ddot_limit_m_s2: float = 3.0
+    s_dddot_limit_m_s3: float = 10.0
+    # Speeds below this are clamped in the rates' divisions (None: the stall speed).
+    min_airspeed_m_s: float | None = None
+    # Longer gaps between updates are integrated as this (a stalled loop must not jump).
+    dt_max_s: float = 0.1
+    aircraft: AircraftParams = field(default_factory=AircraftParams)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("path", "time"):
+            raise ValueError(f"mode must be 'path' or 'time', not {self.mode!r}")
+        if self.accel_feedback not in ("observer", "command"):
+            raise ValueError(
+                f"accel_feedback must be 'observer' or 'command', not {self.accel_feedback!r}"
+            )
+        # Routh-Hurwitz for s^3 + k2 s^2 + k1 s + k0.
+        if not (self.k0 > 0 and self.k1 > 0 and self.k2 > 0 and self.k2 * self.k1 > self.k0):
+            raise ValueError("s^3 + k2 s^2 + k1 s + k0 is not Hurwitz")
+
+    @classmethod
+    def from_pole(cls, lam_rad_s: float, **kwargs: object) -> ControllerParams:
+        """Gains of ``(s + lam)^3``: ``k2 = 3 lam``, ``k1 = 3 lam^2``, ``k0 = lam^3``."""
+        lam = float(lam_rad_s)
+        return cls(k0=lam**3, k1=3 * lam**2, k2=3 * lam, **kwargs)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class ControllerDiagnostics:
+    """What the last :meth:`FlatnessController.update` saw and decided (for logging).
+
+    Errors are reference minus aircraft, ENU. ``t_ref_s`` is the reference time that was
+    sampled (``s / speed`` in path mode). ``a_vx_m_s2``, ``a_vz_m_s2`` are the commanded
+    (saturated) velocity-frame accelerations.
+    """
+
+    t_s: float
+    mode: Mode
+    t_ref_s: float
+    s_m: float
+    s_dot_m_s: float
+    s_ddot_m_s2: float
+    e_enu_m: np.ndarray
+    e_dot_enu_m_s: np.ndarray
+    e_ddot_enu_m_s2: np.ndarray
+    accel_bias_enu_m_s2: np.ndarray
+    a_vx_m_s2: float
+    a_vz_m_s2: float
+    airspeed_m_s: float
+    alpha_rad: float
+    thrust_n: float
+    bank_rad: float
+    saturated: bool
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else (hi if x > hi else x)
+
+
+def _clip_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
+    n = math.sqrt(x * x + y * y + z * z)
+    if n > limit:
+        k = limit / n
+        return x * k, y * k, z * k
+    return x, y, z
+
+
+def _finite3(v: tuple[float, float, float]) -> bool:
+    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+
+
+class FlatnessController:
+    """Differential-flatness tracking controller (paper Sec. III-B/C).
+
+    ``reset`` once, then ``update`` every control step with the vehicle's latest state;
+    the same reference object (or its replacement after a replan) each time.
+    """
+
+    def __init__(self, params: ControllerParams | None = None) -> None:
+        self.params = params if params is not None else ControllerParams()
+        ac = self.params.aircraft
+        self._v_min = (
+            self.params.min_airspeed_m_s
+            if self.params.min_airspeed_m_s is not None
+            else ac.stall_speed_m_s
+        )
+        self._ready = False
+        self._diag: ControllerDiagnostics | None = None
+        self._t = 0.0
+        self._a_c = (0.0, 0.0, 0.0)
+        self._j_c = (0.0, 0.0, 0.0)
+        self._r_z = (0.0, 0.0, -1.0)
+        self._s = (0.0, 0.0, 0.0)  # s, s_dot, s_ddot
+        self._s3 = 0.0
+        self._v_hat = (0.0, 0.0, 0.0)
+        self._bias = (0.0, 0.0, 0.0)
+        self._last: AttitudeCommand | None = None
+
+    @property
+    def diagnostics(self) -> ControllerDiagnostics | None:
+        return self._diag
+
+    @property
+    def s_m(self) -> float:
+        """Path parameter (arc length along the reference, m); ``speed * t`` in time mode."""
+        return self._s[0]
+
+    def reset(self, t_s: float, state: VehicleState, reference: Reference) -> None:
+        """Start tracking at ``t_s`` from the aircraft's current state.
+
+        ``a_c`` starts at the coordinated-flight acceleration of the current state (its
+        measured bank, constant airspeed); ``s = speed * t_s`` and ``s_dot`` is the ground
+        speed along the reference's tangent, within the ``s_dot`` limits.
+        """
+        par = self.params
+        t_s = float(t_s) if math.isfinite(t_s) else 0.0
+        self._t = t_s
+        vr = self._ref_speed(reference)
+        v = self._vec(state.v_enu_m_s)
+        w = self._vec(state.wind_enu_m_s)
+        va = (v[0] - w[0], v[1] - w[1], v[2] - w[2])
+        roll = float(state.roll_rad) if math.isfinite(state.roll_rad) else 0.0
+        roll = _clip(roll, -par.bank_limit_rad, par.bank_limit_rad)
+        # Coordinated flight at this bank: lift carries weight / cos(bank), airspeed constant.
+        r_x, r_y, r_z, _, _, _ = flat_state_f(
+            va[0], va[1], va[2], 0.0, 0.0, G_M_S2, (0.0, 0.0, -1.0), par.a_vz_min_m_s2, 1.0
+        )
+        cr, sr = math.cos(roll), math.sin(roll)
+        rz = (-sr * r_y[0] + cr * r_z[0], -sr * r_y[1] + cr * r_z[1], -sr * r_y[2] + cr * r_z[2])
+        g_vx = -G_M_S2 * r_x[2]
+        a_vz = -G_M_S2 * math.sqrt(max(1.0 - r_x[2] * r_x[2], 0.0)) / max(cr, 0.2)
+        a_vz = min(a_vz, -par.a_vz_min_m_s2)
+        self._a_c = (
+            -g_vx * r_x[0] + a_vz * rz[0],
+            -g_vx * r_x[1] + a_vz * rz[1],
+            -G_M_S2 - g_vx * r_x[2] + a_vz * rz[2],
+        )
+        self._r_z = rz
+        self._j_c = (0.0, 0.0, 0.0)
+        s = vr * t_s
+        sample = reference.sample(s / vr)
+        xs = self._vec(sample.v_enu_m_s)
+        sd = (v[0] * xs[0] + v[1] * xs[1] + v[2] * xs[2]) / vr
+        if not math.isfinite(sd):
+            sd = vr
+        self._s = (s, _clip(sd, par.s_dot_min_ratio * vr, par.s_dot_max_ratio * vr), 0.0)
+        self._s3 = 0.0
+        self._v_hat = v
+        self._bias = (0.0, 0.0, 0.0)
+        self._ready = True
+        self._diag = None
+
+    @staticmethod
+    def _vec(a: np.ndarray) -> tuple[float, float, float]:
+        """A 3-vector as floats, non-finite entries replaced by 0 (never propagate NaN)."""
+        try:
+            x, y, z = a.tolist()
+        except (AttributeError, ValueError):
+            x, y, z = np.asarray(a, dtype=float).reshape(3).tolist()
+        if math.isfinite(x + y + z):
+            return x, y, z
+        return (
+            x if math.isfinite(x) else 0.0,
+            y if math.isfinite(y) else 0.0,
+            z if math.isfinite(z) else 0.0,
+        )
+
+    def _ref_speed(self, reference: Reference) -> float:
+        vr = float(reference.speed_m_s)
+        if not (math.isfinite(vr) and vr > 1.0):
+            vr = self.params.aircraft.cruise_airspeed_m_s
+        return vr
+
+    def update(self, t_s: float, state: VehicleState, reference: Reference) -> AttitudeCommand:
+        """One control step: ``u_c`` for the vehicle's inner loop (see the module docstring)."""
+        if not self._ready:
+            self.reset(t_s, state, reference)
+        par = self.params
+        ac_par = par.aircraft
+        g = G_M_S2
+        path = par.mode == "path"
+
+        # 1. Integrate the controller's states over the elapsed time (explicit Euler with
+        # the derivatives chosen last step: the commands were held over it).
+        dt = float(t_s) - self._t if math.isfinite(t_s) else 0.0
+        dt = _clip(dt, 0.0, par.dt_max_s)
+        if math.isfinite(t_s):
+            self._t = float(t_s)
+        a0, a1, a2 = self._a_c
+        j0, j1, j2 = self._j_c
+        a_prev = (a0, a1, a2)
+        a0, a1, a2 = a0 + dt * j0, a1 + dt * j1, a2 + dt * j2
+        vr = self._ref_speed(reference)
+        s, sd, sdd = self._s
+        if path:
+            s = s + dt * sd + 0.5 * dt * dt * sdd
+            sd = sd + dt * sdd
+            sdd = _clip(sdd + dt * self._s3, -par.s_ddot_limit_m_s2, par.s_ddot_limit_m_s2)
+            sd_lo, sd_hi = par.s_dot_min_ratio * vr, par.s_dot_max_ratio * vr
+            if sd <= sd_lo:
+                sd, sdd = sd_lo, max(sdd, 0.0)
+            elif sd >= sd_hi:
+                sd, sdd = sd_hi, min(sdd, 0.0)
+        else:
+            s, sd, sdd = vr * self._t, vr, 0.0
+
+        # 2. Measurements (air-relative velocity with the wind estimate).
+        p = self._vec(state.p_enu_m)
+        v = self._vec(state.v_enu_m_s)
+        w = self._vec(state.wind_enu_m_s)
+        va = (v[0] - w[0], v[1] - w[1], v[2] - w[2])
+        v_air = math.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
+
+        # Velocity observer: v_hat' = a_c + b + l1 (v - v_hat), b' = l2 (v - v_hat).
+        b0, b1, b2 = self._bias
+        if par.accel_feedback == "observer":
+            wo = par.observer_rad_s
+            l1, l2 = 2.0 * wo, wo * wo
+            h0 = self._v_hat[0] + dt * (a_prev[0] + b0)
+            h1 = self._v_hat[1] + dt * (a_prev[1] + b1)
+            h2 = self._v_hat[2] + dt * (a_prev[2] + b2)
+            i0, i1, i2 = v[0] - h0, v[1] - h1, v[2] - h2
+            self._v_hat = (h0 + l1 * dt * i0, h1 + l1 * dt * i1, h2 + l1 * dt * i2)
+            b0, b1, b2 = _clip_norm(
+                b0 + l2 * dt * i0, b1 + l2 * dt * i1, b2 + l2 * dt * i2, par.accel_bias_max_m_s2
+            )
+            self._bias = (b0, b1, b2)
+        else:
+            b0 = b1 = b2 = 0.0
+
+        # 3. Reference: x_r(t) or x_r(s(t)) with the chain rule.
+        t_ref = self._t if not path else s / vr
+        smp = reference.sample(t_ref)
+        pr = self._vec(smp.p_enu_m)
+        vrv = self._vec(smp.v_enu_m_s)
+        arv = self._vec(smp.a_enu_m_s2)
+        jrv = self._vec(smp.j_enu_m_s3)
+        if path:
+            iv = 1.0 / vr
+            xs = (vrv[0] * iv, vrv[1] * iv, vrv[2] * iv)
+            xss = (arv[0] * iv * iv, arv[1] * iv * iv, arv[2] * iv * iv)
+            xsss = (jrv[0] * iv**3, jrv[1] * iv**3, jrv[2] * iv**3)
+            sd2, sd3 = sd * sd, sd * sd * sd
+            v_r = (xs[0] * sd, xs[1] * sd, xs[2] * sd)
+            a_r = tuple(xss[i] * sd2 + xs[i] * sdd for i in range(3))
+            j_rest = tuple(xsss[i] * sd3 + 3.0 * xss[i] * sd * sdd for i in range(3))
+        else:
+            xs = (0.0, 0.0, 0.0)
+            v_r, a_r, j_rest = vrv, arv, jrv
+
+        # 4. Jerk feedback x_c''' = x_r''' + k2 e'' + k1 e' + k0 e (errors clipped).
+        e = _clip_norm(pr[0] - p[0], pr[1] - p[1], pr[2] - p[2], par.error_limit_m)
+        ed = _clip_norm(v_r[0] - v[0], v_r[1] - v[1], v_r[2] - v[2], par.error_rate_limit_m_s)
+        edd = _clip_norm(
+            a_r[0] - a0 - b0, a_r[1] - a1 - b1, a_r[2] - a2 - b2, par.error_accel_limit_m_s2
+        )
+        k0, k1, k2 = par.k0, par.k1, par.k2
+        jf = _clip_norm(
+            j_rest[0] + k2 * edd[0] + k1 * ed[0] + k0 * e[0],
+            j_rest[1] + k2 * edd[1] + k1 * ed[1] + k0 * e[1],
+            j_rest[2] + k2 * edd[2] + k1 * ed[2] + k0 * e[2],
+            par.jerk_limit_m_s3,
+        )
+
+        # 5. Commanded flat state from a_c (DESIGN 5 flat map, air-relative r_x).
+        r_x, r_y, r_z, a_vx, a_vz, V = flat_state_f(
+            va[0], va[1], va[2], a0, a1, a2 + g, self._r_z, par.a_vz_min_m_s2, self._v_min
+        )
+        saturated = False
+        if path:
+            v_c = par.cruise_airspeed_m_s if par.cruise_airspeed_m_s is not None else vr
+            a_vx = g * r_x[2] + par.speed_gain_per_s * (v_c - v_air)
+
+        # Bank limit: rotate r_z about r_x to the limit, keeping the lift's vertical part.
+        roll, _, _ = euler_f(r_x, r_y, r_z)
+        if abs(roll) > par.bank_limit_rad:
+            hx, hy = r_x[0], r_x[1]
+            hn = math.sqrt(hx * hx + hy * hy)
+            if hn > 1e-6:
+                # Level frame: r_y0 = down x r_x (normalised), r_z0 = r_x x r_y0.
+                y0 = (hy / hn, -hx / hn, 0.0)
+                z0 = (
+                    r_x[1] * y0[2] - r_x[2] * y0[1],
+                    r_x[2] * y0[0] - r_x[0] * y0[2],
+                    r_x[0] * y0[1] - r_x[1] * y0[0],
+                )
+                mu = math.copysign(par.bank_limit_rad, roll)
+                cm, sm = math.cos(mu), math.sin(mu)
+                r_y = tuple(cm * y0[i] + sm * z0[i] for i in range(3))
+                r_z = tuple(-sm * y0[i] + cm * z0[i] for i in range(3))
+                a_vz = min(a_vz * math.cos(roll) / cm, -par.a_vz_min_m_s2)
+                roll = mu
+                saturated = True
+        a_vz_lo = -par.load_factor_max * g
+        if a_vz < a_vz_lo:
+            a_vz, saturated = a_vz_lo, True
+
+        # Thrust and angle of attack (Sec. II-A), saturated; what they achieve goes back
+        # into a_c so the integrator never winds up against a limit.
+        sol = thrust_and_alpha(ac_par, a_vx, a_vz, v_air, min_airspeed_m_s=self._v_min)
+        saturated = saturated or sol.thrust_saturated or sol.alpha_saturated
+        a_vx, a_vz = sol.a_vx_m_s2, min(sol.a_vz_m_s2, -par.a_vz_min_m_s2)
+        a0 = a_vx * r_x[0] + a_vz * r_z[0]
+        a1 = a_vx * r_x[1] + a_vz * r_z[1]
+        a2 = a_vx * r_x[2] + a_vz * r_z[2] - g
+
+        # 6. Inversion (Eq. differential_flatness / time_param_differential_flatness).
+        g_vx, g_vy, g_vz = -g * r_x[2], -g * r_y[2], -g * r_z[2]
+        w_vy = -(a_vz + g_vz) / V
+        w_vz = g_vy / V
+        if path:
+            # d/dt of the speed law: a_vx_dot = -d(g_vx)/dt - k_V V_dot with
+            # d(g_vx)/dt = g . r_x_dot = w_vz g_vy - w_vy g_vz, V_dot = a_vx + g_vx.
+            a_vx_dot = -(w_vz * g_vy - w_vy * g_vz) - par.speed_gain_per_s * (a_vx + g_vx)
+            bx = r_x[0] * xs[0] + r_x[1] * xs[1] + r_x[2] * xs[2]
+            by = r_y[0] * xs[0] + r_y[1] * xs[1] + r_y[2] * xs[2]
+            cx = r_x[0] * jf[0] + r_x[1] * jf[1] + r_x[2] * jf[2]
+            cy = r_y[0] * jf[0] + r_y[1] * jf[1] + r_y[2] * jf[2]
+            # M = [b | (0, a_vz, 0) | (0, 0, -1)] is lower triangular: forward substitution
+            # (its third row, a_vz_dot, is implied by integrating a_c with the jerk).
+            s3 = (a_vz * w_vy + a_vx_dot - cx) / max(bx, 0.2)
+            s3 = _clip(s3, -par.s_dddot_limit_m_s3, par.s_dddot_limit_m_s3)
+            w_vx = (a_vx * w_vz - cy - by * s3) / a_vz
+            jc = (jf[0] + xs[0] * s3, jf[1] + xs[1] * s3, jf[2] + xs[2] * s3)
+        else:
+            s3 = 0.0
+            jc = jf
+            u2 = r_y[0] * jc[0] + r_y[1] * jc[1] + r_y[2] * jc[2]
+            w_vx = (w_vz * a_vx - u2) / a_vz
+
+        # 7. Commands (velocity frame ~ body frame; pitch adds the angle of attack).
+        _, pitch_v, yaw = euler_f(r_x, r_y, r_z)
+        pitch = _clip(pitch_v + sol.alpha_rad, par.pitch_min_rad, par.pitch_max_rad)
+        w_vx_c = _clip(w_vx, -par.roll_rate_limit_rad_s, par.roll_rate_limit_rad_s)
+        w_vy_c = _clip(w_vy, -par.pitch_rate_limit_rad_s, par.pitch_rate_limit_rad_s)
+
+        state_ok = (
+            _finite3((a0, a1, a2))
+            and _finite3(jc)
+            and math.isfinite(s3)
+            and math.isfinite(roll + pitch + yaw + w_vx_c + w_vy_c + sol.thrust_n)
+        )
+        if not state_ok:
+            # Unreachable with finite inputs; kept so a NaN can never reach the vehicle.
+            return self._fallback(t_s)
+        self._a_c = (a0, a1, a2)
+        self._j_c = jc
+        self._r_z = r_z
+        self._s = (s, sd, sdd)
+        self._s3 = s3
+        cmd = AttitudeCommand(
+            t_s=float(t_s) if math.isfinite(t_s) else self._t,
+            roll_rad=roll,
+            pitch_rad=pitch,
+            roll_rate_rad_s=w_vx_c,
+            pitch_rate_rad_s=w_vy_c,
+            thrust_n=sol.thrust_n,
+            yaw_rad=yaw,
+        )
+        self._last = cmd
+        self._diag = ControllerDiagnostics(
+            t_s=cmd.t_s,
+            mode=par.mode,
+            t_ref_s=t_ref,
+            s_m=s,
+            s_dot_m_s=sd,
+            s_ddot_m_s2=sdd,
+            e_enu_m=np.array(e),
+            e_dot_enu_m_s=np.array(ed),
+            e_ddot_enu_m_s2=np.array(edd),
+            accel_bias_enu_m_s2=np.array((b0, b1, b2)),
+            a_vx_m_s2=a_vx,
+            a_vz_m_s2=a_vz,
+            airspeed_m_s=v_air,
+            alpha_rad=sol.alpha_rad,
+            thrust_n=sol.thrust_n,
+            bank_rad=roll,
+            saturated=saturated,
+        )
+        return cmd
+
+    def _fallback(self, t_s: float) -> AttitudeCommand:
+        """Wings level at trim, used only if a step produced a non-finite value."""
+        ac = self.params.aircraft
+        tr = trim(ac, ac.cruise_airspeed_m_s)
+        return AttitudeCommand(
+            t_s=float(t_s) if math.isfinite(t_s) else self._t,
+            roll_rad=0.0,
+            pitch_rad=tr.alpha_rad,
+            roll_rate_rad_s=0.0,
+            pitch_rate_rad_s=0.0,
+            thrust_n=tr.thrust_n,
+        )
