@@ -509,7 +509,11 @@ BAD_PLANS: dict[str, tuple[str, int | None, str]] = {
         None,
         "'mission.cruiseSpeed' must be a number, not a string",
     ),
-    "item not an object": (plan_text(LOITER, 5), 1, "item 1 must be an object, not a number"),
+    "item not an object": (
+        plan_text(LOITER, 5),
+        1,
+        "item 1: the item must be an object, not a number",
+    ),
     "item without type": (plan_text({"command": 16}), 0, "missing key 'type'"),
     "item without command": (plan_text({"type": "SimpleItem"}), 0, "missing key 'command'"),
     "command a string": (
@@ -826,26 +830,26 @@ BAD_JSON: dict[str, tuple[str, int | None, str]] = {
     "home missing a key": (
         ours(home={"latitude_deg": 40.5, "longitude_deg": -74.0}),
         None,
-        "missing key 'home.altitude_amsl_m'",
+        "home: missing key 'altitude_amsl_m'",
     ),
     "home latitude a string": (
         ours(home={"latitude_deg": "N", "longitude_deg": -74.0, "altitude_amsl_m": 3}),
         None,
-        "'home.latitude_deg' must be a number, not a string",
+        "home: 'latitude_deg' must be a number, not a string",
     ),
-    "settings typo": (ours(settings={"kappa": 0.02}), None, "unknown key 'settings.kappa'"),
+    "settings typo": (ours(settings={"kappa": 0.02}), None, "settings: unknown key 'kappa'"),
     "degree not whole": (
         ours(settings={"degree": 9.5}),
         None,
-        "'settings.degree' must be a whole number",
+        "settings: 'degree' must be a whole number",
     ),
     "loop_to a string": (
         ours(settings={"loop_to": "0"}),
         None,
-        "'settings.loop_to' must be a whole number",
+        "settings: 'loop_to' must be a whole number",
     ),
     "items not a list": (ours(items={}), None, "'items' must be a list"),
-    "item not an object": (ours(items=[1]), 0, "item 0 must be an object, not a number"),
+    "item not an object": (ours(items=[1]), 0, "item 0: the item must be an object, not a number"),
     "unknown kind": (
         ours(items=with_item(0, kind="circle")),
         0,

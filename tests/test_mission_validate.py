@@ -510,3 +510,19 @@ def test_mission_error_is_a_value_error_and_pickles() -> None:
     assert str(again) == str(err)
     with pytest.raises(ValueError, match="at least one problem"):
         MissionError([])
+
+
+@pytest.mark.parametrize(
+    ("problem", "expected"),
+    [
+        (Problem(3, "radius_m", "too small", "loiter"), "item 3 (loiter): too small"),
+        (Problem(0, "command", "not supported"), "item 0: not supported"),
+        (Problem(None, "settings.degree", "degree 3 is low"), "settings: degree 3 is low"),
+        (Problem(None, "home.latitude_deg", "latitude_deg is nan"), "home: latitude_deg is nan"),
+        (Problem(None, "items", "the mission has no items"), "the mission has no items"),
+        (Problem(None, "file", "not valid JSON"), "not valid JSON"),
+    ],
+)
+def test_problem_text_says_where(problem: Problem, expected: str) -> None:
+    assert str(problem) == expected
+    assert str(MissionError([problem], source="m.plan")) == f"m.plan: {expected}"

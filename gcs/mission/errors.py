@@ -30,10 +30,9 @@ class Problem:
             where = "settings"
         elif self.field.startswith("home."):
             where = "home"
-        elif self.field == "file":
-            return self.reason
         else:
-            where = "mission"
+            # The mission as a whole or the file: the reason says what it is about.
+            return self.reason
         return f"{where}: {self.reason}"
 
 

@@ -60,6 +60,7 @@ class Reader:
         where: str = "",
         what: str = "an item",
         kind: str | None = None,
+        quote_where: bool = True,
     ) -> None:
         if not isinstance(obj, dict):
             raise MissionError(
@@ -75,6 +76,8 @@ class Reader:
         self.obj: Mapping[str, Any] = obj
         self.item = item
         self.where = where
+        # Messages about settings and home already start "settings:" or "home:".
+        self.shown = where if quote_where else ""
         self.kind = kind
 
     def _fail(self, key: str, reason: str) -> MissionError:
@@ -84,17 +87,17 @@ class Reader:
         if key in self.obj:
             return self.obj[key]
         if default is _MISSING:
-            raise self._fail(key, f"missing key '{self.where}{key}'")
+            raise self._fail(key, f"missing key '{self.shown}{key}'")
         return default
 
     def number(self, key: str, default: object = _MISSING) -> float:
         value = self.raw(key, default)
         if not is_number(value):
-            raise self._fail(key, f"'{self.where}{key}' must be a number, not {type_name(value)}")
+            raise self._fail(key, f"'{self.shown}{key}' must be a number, not {type_name(value)}")
         try:
             return float(value)
         except OverflowError:
-            raise self._fail(key, f"'{self.where}{key}' is too large") from None
+            raise self._fail(key, f"'{self.shown}{key}' is too large") from None
 
     def integer(self, key: str, default: object = _MISSING) -> int:
         value = self.raw(key, default)
@@ -103,7 +106,7 @@ class Reader:
         if isinstance(value, float) and value.is_integer():
             return int(value)
         shown = type_name(value) if not is_number(value) else repr(value)
-        raise self._fail(key, f"'{self.where}{key}' must be a whole number, not {shown}")
+        raise self._fail(key, f"'{self.shown}{key}' must be a whole number, not {shown}")
 
     def optional_integer(self, key: str) -> int | None:
         if self.raw(key, None) is None:
@@ -114,21 +117,21 @@ class Reader:
         value = self.raw(key, default)
         if not isinstance(value, bool):
             raise self._fail(
-                key, f"'{self.where}{key}' must be true or false, not {type_name(value)}"
+                key, f"'{self.shown}{key}' must be true or false, not {type_name(value)}"
             )
         return value
 
     def string(self, key: str, default: object = _MISSING) -> str:
         value = self.raw(key, default)
         if not isinstance(value, str):
-            raise self._fail(key, f"'{self.where}{key}' must be a string, not {type_name(value)}")
+            raise self._fail(key, f"'{self.shown}{key}' must be a string, not {type_name(value)}")
         return value
 
     def choice(self, key: str, choices: tuple[str, ...], default: object = _MISSING) -> str:
         value = self.string(key, default)
         if value not in choices:
             raise self._fail(
-                key, f"'{self.where}{key}' is '{value}', not one of " + ", ".join(choices)
+                key, f"'{self.shown}{key}' is '{value}', not one of " + ", ".join(choices)
             )
         return value
 
@@ -140,5 +143,5 @@ class Reader:
                 unknown[0],
                 "unknown key"
                 + ("s " if len(unknown) > 1 else " ")
-                + ", ".join(f"'{self.where}{key}'" for key in unknown),
+                + ", ".join(f"'{self.shown}{key}'" for key in unknown),
             )

@@ -122,7 +122,7 @@ def mission_from_json(data: object, name: str | None = None) -> Mission:
 
 
 def _home(raw: object) -> Home:
-    home = Reader(raw, where="home.", what="'home'")
+    home = Reader(raw, where="home.", what="'home'", quote_where=False)
     home.reject_unknown(tuple(field.name for field in dataclasses.fields(Home)))
     return Home(
         latitude_deg=home.number("latitude_deg"),
@@ -132,7 +132,7 @@ def _home(raw: object) -> Home:
 
 
 def _settings(raw: object) -> MissionSettings:
-    settings = Reader(raw, where="settings.", what="'settings'")
+    settings = Reader(raw, where="settings.", what="'settings'", quote_where=False)
     settings.reject_unknown(tuple(field.name for field in dataclasses.fields(MissionSettings)))
     defaults = MissionSettings()
     return MissionSettings(
@@ -147,7 +147,7 @@ def _settings(raw: object) -> MissionSettings:
 
 
 def _item(index: int, raw: object) -> Item:
-    reader = Reader(raw, item=index, what=f"item {index}")
+    reader = Reader(raw, item=index, what="the item")
     kind = reader.choice("kind", (Waypoint.kind, Loiter.kind))
     reader.kind = kind
     cls: type[Waypoint] | type[Loiter] = Waypoint if kind == Waypoint.kind else Loiter

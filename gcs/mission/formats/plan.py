@@ -256,7 +256,7 @@ def _items(raw_items: list[Any]) -> tuple[list[Item], tuple[int, int] | None]:
     count = len(raw_items)
     for index, raw in enumerate(raw_items):
         try:
-            reader = Reader(raw, item=index, what=f"item {index}")
+            reader = Reader(raw, item=index, what="the item")
             item_type = reader.raw("type")
             if item_type == "ComplexItem":
                 complex_type = reader.raw("complexItemType", "complex item")
