@@ -401,7 +401,7 @@ def _check_loiter(
 
 def _loop_index(mission: Mission) -> int | None:
     """``loop_to`` when it is a usable index, else None (reported by _check_loop)."""
-    loop_to = mission.settings.loop_to
+    loop_to = getattr(mission.settings, "loop_to", None)
     if _is_int(loop_to) and 0 <= loop_to < len(mission.items):  # type: ignore[operator]
         return int(loop_to)  # type: ignore[arg-type]
     return None
