@@ -1,0 +1,205 @@
+"""Mission protocol over real UDP on loopback, against the simulator, with and without loss."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from gcs.mavlink import GcsLink, MissionTimeouts, MissionTransferError
+from gcs.mavlink.relay import UdpRelay
+from gcs.mavlink.sitl import PX4_DEFAULT_HOME, MavlinkSitl
+from gcs.mission import (
+    Loiter,
+    LoiterExit,
+    MavMissionItem,
+    Mission,
+    MissionError,
+    Waypoint,
+    to_mav_items,
+)
+from gcs.vehicle.mavlink_vehicle import MavlinkVehicle
+from gcs.vehicle.pointmass import PointMassVehicle
+
+pytestmark = pytest.mark.timeout(120)
+
+HOME = PX4_DEFAULT_HOME
+NAV_WAYPOINT = 16
+NAV_LOITER_TURNS = 18
+NAV_VTOL_TAKEOFF = 84
+DO_JUMP = 177
+FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+FRAME_MISSION = 2
+
+
+def raw_items(count: int) -> list[MavMissionItem]:
+    """Waypoints on a spiral, a loiter every fifth item, a final DO_JUMP: every field used."""
+    items = []
+    for seq in range(count - 1):
+        loiter = seq % 5 == 4
+        items.append(
+            MavMissionItem(
+                seq=seq,
+                frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+                command=NAV_LOITER_TURNS if loiter else NAV_WAYPOINT,
+                current=int(seq == 0),
+                autocontinue=1,
+                param1=2.0 if loiter else 0.0,
+                param2=0.0,
+                param3=-60.0 if loiter else 0.0,  # counter-clockwise
+                param4=float("nan") if not loiter else 0.0,
+                x_lat_e7=473977420 + 1234 * seq,
+                y_lon_e7=85455940 - 987 * seq * (-1) ** seq,
+                z_alt_m=50.0 + 2.5 * seq,
+            )
+        )
+    items.append(
+        MavMissionItem(count - 1, FRAME_MISSION, DO_JUMP, 0, 1, 0.0, -1.0, 0.0, 0.0, 0, 0, 0.0)
+    )
+    return items
+
+
+def same_items(a: list[MavMissionItem], b: list[MavMissionItem]) -> bool:
+    # NaN (an unset parameter) survives the trip but never compares equal: compare reprs.
+    return [repr(x) for x in a] == [repr(x) for x in b]
+
+
+@pytest.fixture
+def sitl() -> Iterator[MavlinkSitl]:
+    with MavlinkSitl(PointMassVehicle(), port=0) as sim:
+        yield sim
+
+
+def open_link(connection: str, timeouts: MissionTimeouts | None = None) -> GcsLink:
+    link = GcsLink(connection, mission_timeouts=timeouts).open()
+    link.wait_for_vehicle(5.0)
+    return link
+
+
+def test_upload_then_download_keeps_every_item(sitl: MavlinkSitl) -> None:
+    items = raw_items(25)
+    with open_link(sitl.connection_string) as link:
+        link.mission.upload(items)
+        assert same_items(sitl.mission.items, items)
+        assert same_items(link.mission.download(), items)
+        assert link.mission.last_resends == 0
+        link.mission.upload([])
+        assert sitl.mission.items == []
+        assert link.mission.download() == []
+        link.mission.upload(items[:3])
+        link.mission.clear()
+        assert sitl.mission.items == []
+
+
+def test_upload_refuses_badly_numbered_items(sitl: MavlinkSitl) -> None:
+    items = raw_items(3)
+    with open_link(sitl.connection_string) as link, pytest.raises(ValueError, match="seq"):
+        link.mission.upload([items[1], items[0]])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_transfers_through_a_relay_dropping_20_percent(sitl: MavlinkSitl, seed: int) -> None:
+    """Retries carry the transfer through 20% loss; if they run out, the error says so."""
+    items = raw_items(12)
+    with (
+        UdpRelay(sitl.port, drop_fraction=0.2, seed=seed) as relay,
+        open_link(relay.connection_string) as link,
+    ):
+        # Worst case by the protocol: every step uses all its retries, 1.5 s each.
+        bound_s = (len(items) + 1) * 6 * 1.5
+        outcomes = []
+        for transfer in ("upload", "download"):
+            start = time.monotonic()
+            try:
+                if transfer == "upload":
+                    link.mission.upload(items)
+                    assert same_items(sitl.mission.items, items)
+                else:
+                    assert same_items(link.mission.download(), items)
+                outcomes.append("ok")
+            except MissionTransferError as err:
+                message = str(err)
+                assert "retries" in message or "refused" in message, message
+                outcomes.append(message)
+            assert time.monotonic() - start < bound_s
+        counters = relay.counters()
+        dropped = counters.up_dropped + counters.down_dropped
+        total = dropped + counters.up_forwarded + counters.down_forwarded
+        assert 0.15 < dropped / total < 0.25
+        # With 5 retries per step a 12-item transfer fails well under 5% of the time.
+        assert outcomes.count("ok") >= 1, outcomes
+
+
+def test_a_silent_vehicle_gives_a_clear_error_in_bounded_time(sitl: MavlinkSitl) -> None:
+    timeouts = MissionTimeouts(reply_s=0.2, item_s=0.05, retries=2)
+    with UdpRelay(sitl.port) as relay, open_link(relay.connection_string, timeouts) as link:
+        relay.block()
+        for transfer in (lambda: link.mission.upload(raw_items(4)), link.mission.download):
+            start = time.monotonic()
+            with pytest.raises(MissionTransferError, match=r"no reply from the vehicle.*2 retries"):
+                transfer()
+            assert time.monotonic() - start < 3 * 0.2 + 0.5
+
+
+def test_vehicle_side_gives_up_and_keeps_its_old_mission(sitl: MavlinkSitl) -> None:
+    """The GCS vanishes mid-upload: the vehicle cancels after its retries, mission kept."""
+    old = raw_items(3)
+    sitl.set_mission(old)
+    with UdpRelay(sitl.port) as relay, open_link(relay.connection_string) as link:
+        # Items never reach the vehicle: it re-requests, then cancels; the GCS hears that.
+        relay.block(message_ids=[73])  # MISSION_ITEM_INT
+        with pytest.raises(MissionTransferError, match=r"OPERATION_CANCELLED|retries"):
+            link.mission.upload(raw_items(6))
+    assert same_items(sitl.mission.items, old)
+
+
+def paper_like_mission() -> Mission:
+    return Mission(
+        name="racetrack",
+        home=HOME,
+        items=(
+            Loiter(47.3990, 8.5440, 50.0, 45.0, clockwise=True, exit=LoiterExit.TURNS, turns=1),
+            Waypoint(47.4000, 8.5470, 50.0),
+            Waypoint(47.4005, 8.5500, 55.0),
+            Loiter(47.3995, 8.5520, 60.0, 45.0, clockwise=False, exit=LoiterExit.TURNS, turns=2),
+            Waypoint(47.3980, 8.5490, 55.0),
+        ),
+    ).with_settings(loop_to=0)
+
+
+def test_vehicle_push_and_pull_round_trip(sitl: MavlinkSitl) -> None:
+    mission = paper_like_mission()
+    vehicle = MavlinkVehicle(sitl.connection_string)
+    vehicle.connect()
+    try:
+        vehicle.push_mission(mission)
+        assert same_items(sitl.mission.items, to_mav_items(mission))
+        pulled = vehicle.pull_mission(name="racetrack")
+        assert pulled.items == mission.items
+        assert pulled.settings.loop_to == 0
+        assert pulled.home == HOME  # the vehicle's HOME_POSITION
+    finally:
+        vehicle.close()
+
+
+def test_vtol_takeoff_in_the_vehicle_mission_is_named(sitl: MavlinkSitl) -> None:
+    items = to_mav_items(paper_like_mission().with_settings(loop_to=None))
+    vtol = MavMissionItem(
+        1, FRAME_GLOBAL_RELATIVE_ALT_INT, NAV_VTOL_TAKEOFF, 0, 1, 0.0, 0.0, 0.0, 0.0,
+        473990000, 85440000, 30.0,
+    )  # fmt: skip
+    items = [items[0], vtol] + [
+        MavMissionItem(**{**item.__dict__, "seq": item.seq + 1}) for item in items[1:]
+    ]
+    sitl.set_mission(items)
+    vehicle = MavlinkVehicle(sitl.connection_string)
+    vehicle.connect()
+    try:
+        with pytest.raises(MissionError, match=r"item 1: command 84 \(NAV_VTOL_TAKEOFF\)"):
+            vehicle.pull_mission()
+        assert sitl.mode.value == "AUTO.LOITER"  # nothing was flown
+        assert not vehicle.offboard_active
+    finally:
+        vehicle.close()

@@ -1,0 +1,274 @@
+"""Modes, OFFBOARD, link loss and state over real UDP on loopback against the simulator."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from gcs.mavlink import CommandError, GcsLink, Px4Mode
+from gcs.mavlink.endpoint import mavlink
+from gcs.mavlink.relay import UdpRelay
+from gcs.mavlink.sitl import MavlinkSitl, SitlParams
+from gcs.vehicle.base import AttitudeCommand, Vehicle
+from gcs.vehicle.mavlink_vehicle import MavlinkVehicle, OffboardError
+from gcs.vehicle.pointmass import PointMassVehicle
+
+pytestmark = pytest.mark.timeout(120)
+
+WIND_ENU = np.array([3.0, -2.0, 0.0])
+
+
+def wait_until(condition: Callable[[], bool], timeout_s: float, poll_s: float = 0.01) -> float:
+    """Seconds until ``condition()`` held; fails the test after ``timeout_s``."""
+    start = time.monotonic()
+    while not condition():
+        if time.monotonic() - start > timeout_s:
+            pytest.fail(f"condition not met within {timeout_s} s")
+        time.sleep(poll_s)
+    return time.monotonic() - start
+
+
+@pytest.fixture
+def sitl() -> Iterator[MavlinkSitl]:
+    with MavlinkSitl(PointMassVehicle(), port=0, wind_enu_m_s=WIND_ENU) as sim:
+        yield sim
+
+
+class Feeder:
+    """What the flight loop does: a fresh AttitudeCommand every 20 ms, in a thread."""
+
+    def __init__(self, vehicle: MavlinkVehicle, roll_rad: float = 0.2) -> None:
+        self.vehicle = vehicle
+        self.roll_rad = roll_rad
+        self.running = threading.Event()
+        self.running.set()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.02):
+            if self.running.is_set():
+                self.vehicle.send(AttitudeCommand(time.monotonic(), self.roll_rad, 0.03, 0, 0, 2.1))
+
+    def __enter__(self) -> Feeder:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def test_mode_changes_are_acked(sitl: MavlinkSitl) -> None:
+    with GcsLink(sitl.connection_string).open() as link:
+        vehicle = link.wait_for_vehicle(5.0)
+        assert vehicle.is_px4 and vehicle.is_fixed_wing
+        assert (vehicle.system_id, vehicle.component_id) == (1, 1)
+        link.wait_mode(Px4Mode.AUTO_LOITER)
+        link.set_mode(Px4Mode.AUTO_RTL)
+        assert sitl.mode is Px4Mode.AUTO_RTL
+        link.wait_mode("AUTO.RTL", timeout_s=2.0)  # the next HEARTBEAT shows it
+        link.set_mode("hold")
+        assert sitl.mode is Px4Mode.AUTO_LOITER
+        # No setpoint stream: PX4 refuses OFFBOARD and says why.
+        with pytest.raises(CommandError, match="DO_SET_MODE refused: MAV_RESULT_DENIED"):
+            link.set_mode(Px4Mode.OFFBOARD)
+        for mode in (Px4Mode.MANUAL, Px4Mode.STABILIZED, Px4Mode.POSCTL, Px4Mode.AUTO_MISSION):
+            with pytest.raises(CommandError, match="DENIED"):
+                link.set_mode(mode)
+        assert sitl.mode is Px4Mode.AUTO_LOITER
+        link.arm()
+        with pytest.raises(CommandError, match="DENIED"):
+            link.disarm()  # in the air
+        with pytest.raises(CommandError, match="UNSUPPORTED"):
+            link.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, (0.0, 16.0))
+        texts = [t.text for t in link.statustexts()]
+        assert "Switching to Offboard is currently not available" in texts
+        assert "Disarming denied: not landed" in texts
+
+
+def test_commands_to_a_silent_vehicle_time_out(sitl: MavlinkSitl) -> None:
+    with UdpRelay(sitl.port) as relay, GcsLink(relay.connection_string).open() as link:
+        link.wait_for_vehicle(5.0)
+        relay.block()
+        start = time.monotonic()
+        with pytest.raises(CommandError, match="no COMMAND_ACK after 2 retries"):
+            link.command_long(mavlink.MAV_CMD_DO_SET_MODE, (1, 4, 3), timeout_s=0.2, retries=2)
+        assert time.monotonic() - start < 1.0
+
+
+def test_state_is_enu_around_home(sitl: MavlinkSitl) -> None:
+    vehicle = MavlinkVehicle(sitl.connection_string)
+    assert isinstance(vehicle, Vehicle)
+    vehicle.connect()
+    try:
+        assert vehicle.home == sitl.params.home
+        wait_until(lambda: vehicle.link.latest("WIND_COV") is not None, 3.0)
+        time.sleep(1.5)  # rates are measured over the last seconds
+        state, truth = vehicle.state(), sitl.vehicle_state()
+        # 14 m/s and a few tens of ms of telemetry age: within a metre or two.
+        assert np.linalg.norm(state.p_enu_m - truth.p_enu_m) < 2.0
+        assert state.p_enu_m[2] == pytest.approx(100.0, abs=5.0)
+        assert np.linalg.norm(state.v_enu_m_s - truth.v_enu_m_s) < 1.0
+        assert state.roll_rad == pytest.approx(truth.roll_rad, abs=0.05)
+        assert state.pitch_rad == pytest.approx(truth.pitch_rad, abs=0.05)
+        assert math.remainder(state.yaw_rad - truth.yaw_rad, 2 * math.pi) == pytest.approx(
+            0.0, abs=0.1
+        )
+        np.testing.assert_allclose(state.wind_enu_m_s, WIND_ENU, atol=1e-4)
+        assert state.airspeed_m_s == pytest.approx(truth.airspeed_m_s, abs=0.3)
+        assert state.mode == "AUTO.LOITER" and state.armed
+        assert state.battery_fraction is not None and 0.9 < state.battery_fraction <= 1.0
+        assert state.link.connected and state.link.loss_fraction == 0.0
+        assert state.link.messages_per_s > 50.0
+        rates = vehicle.link.report().rates_hz
+        assert rates["ATTITUDE_QUATERNION"] > 25.0  # asked for 50 Hz
+        assert vehicle.step(0.02).t_s >= state.t_s  # step never blocks, returns the estimate
+    finally:
+        vehicle.close()
+
+
+def test_offboard_flies_the_commanded_attitude_and_close_holds(sitl: MavlinkSitl) -> None:
+    vehicle = MavlinkVehicle(sitl.connection_string)
+    vehicle.connect()
+    try:
+        with Feeder(vehicle, roll_rad=0.3):
+            vehicle.start_offboard()
+            assert sitl.mode is Px4Mode.OFFBOARD and vehicle.offboard_active
+            wait_until(lambda: abs(sitl.vehicle_state().roll_rad - 0.3) < 0.02, 3.0)
+            vehicle.close()
+        assert sitl.mode is Px4Mode.AUTO_LOITER
+    finally:
+        vehicle.close()
+
+
+def test_stale_commands_hand_the_aircraft_to_hold(sitl: MavlinkSitl) -> None:
+    vehicle = MavlinkVehicle(sitl.connection_string, command_timeout_s=0.5)
+    vehicle.connect()
+    try:
+        with Feeder(vehicle) as feeder:
+            vehicle.start_offboard()
+            feeder.running.clear()  # the flight loop hangs
+            took = wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 3.0)
+            assert took < 0.5 + 0.5
+            assert "command_timeout" in [e.kind for e in vehicle.events()]
+            assert not vehicle.offboard_active
+    finally:
+        vehicle.close()
+
+
+def test_arming_needs_confirmation(sitl: MavlinkSitl) -> None:
+    vehicle = MavlinkVehicle(sitl.connection_string)
+    vehicle.connect()
+    try:
+        with pytest.raises(ValueError, match="confirm=True"):
+            vehicle.arm()
+        vehicle.arm(confirm=True)
+        with pytest.raises(CommandError, match="DENIED"):
+            vehicle.disarm()
+    finally:
+        vehicle.close()
+
+
+@pytest.mark.slow
+def test_radio_cut_for_3_s(sitl: MavlinkSitl) -> None:
+    """Both directions cut: PX4 leaves OFFBOARD and loiters; the GCS sees the loss fast."""
+    with UdpRelay(sitl.port) as relay:
+        vehicle = MavlinkVehicle(relay.connection_string)
+        vehicle.connect()
+        try:
+            with Feeder(vehicle):
+                vehicle.start_offboard()
+                time.sleep(1.0)
+                at_cut = sitl.vehicle_state().p_enu_m.copy()
+                cut = time.monotonic()
+                relay.block()
+                detect = wait_until(lambda: not vehicle.state().link.connected, 2.5)
+                assert detect <= 1.5
+                sitl_left = wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 2.5)
+                assert sitl_left <= 1.0 + 0.2  # COM_OF_LOSS_T plus a tick
+                kinds = [e.kind for e in vehicle.events()]
+                assert "link_lost" in kinds and "offboard_lost" in kinds
+                assert not vehicle.offboard_active and not vehicle.streaming
+                # Hold circles around where the aircraft was when PX4 gave up.
+                target = sitl.loiter_target
+                assert target is not None
+                assert math.dist(target.centre_enu_m, at_cut[:2]) < 25.0
+                assert target.altitude_m == pytest.approx(at_cut[2], abs=3.0)
+                time.sleep(max(0.0, cut + 3.0 - time.monotonic()))
+                relay.unblock()
+                wait_until(lambda: vehicle.state().link.connected, 2.0)
+                assert vehicle.state().mode == "AUTO.LOITER"
+                assert "link_restored" in [e.kind for e in vehicle.events()]
+                # On request, OFFBOARD again.
+                vehicle.start_offboard()
+                assert sitl.mode is Px4Mode.OFFBOARD
+        finally:
+            vehicle.close()
+        assert sitl.mode is Px4Mode.AUTO_LOITER
+
+
+@pytest.mark.slow
+def test_setpoint_stream_cut_for_3_s(sitl: MavlinkSitl) -> None:
+    """Only SET_ATTITUDE_TARGET lost (link fine): offboard loss reported from the heartbeat."""
+    with UdpRelay(sitl.port) as relay:
+        vehicle = MavlinkVehicle(relay.connection_string)
+        vehicle.connect()
+        try:
+            with Feeder(vehicle):
+                vehicle.start_offboard()
+                time.sleep(0.5)
+                relay.block(message_ids=[mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET])
+                cut = time.monotonic()
+                wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 2.5)
+                sitl_left = time.monotonic()
+                assert sitl_left - cut <= 1.2
+                reported = wait_until(lambda: not vehicle.offboard_active, 2.5)
+                assert reported <= 1.5  # the next heartbeat (1 Hz) carries the mode
+                assert vehicle.state().link.connected
+                lost = [e for e in vehicle.events() if e.kind == "offboard_lost"]
+                assert lost and "AUTO.LOITER" in lost[0].detail
+                time.sleep(max(0.0, cut + 3.0 - time.monotonic()))
+                relay.unblock()
+                vehicle.start_offboard()
+                assert sitl.mode is Px4Mode.OFFBOARD
+        finally:
+            vehicle.close()
+
+
+def test_offboard_refused_is_reported(sitl: MavlinkSitl) -> None:
+    with UdpRelay(sitl.port) as relay:
+        vehicle = MavlinkVehicle(relay.connection_string, prestream_s=0.3)
+        vehicle.connect()
+        try:
+            relay.block(message_ids=[mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET])
+            with pytest.raises(OffboardError, match=r"PX4 refused OFFBOARD.*DENIED"):
+                vehicle.start_offboard()
+            assert not vehicle.streaming and sitl.mode is Px4Mode.AUTO_LOITER
+        finally:
+            vehicle.close()
+
+
+@pytest.mark.slow
+def test_hold_circles_where_it_was() -> None:
+    """The simulator's own loiter controller, at 10x real time, in wind."""
+    params = SitlParams(nav_loiter_rad_m=80.0)
+    with MavlinkSitl(PointMassVehicle(), port=0, speed=10.0, params=params) as sim:
+        sim.vehicle.set_wind(WIND_ENU)  # type: ignore[attr-defined]
+        target = sim.loiter_target
+        assert target is not None and target.centre_enu_m == (0.0, 0.0)
+        wait_until(lambda: sim.sim_time_s > 60.0, 20.0, poll_s=0.05)
+        radii, altitudes = [], []
+        end = sim.sim_time_s + 40.0
+        while sim.sim_time_s < end:
+            s = sim.vehicle_state()
+            radii.append(math.hypot(s.p_enu_m[0], s.p_enu_m[1]))
+            altitudes.append(s.p_enu_m[2])
+            time.sleep(0.02)
+        assert min(radii) > 75.0 and max(radii) < 85.0
+        assert min(altitudes) > 97.0 and max(altitudes) < 103.0
