@@ -1,0 +1,774 @@
+"""The JSBSim aircraft behind the :class:`~gcs.vehicle.base.Vehicle` interface (DESIGN 6).
+
+A Bixler-3-class model (``aircraft/bixler3``) flown by the PX4-like inner loop of
+:mod:`gcs.vehicle.inner_loop` at the physics rate (120 Hz by default). The flight runner
+sends :class:`~gcs.vehicle.base.AttitudeCommand` (paper ``u_c``) and reads
+:class:`~gcs.vehicle.base.VehicleState` in the world frame (local ENU at the home point).
+
+JSBSim works in feet, slugs and NED internally; every conversion happens here, and names
+say which side of it a number is on.
+
+Frames and conventions pinned here:
+
+- Home ``(lat_deg, lon_deg, alt_m)``: geodetic WGS-84, altitude AMSL, used as the
+  ellipsoidal height for ENU conversions (pymap3d) and as the terrain elevation.
+- Wind: ``wind_from_deg`` is where the wind blows *from* (meteorological), clockwise from
+  north. The air then moves towards ``wind_from_deg + 180``; JSBSim's
+  ``atmosphere/psiw-rad`` is that "towards" direction, and ``wind_enu_m_s`` in the state is
+  the velocity of the air (ground velocity minus air-relative velocity). A 2 m/s wind from
+  45 deg (north-east) is ``wind_enu_m_s = (-1.41, -1.41, 0)``.
+- :class:`~gcs.vehicle.base.InitialCondition` ``v_enu_m_s`` is the ground velocity, like the
+  state's; the aircraft starts pointing along the air-relative velocity
+  ``v_enu_m_s - wind`` (no sideslip), trimmed at that airspeed.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import jsbsim
+import numpy as np
+import pymap3d
+
+from .base import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
+from .inner_loop import InnerLoop, InnerLoopParams, ThrottleMap
+
+FT_M = 0.3048
+"""Metres per foot (exact)."""
+LBF_N = 4.4482216152605
+"""Newtons per pound-force."""
+KT_M_S = 1852.0 / 3600.0
+"""Metres per second per knot."""
+
+AIRCRAFT_MODEL = "bixler3"
+PHYSICS_DT_MAX_S = 1.0 / 120.0
+"""Largest physics step: the brushless motor model and the 40 rad/s roll mode need it."""
+
+TurbulenceLevel = Literal["none", "light", "moderate", "severe"]
+
+# MIL-F-8785C low-altitude turbulence: wind speed at 20 ft sets the intensity below
+# 1000 ft (sigma_w = 0.1 W20); light 15 kt, moderate 30 kt, severe 45 kt. Above 2000 ft
+# JSBSim uses the probability-of-exceedance curves instead, so the matching severity
+# index is set too (3: 1e-2 light, 4: 1e-3 moderate, 6: 1e-5 severe).
+MILSPEC_TURBULENCE: dict[str, tuple[float, int]] = {
+    "none": (0.0, 0),
+    "light": (15.0, 3),
+    "moderate": (30.0, 4),
+    "severe": (45.0, 6),
+}
+
+# JSBSim's atmosphere/turb-type: 3 = ttMilspec (MIL-STD-1797A Dryden form).
+_TURB_TYPE_MILSPEC = 3
+# simulation/do_simple_trim modes: 1 = full (straight flight), 5 = coordinated turn.
+_TRIM_FULL = 1
+_TRIM_TURN = 5
+# Level-flight trim of the default wings-level hold, and of the throttle map's airspeeds.
+_THROTTLE_MAP_AIRSPEEDS_M_S = tuple(float(v) for v in range(6, 28, 2))
+_THROTTLE_MAP_THROTTLES = tuple(round(0.05 * i, 2) for i in range(21))
+# Divergence guards: body rates or airspeed beyond these are not flight any more.
+_RATE_LIMIT_RAD_S = 60.0
+_AIRSPEED_LIMIT_M_S = 120.0
+_INTEGRATORS = (
+    "simulation/integrator/rate/rotational",
+    "simulation/integrator/rate/translational",
+    "simulation/integrator/position/rotational",
+    "simulation/integrator/position/translational",
+)
+
+
+class VehicleDiverged(RuntimeError):  # noqa: N818 (name agreed with the flight runner)
+    """The JSBSim model left the physically meaningful range (NaN, runaway rates).
+
+    Raised instead of ever returning a state with NaN in it; the vehicle must be
+    ``reset`` before it flies again.
+    """
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of white noise added to the reported state (seeded).
+
+    The inner loop flies on the true state, as PX4 flies on its own estimator; the noise
+    models what the ground station sees.
+    """
+
+    position_m: float = 0.0
+    velocity_m_s: float = 0.0
+    attitude_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("position_m", "velocity_m_s", "attitude_rad"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"SensorNoise.{name} must be finite and >= 0, got {v}")
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    """The aircraft's trim at reset (air-relative, as JSBSim found it).
+
+    Surface values are normalised inner-loop outputs (positive moment = positive,
+    see :mod:`gcs.vehicle.inner_loop`).
+    """
+
+    airspeed_m_s: float
+    alpha_rad: float
+    roll_rad: float
+    pitch_rad: float
+    throttle: float
+    thrust_n: float
+    lift_to_drag: float
+    aileron: float
+    elevator: float
+    rudder: float
+    jsbsim_trimmed: bool
+    """False if JSBSim's trimmer failed and the level-flight trim was used instead."""
+
+
+def aircraft_root() -> Path:
+    """Directory holding the JSBSim aircraft (``<root>/bixler3/bixler3.xml``).
+
+    Package data, found with importlib.resources; the package must be installed as files
+    on disk (a regular or editable install), which JSBSim needs to read them.
+    """
+    root = resources.files("gcs.vehicle").joinpath("aircraft")
+    path = Path(str(root))
+    if not (path / AIRCRAFT_MODEL / f"{AIRCRAFT_MODEL}.xml").is_file():
+        raise FileNotFoundError(f"JSBSim aircraft {AIRCRAFT_MODEL!r} not found under {path}")
+    return path
+
+
+_QUIET_LOGGER = jsbsim.FGLogger()
+
+
+@contextmanager
+def _quiet_jsbsim() -> Iterator[None]:
+    """Silence JSBSim's console messages (load banner, trim reports) for this block.
+
+    JSBSim's logger is per thread, so it is swapped for the duration and put back: other
+    JSBSim users in the process keep theirs.
+    """
+    previous = jsbsim.get_logger()
+    jsbsim.set_logger(_QUIET_LOGGER)
+    try:
+        yield
+    finally:
+        jsbsim.set_logger(previous)
+
+
+def _new_fdm(dt_s: float) -> jsbsim.FGFDMExec:
+    """Load the aircraft into a fresh FGFDMExec with output files and messages off."""
+    root = aircraft_root()
+    with _quiet_jsbsim():
+        # The startup banner is printed by the constructor; debug_lvl is JSBSim-global.
+        jsbsim.FGJSBBase().debug_lvl = 0
+        fdm = jsbsim.FGFDMExec(None)
+        fdm.set_debug_level(0)
+        model_dir = root / AIRCRAFT_MODEL
+        ok = fdm.load_model_with_paths(
+            AIRCRAFT_MODEL,
+            str(root),
+            str(model_dir / "engine"),
+            str(model_dir / "systems"),
+            True,
+        )
+    if not ok:
+        raise RuntimeError(f"JSBSim could not load aircraft {AIRCRAFT_MODEL!r} from {root}")
+    # A model's default output writes CSV files next to the script (DESIGN 6).
+    fdm.disable_output()
+    fdm.set_dt(dt_s)
+    return fdm
+
+
+def _set_integrators(fdm: jsbsim.FGFDMExec, frozen: bool) -> None:
+    """Freeze (0 = none) or restore JSBSim's default integrators.
+
+    Defaults of jsbsim 1.3: rotational rate and position rectangular Euler (1),
+    translational rate Adams-Bashforth 2 (3), translational position Adams-Bashforth 3 (4).
+    """
+    defaults = (1, 3, 1, 4)
+    for name, default in zip(_INTEGRATORS, defaults, strict=True):
+        fdm[name] = 0 if frozen else default
+
+
+@functools.cache
+def measure_throttle_map(altitude_m: float) -> ThrottleMap:
+    """Steady thrust of the model's motor and propeller over airspeed and throttle.
+
+    Measured from JSBSim itself with the airframe frozen (integrators off) at zero angle
+    of attack and ``altitude_m`` AMSL, using the propulsion's steady-state solver; cached
+    per altitude (callers round it), as it depends only on the model. Takes about 0.1 s.
+    """
+    fdm = _new_fdm(PHYSICS_DT_MAX_S)
+    prop = fdm.get_propulsion()
+    rows: list[tuple[float, ...]] = []
+    with _quiet_jsbsim():
+        for v in _THROTTLE_MAP_AIRSPEEDS_M_S:
+            fdm["ic/terrain-elevation-ft"] = 0.0
+            fdm["ic/h-sl-ft"] = (altitude_m + 200.0) / FT_M
+            fdm["ic/vt-fps"] = v / FT_M
+            fdm["ic/alpha-rad"] = 0.0
+            fdm.run_ic()
+            _set_integrators(fdm, frozen=True)
+            row = []
+            for throttle in _THROTTLE_MAP_THROTTLES:
+                fdm["fcs/throttle-cmd-norm"] = throttle
+                fdm.run()  # loads the throttle into the engine's inputs
+                prop.get_steady_state()
+                row.append(fdm["propulsion/engine/thrust-lbs"] * LBF_N)
+            rows.append(tuple(row))
+            _set_integrators(fdm, frozen=False)
+    return ThrottleMap(_THROTTLE_MAP_AIRSPEEDS_M_S, _THROTTLE_MAP_THROTTLES, tuple(rows))
+
+
+class JsbsimVehicle:
+    """JSBSim Bixler-3 with a PX4-like inner loop, implementing the Vehicle Protocol.
+
+    ``step(dt_s)`` runs as many physics steps of ``dt_s`` (constructor) as fit, carrying
+    the remainder to the next call so that simulated time never drifts. Raises
+    :class:`VehicleDiverged` rather than ever returning NaN.
+    """
+
+    def __init__(
+        self,
+        home: tuple[float, float, float],
+        *,
+        dt_s: float = PHYSICS_DT_MAX_S,
+        wind_speed_m_s: float = 0.0,
+        wind_from_deg: float = 0.0,
+        turbulence: TurbulenceLevel = "none",
+        sensor_noise: SensorNoise | None = None,
+        seed: int = 0,
+        inner_loop_params: InnerLoopParams | None = None,
+    ) -> None:
+        """Load the aircraft; call :meth:`reset` before flying.
+
+        Args:
+            home: ``(lat_deg, lon_deg, alt_m_amsl)`` of the world frame's origin.
+            dt_s: physics step, at most 1/120 s.
+            wind_speed_m_s: steady wind speed.
+            wind_from_deg: direction the wind blows from, clockwise from north.
+            turbulence: MIL-F-8785C intensity, ``none|light|moderate|severe``.
+            sensor_noise: noise on the reported state; ``None`` reports the truth.
+            seed: seeds the turbulence and the sensor noise (same seed, same flight).
+            inner_loop_params: gains and limits; trims are filled in at reset.
+        """
+        lat, lon, alt = (float(x) for x in home)
+        if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt)):
+            raise ValueError(f"home must be finite (lat, lon, alt), got {home}")
+        if not -90.0 < lat < 90.0:
+            raise ValueError(f"home latitude must be within (-90, 90) deg, got {lat}")
+        if not (math.isfinite(dt_s) and 0.0 < dt_s <= PHYSICS_DT_MAX_S + 1e-12):
+            raise ValueError(f"dt_s must be in (0, 1/120] s, got {dt_s}")
+        if not (math.isfinite(wind_speed_m_s) and wind_speed_m_s >= 0.0):
+            raise ValueError(f"wind_speed_m_s must be finite and >= 0, got {wind_speed_m_s}")
+        if not math.isfinite(wind_from_deg):
+            raise ValueError(f"wind_from_deg must be finite, got {wind_from_deg}")
+        if turbulence not in MILSPEC_TURBULENCE:
+            raise ValueError(
+                f"turbulence must be one of {sorted(MILSPEC_TURBULENCE)}, got {turbulence!r}"
+            )
+        self._home = (lat, lon, alt)
+        self._home_ecef_m = tuple(float(c) for c in pymap3d.geodetic2ecef(lat, lon, alt))
+        # Rows: east, north, up unit vectors in ECEF (the ENU rotation at home).
+        sl, cl = math.sin(math.radians(lat)), math.cos(math.radians(lat))
+        so, co = math.sin(math.radians(lon)), math.cos(math.radians(lon))
+        self._R_enu_ecef = (
+            (-so, co, 0.0),
+            (-sl * co, -sl * so, cl),
+            (cl * co, cl * so, sl),
+        )
+        self._dt_s = float(dt_s)
+        self._turbulence: TurbulenceLevel = turbulence
+        self._noise = sensor_noise
+        self._seed = int(seed)
+        self._base_params = inner_loop_params or InnerLoopParams()
+        # Air moves towards wind_from + 180 deg: ENU components of the air's velocity.
+        towards = math.radians(wind_from_deg + 180.0)
+        self._wind_enu_m_s = (
+            wind_speed_m_s * math.sin(towards),
+            wind_speed_m_s * math.cos(towards),
+            0.0,
+        )
+        self._throttle_map = measure_throttle_map(round(alt, -2))
+        self._fdm: jsbsim.FGFDMExec | None = _new_fdm(self._dt_s)
+        self._bind_properties()
+        self._inner = InnerLoop(self._base_params, self._throttle_map)
+        self._trim: TrimPoint | None = None
+        self._hold_cmd = (0.0, 0.0, 0.0, 0.0, 0.0)
+        self._cmd = self._hold_cmd
+        self._mode = "UNINITIALISED"
+        self._debt_s = 0.0
+        self._rng = np.random.default_rng(self._seed)
+
+    # -- Vehicle Protocol ---------------------------------------------------------------
+
+    @property
+    def info(self) -> VehicleInfo:
+        return VehicleInfo(
+            name="jsbsim",
+            simulated=True,
+            description=f"JSBSim {jsbsim.__version__}, {AIRCRAFT_MODEL} (Bixler-3 class)",
+        )
+
+    def connect(self) -> None:
+        """Nothing to connect to: the model is loaded by the constructor."""
+        self._require_fdm()
+
+    def close(self) -> None:
+        """Release the JSBSim instance; the vehicle cannot fly afterwards."""
+        self._fdm = None
+        self._nodes = {}
+
+    def reset(self, initial: InitialCondition) -> VehicleState:
+        """Start airborne at ``initial``, trimmed, wind and turbulence on.
+
+        JSBSim's trimmer runs in still air at the air-relative velocity (trim does not
+        depend on a steady wind, and JSBSim's trimmer resets the wind to the initial
+        condition's, which cannot be set through properties); the trimmed state is then
+        re-initialised with the wind added to the ground velocity, so that the aircraft
+        starts in equilibrium in the moving air mass. Banked starts use JSBSim's
+        coordinated-turn trim. If JSBSim cannot trim (steep climbs), the level trim at
+        the same airspeed is used and the inner loop settles the rest.
+        """
+        fdm = self._require_fdm()
+        p_enu = np.asarray(initial.p_enu_m, dtype=float).reshape(3)
+        v_enu = np.asarray(initial.v_enu_m_s, dtype=float).reshape(3)
+        roll = float(initial.roll_rad)
+        if not (np.all(np.isfinite(p_enu)) and np.all(np.isfinite(v_enu)) and math.isfinite(roll)):
+            raise ValueError("initial condition must be finite")
+        if abs(roll) > math.radians(60.0):
+            raise ValueError(f"initial roll must be within +/-60 deg, got {math.degrees(roll)}")
+        wind = np.array(self._wind_enu_m_s)
+        v_air = v_enu - wind
+        airspeed = float(np.linalg.norm(v_air))
+        if not 9.5 <= airspeed <= 22.0:
+            raise ValueError(
+                f"initial airspeed |v - wind| = {airspeed:.1f} m/s is outside the trimmable "
+                "range 9.5..22 m/s"
+            )
+        heading = math.atan2(v_air[0], v_air[1])
+        gamma = math.asin(max(-1.0, min(1.0, v_air[2] / airspeed)))
+        lat, lon, alt = pymap3d.enu2geodetic(p_enu[0], p_enu[1], p_enu[2], *self._home, deg=True)
+
+        with _quiet_jsbsim():
+            _set_integrators(fdm, frozen=False)
+            fdm["atmosphere/turb-type"] = 0
+            fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = 0.0
+            fdm["atmosphere/turbulence/milspec/severity"] = 0
+            for name in ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm"):
+                fdm[name] = 0.0
+            fdm["fcs/pitch-trim-cmd-norm"] = 0.0
+            trimmed = self._trim_at(
+                float(lat), float(lon), float(alt), airspeed, heading, gamma, roll
+            )
+            if not trimmed:
+                trimmed_level = self._trim_at(
+                    float(lat), float(lon), float(alt), airspeed, heading, 0.0, 0.0
+                )
+                if not trimmed_level:
+                    raise ValueError(f"JSBSim cannot trim the aircraft at {airspeed:.1f} m/s")
+            trim = self._read_trim(jsbsim_trimmed=trimmed)
+            # From here on the inner loop supplies the trims: the trimmer's pitch-trim
+            # input goes back to zero and the surfaces take the trimmed deflections.
+            fdm["fcs/pitch-trim-cmd-norm"] = 0.0
+            self._write_surfaces(trim.aileron, trim.elevator, trim.rudder, trim.throttle)
+            self._reinit_with_wind(wind)
+            self._apply_turbulence()
+
+        self._trim = trim
+        self._inner = InnerLoop(
+            replace(
+                self._base_params,
+                trim_aileron=trim.aileron,
+                trim_elevator=trim.elevator,
+                trim_rudder=trim.rudder,
+            ),
+            self._throttle_map,
+        )
+        # No command yet: hold wings level at the trim's pitch and thrust.
+        self._hold_cmd = (0.0, self._level_pitch_rad(trim), 0.0, 0.0, trim.thrust_n)
+        self._cmd = self._hold_cmd
+        self._mode = "STABILIZED"
+        self._debt_s = 0.0
+        self._rng = np.random.default_rng(self._seed)
+        return self.state()
+
+    def send(self, command: AttitudeCommand) -> None:
+        """Store the command for the inner loop (applied from the next physics step)."""
+        values = (
+            float(command.roll_rad),
+            float(command.pitch_rad),
+            float(command.roll_rate_rad_s),
+            float(command.pitch_rate_rad_s),
+            float(command.thrust_n),
+        )
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"command must be finite, got {command}")
+        self._cmd = values
+        self._mode = "OFFBOARD"
+
+    def step(self, dt_s: float) -> VehicleState:
+        """Advance by ``dt_s`` seconds of simulated time (whole physics steps)."""
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
+        fdm = self._require_fdm()
+        if self._trim is None:
+            raise RuntimeError("reset() the vehicle before stepping it")
+        self._debt_s += dt_s
+        # A hair of tolerance so that 0.05 s is 6 steps of 1/120 s, not 5.
+        n = int(self._debt_s / self._dt_s + 1e-6)
+        self._debt_s = max(0.0, self._debt_s - n * self._dt_s)
+        self._run(fdm, n)
+        return self.state()
+
+    def state(self) -> VehicleState:
+        """Current state in the world frame (ENU at home), with sensor noise if configured."""
+        self._require_fdm()
+        (
+            x_ft,
+            y_ft,
+            z_ft,
+            vn,
+            ve,
+            vd,
+            wn,
+            we,
+            wd,
+            p,
+            q,
+            r,
+            roll,
+            pitch,
+            psi,
+            vt_fps,
+            throttle,
+            t_s,
+        ) = (get() for get in self._state_getters)
+        # ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
+        # geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
+        # per-call cost (~30 us) would be most of a 50 Hz control step.
+        dx = x_ft * FT_M - self._home_ecef_m[0]
+        dy = y_ft * FT_M - self._home_ecef_m[1]
+        dz = z_ft * FT_M - self._home_ecef_m[2]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R_enu_ecef
+        e = r00 * dx + r01 * dy + r02 * dz
+        n = r10 * dx + r11 * dy + r12 * dz
+        u = r20 * dx + r21 * dy + r22 * dz
+        if not math.isfinite(
+            e + n + u + vn + ve + vd + wn + we + wd + p + q + r + roll + pitch + psi + vt_fps
+        ):
+            raise VehicleDiverged(f"JSBSim state is not finite at t = {t_s:.3f} s")
+        p_enu = np.array((e, n, u))
+        v_enu = np.array((ve * FT_M, vn * FT_M, -vd * FT_M))
+        wind_enu = np.array((we * FT_M, wn * FT_M, -wd * FT_M))
+        omega = np.array((p, q, r))
+        yaw = math.remainder(psi, 2.0 * math.pi)
+        airspeed = vt_fps * FT_M
+        if self._noise is not None:
+            nz = self._noise
+            rng = self._rng
+            p_enu = p_enu + rng.normal(0.0, nz.position_m, 3)
+            v_enu = v_enu + rng.normal(0.0, nz.velocity_m_s, 3)
+            d_att = rng.normal(0.0, nz.attitude_rad, 3)
+            roll += d_att[0]
+            pitch += d_att[1]
+            yaw = math.remainder(yaw + d_att[2], 2.0 * math.pi)
+        return VehicleState(
+            t_s=t_s,
+            p_enu_m=p_enu,
+            v_enu_m_s=v_enu,
+            roll_rad=roll,
+            pitch_rad=pitch,
+            yaw_rad=yaw,
+            omega_frd_rad_s=omega,
+            airspeed_m_s=airspeed,
+            wind_enu_m_s=wind_enu,
+            throttle=throttle,
+            mode=self._mode,
+            armed=True,
+        )
+
+    # -- extras --------------------------------------------------------------------------
+
+    @property
+    def trim(self) -> TrimPoint | None:
+        """Trim found at the last :meth:`reset` (``None`` before the first)."""
+        return self._trim
+
+    @property
+    def hold_command(self) -> AttitudeCommand:
+        """The wings-level command at trim pitch and thrust that the vehicle holds by default."""
+        roll, pitch, p_ff, q_ff, thrust = self._hold_cmd
+        return AttitudeCommand(
+            t_s=self._get("simulation/sim-time-sec"),
+            roll_rad=roll,
+            pitch_rad=pitch,
+            roll_rate_rad_s=p_ff,
+            pitch_rate_rad_s=q_ff,
+            thrust_n=thrust,
+        )
+
+    @property
+    def physics_dt_s(self) -> float:
+        return self._dt_s
+
+    @property
+    def throttle_map(self) -> ThrottleMap:
+        return self._throttle_map
+
+    @property
+    def inner_loop(self) -> InnerLoop:
+        return self._inner
+
+    # -- internals -----------------------------------------------------------------------
+
+    def _require_fdm(self) -> jsbsim.FGFDMExec:
+        if self._fdm is None:
+            raise RuntimeError("vehicle is closed")
+        return self._fdm
+
+    def _bind_properties(self) -> None:
+        """Look up property nodes once: a node read is ~0.1 us, a by-name read 0.2-0.6 us."""
+        fdm = self._require_fdm()
+        pm = fdm.get_property_manager()
+        names = (
+            "attitude/phi-rad",
+            "attitude/theta-rad",
+            "attitude/psi-rad",
+            "velocities/p-rad_sec",
+            "velocities/q-rad_sec",
+            "velocities/r-rad_sec",
+            "velocities/vt-fps",
+            "velocities/v-north-fps",
+            "velocities/v-east-fps",
+            "velocities/v-down-fps",
+            "position/lat-geod-deg",
+            "position/long-gc-deg",
+            "position/h-sl-meters",
+            "atmosphere/total-wind-north-fps",
+            "atmosphere/total-wind-east-fps",
+            "atmosphere/total-wind-down-fps",
+            "fcs/throttle-pos-norm",
+            "fcs/aileron-cmd-norm",
+            "fcs/elevator-cmd-norm",
+            "fcs/rudder-cmd-norm",
+            "fcs/throttle-cmd-norm",
+            "simulation/sim-time-sec",
+            "position/ecef-x-ft",
+            "position/ecef-y-ft",
+            "position/ecef-z-ft",
+        )
+        nodes = {}
+        for name in names:
+            node = pm.get_node(name)
+            if node is None:
+                raise RuntimeError(f"JSBSim property {name!r} missing")
+            nodes[name] = node
+        self._nodes = nodes
+        self._state_getters = tuple(
+            nodes[name].get_double_value
+            for name in (
+                "position/ecef-x-ft",
+                "position/ecef-y-ft",
+                "position/ecef-z-ft",
+                "velocities/v-north-fps",
+                "velocities/v-east-fps",
+                "velocities/v-down-fps",
+                "atmosphere/total-wind-north-fps",
+                "atmosphere/total-wind-east-fps",
+                "atmosphere/total-wind-down-fps",
+                "velocities/p-rad_sec",
+                "velocities/q-rad_sec",
+                "velocities/r-rad_sec",
+                "attitude/phi-rad",
+                "attitude/theta-rad",
+                "attitude/psi-rad",
+                "velocities/vt-fps",
+                "fcs/throttle-pos-norm",
+                "simulation/sim-time-sec",
+            )
+        )
+
+    def _get(self, name: str) -> float:
+        return self._nodes[name].get_double_value()
+
+    def _write_surfaces(
+        self, aileron: float, elevator: float, rudder: float, throttle: float
+    ) -> None:
+        """Inner-loop outputs to the model's command properties.
+
+        The aircraft's surfaces follow Beard & McLain's signs (elevator > 0 trailing edge
+        down, rudder > 0 trailing edge left), the inner loop PX4's moment signs: elevator
+        and rudder flip.
+        """
+        nodes = self._nodes
+        nodes["fcs/aileron-cmd-norm"].set_double_value(aileron)
+        nodes["fcs/elevator-cmd-norm"].set_double_value(-elevator)
+        nodes["fcs/rudder-cmd-norm"].set_double_value(-rudder)
+        nodes["fcs/throttle-cmd-norm"].set_double_value(throttle)
+
+    def _run(self, fdm: jsbsim.FGFDMExec, n_steps: int) -> None:
+        """The hot loop: inner loop plus one JSBSim step, ``n_steps`` times."""
+        nodes = self._nodes
+        get_phi = nodes["attitude/phi-rad"].get_double_value
+        get_theta = nodes["attitude/theta-rad"].get_double_value
+        get_p = nodes["velocities/p-rad_sec"].get_double_value
+        get_q = nodes["velocities/q-rad_sec"].get_double_value
+        get_r = nodes["velocities/r-rad_sec"].get_double_value
+        get_vt = nodes["velocities/vt-fps"].get_double_value
+        set_ail = nodes["fcs/aileron-cmd-norm"].set_double_value
+        set_ele = nodes["fcs/elevator-cmd-norm"].set_double_value
+        set_rud = nodes["fcs/rudder-cmd-norm"].set_double_value
+        set_thr = nodes["fcs/throttle-cmd-norm"].set_double_value
+        update = self._inner.update
+        roll_c, pitch_c, p_ff, q_ff, thrust_c = self._cmd
+        dt = self._dt_s
+        run = fdm.run
+        isfinite = math.isfinite
+        for _ in range(n_steps):
+            phi = get_phi()
+            theta = get_theta()
+            p = get_p()
+            q = get_q()
+            r = get_r()
+            v = get_vt() * FT_M
+            if not isfinite(phi + theta + p + q + r + v) or (
+                abs(p) > _RATE_LIMIT_RAD_S
+                or abs(q) > _RATE_LIMIT_RAD_S
+                or abs(r) > _RATE_LIMIT_RAD_S
+                or v > _AIRSPEED_LIMIT_M_S
+            ):
+                self._trim = None  # must reset before flying again
+                raise VehicleDiverged(
+                    f"JSBSim diverged: p, q, r = {p:.3g}, {q:.3g}, {r:.3g} rad/s, "
+                    f"airspeed {v:.3g} m/s"
+                )
+            out = update(roll_c, pitch_c, p_ff, q_ff, thrust_c, phi, theta, p, q, r, v, dt)
+            set_ail(out[0])
+            set_ele(-out[1])
+            set_rud(-out[2])
+            set_thr(out[3])
+            run()
+
+    def _trim_at(
+        self,
+        lat_deg: float,
+        lon_deg: float,
+        alt_m: float,
+        airspeed_m_s: float,
+        heading_rad: float,
+        gamma_rad: float,
+        roll_rad: float,
+    ) -> bool:
+        """Initial condition in still air and JSBSim's trim; True if the trim converged."""
+        fdm = self._require_fdm()
+        fdm["ic/terrain-elevation-ft"] = self._home[2] / FT_M
+        fdm["ic/lat-geod-deg"] = lat_deg
+        fdm["ic/long-gc-deg"] = lon_deg
+        fdm["ic/h-sl-ft"] = alt_m / FT_M
+        fdm["ic/vt-fps"] = airspeed_m_s / FT_M
+        fdm["ic/beta-rad"] = 0.0
+        fdm["ic/psi-true-rad"] = heading_rad
+        fdm["ic/gamma-rad"] = gamma_rad
+        fdm["ic/phi-rad"] = roll_rad
+        fdm["ic/p-rad_sec"] = 0.0
+        fdm["ic/q-rad_sec"] = 0.0
+        fdm["ic/r-rad_sec"] = 0.0
+        fdm.run_ic()
+        try:
+            fdm["simulation/do_simple_trim"] = _TRIM_TURN if abs(roll_rad) > 1e-3 else _TRIM_FULL
+        except jsbsim.TrimFailureError:
+            return False
+        controls = (
+            fdm["fcs/throttle-cmd-norm"],
+            fdm["fcs/pitch-trim-cmd-norm"],
+            fdm["fcs/aileron-cmd-norm"],
+            fdm["fcs/rudder-cmd-norm"],
+        )
+        return all(math.isfinite(c) for c in controls)
+
+    def _read_trim(self, *, jsbsim_trimmed: bool) -> TrimPoint:
+        fdm = self._require_fdm()
+        return TrimPoint(
+            airspeed_m_s=fdm["velocities/vt-fps"] * FT_M,
+            alpha_rad=fdm["aero/alpha-rad"],
+            roll_rad=fdm["attitude/phi-rad"],
+            pitch_rad=fdm["attitude/theta-rad"],
+            throttle=fdm["fcs/throttle-cmd-norm"],
+            thrust_n=fdm["propulsion/engine/thrust-lbs"] * LBF_N,
+            lift_to_drag=fdm["forces/lod-norm"],
+            aileron=fdm["fcs/aileron-cmd-norm"],
+            elevator=-(fdm["fcs/pitch-trim-cmd-norm"] + fdm["fcs/elevator-cmd-norm"]),
+            rudder=-fdm["fcs/rudder-cmd-norm"],
+            jsbsim_trimmed=jsbsim_trimmed,
+        )
+
+    def _reinit_with_wind(self, wind_enu_m_s: np.ndarray) -> None:
+        """Re-initialise the trimmed (still-air) state with the wind added.
+
+        Keeps attitude, body rates and the air-relative velocity; the body-axis ground
+        velocity becomes air velocity + wind. Then sets the atmosphere's steady wind.
+        JSBSim's run_ic keeps the propeller's rpm, so thrust is continuous.
+        """
+        fdm = self._require_fdm()
+        phi = fdm["attitude/phi-rad"]
+        theta = fdm["attitude/theta-rad"]
+        psi = fdm["attitude/psi-rad"]
+        rates = (
+            fdm["velocities/p-rad_sec"],
+            fdm["velocities/q-rad_sec"],
+            fdm["velocities/r-rad_sec"],
+        )
+        uvw_fps = np.array(
+            [fdm["velocities/u-fps"], fdm["velocities/v-fps"], fdm["velocities/w-fps"]]
+        )
+        wind_ned_fps = np.array([wind_enu_m_s[1], wind_enu_m_s[0], -wind_enu_m_s[2]]) / FT_M
+        T_body_ned = np.asarray(fdm.get_propagate().get_Tl2b(), dtype=float).reshape(3, 3)
+        uvw_ground_fps = uvw_fps + T_body_ned @ wind_ned_fps
+        lat = fdm["position/lat-geod-deg"]
+        lon = fdm["position/long-gc-deg"]
+        h_ft = fdm["position/h-sl-ft"]
+        fdm["ic/lat-geod-deg"] = lat
+        fdm["ic/long-gc-deg"] = lon
+        fdm["ic/h-sl-ft"] = h_ft
+        # Angles before velocities: the body-velocity setters work in the body frame.
+        fdm["ic/phi-rad"] = phi
+        fdm["ic/theta-rad"] = theta
+        fdm["ic/psi-true-rad"] = psi
+        fdm["ic/u-fps"] = float(uvw_ground_fps[0])
+        fdm["ic/v-fps"] = float(uvw_ground_fps[1])
+        fdm["ic/w-fps"] = float(uvw_ground_fps[2])
+        fdm["ic/p-rad_sec"] = rates[0]
+        fdm["ic/q-rad_sec"] = rates[1]
+        fdm["ic/r-rad_sec"] = rates[2]
+        fdm.run_ic()
+        # After run_ic: JSBSim's initialisation sets the atmosphere's wind from the
+        # initial condition (zero here).
+        fdm["atmosphere/wind-north-fps"] = float(wind_ned_fps[0])
+        fdm["atmosphere/wind-east-fps"] = float(wind_ned_fps[1])
+        fdm["atmosphere/wind-down-fps"] = float(wind_ned_fps[2])
+
+    def _apply_turbulence(self) -> None:
+        fdm = self._require_fdm()
+        w20_kt, severity = MILSPEC_TURBULENCE[self._turbulence]
+        # A fresh generator from the seed at every reset: same seed, same gusts.
+        fdm["atmosphere/randomseed"] = self._seed
+        if severity == 0:
+            fdm["atmosphere/turb-type"] = 0
+            return
+        fdm["atmosphere/turb-type"] = _TURB_TYPE_MILSPEC
+        fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = w20_kt * KT_M_S / FT_M
+        fdm["atmosphere/turbulence/milspec/severity"] = severity
+
+    @staticmethod
+    def _level_pitch_rad(trim: TrimPoint) -> float:
+        """Pitch of the wings-level hold: the trim's pitch if trimmed wings level, else alpha."""
+        return trim.pitch_rad if abs(trim.roll_rad) < 1e-6 else trim.alpha_rad
