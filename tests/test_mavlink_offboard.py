@@ -272,3 +272,45 @@ def test_hold_circles_where_it_was() -> None:
             time.sleep(0.02)
         assert min(radii) > 75.0 and max(radii) < 85.0
         assert min(altitudes) > 97.0 and max(altitudes) < 103.0
+
+
+@pytest.mark.slow
+def test_short_radio_cut_while_px4_stays_in_offboard_ends_in_hold() -> None:
+    """A cut shorter than COM_OF_LOSS_T: when the link returns, the GCS hands over to Hold."""
+    params = SitlParams(com_of_loss_t_s=5.0)
+    with (
+        MavlinkSitl(PointMassVehicle(), port=0, params=params) as sim,
+        UdpRelay(sim.port) as relay,
+    ):
+        vehicle = MavlinkVehicle(relay.connection_string)
+        vehicle.connect()
+        try:
+            with Feeder(vehicle):
+                vehicle.start_offboard()
+                relay.block()
+                wait_until(lambda: not vehicle.state().link.connected, 2.0)
+                assert sim.mode is Px4Mode.OFFBOARD  # PX4 has not given up yet
+                relay.unblock()
+                wait_until(lambda: sim.mode is Px4Mode.AUTO_LOITER, 3.0)
+                assert not vehicle.offboard_active
+        finally:
+            vehicle.close()
+
+
+@pytest.mark.slow
+@pytest.mark.jsbsim
+def test_offboard_on_the_jsbsim_aircraft() -> None:
+    """The default simulated vehicle (JSBSim) flies OFFBOARD attitudes and Hold."""
+    with MavlinkSitl(port=0, speed=2.0) as sim:
+        assert sim.vehicle.info.name == "jsbsim"
+        vehicle = MavlinkVehicle(sim.connection_string)
+        vehicle.connect()
+        try:
+            with Feeder(vehicle, roll_rad=0.35):
+                vehicle.start_offboard()
+                wait_until(lambda: abs(sim.vehicle_state().roll_rad - 0.35) < 0.05, 5.0)
+                assert vehicle.state().roll_rad == pytest.approx(0.35, abs=0.08)
+            vehicle.hold()
+            assert sim.mode is Px4Mode.AUTO_LOITER
+        finally:
+            vehicle.close()

@@ -127,16 +127,26 @@ def parse_wind(text: str) -> np.ndarray:
     return np.array([speed * math.sin(towards), speed * math.cos(towards), 0.0])
 
 
-def default_vehicle() -> Vehicle:
+def default_vehicle(
+    home: Home = PX4_DEFAULT_HOME, wind_enu_m_s: np.ndarray | None = None
+) -> Vehicle:
     """The JSBSim aircraft when it is available, else the coordinated-flight model."""
+    wind = np.zeros(3) if wind_enu_m_s is None else np.asarray(wind_enu_m_s, dtype=float)
     try:
         from gcs.vehicle.jsbsim_vehicle import JsbsimVehicle
     except ImportError:
         _log.warning("JSBSim vehicle not available: simulating the point-mass model")
         from gcs.vehicle.pointmass import PointMassVehicle
 
-        return PointMassVehicle()
-    return JsbsimVehicle()
+        return PointMassVehicle(wind_enu_m_s=wind)
+    speed = float(math.hypot(wind[0], wind[1]))
+    # JSBSim takes the meteorological direction: where the wind blows from.
+    from_deg = math.degrees(math.atan2(wind[0], wind[1])) + 180.0 if speed > 0.0 else 0.0
+    return JsbsimVehicle(
+        (home.latitude_deg, home.longitude_deg, home.altitude_amsl_m),
+        wind_speed_m_s=speed,
+        wind_from_deg=from_deg % 360.0,
+    )
 
 
 class MavlinkSitl:
@@ -144,8 +154,10 @@ class MavlinkSitl:
 
     Ground stations reach it with ``udpout:127.0.0.1:PORT``; it answers whoever sends to
     it. ``gcs_address`` is also sent to from the start (like PX4 SITL sending to 14550).
-    ``vehicle`` is any :class:`~gcs.vehicle.base.Vehicle`; the default is
-    :func:`default_vehicle`. ``port=0`` picks a free port (see :attr:`port`).
+    ``vehicle`` is any :class:`~gcs.vehicle.base.Vehicle` whose world origin is
+    ``params.home``; the default is :func:`default_vehicle`. ``wind_enu_m_s`` is given
+    to the default vehicle, or to an injected one through its ``set_wind``.
+    ``port=0`` picks a free port (see :attr:`port`).
     """
 
     def __init__(
@@ -165,8 +177,11 @@ class MavlinkSitl:
         self.params = params or SitlParams()
         self.speed = speed
         self.thrust_map: ThrustMap = thrust_map or LinearThrustMap()
-        self.vehicle: Vehicle = vehicle if vehicle is not None else default_vehicle()
-        if wind_enu_m_s is not None:
+        if vehicle is None:
+            self.vehicle: Vehicle = default_vehicle(self.params.home, wind_enu_m_s)
+        else:
+            self.vehicle = vehicle
+        if vehicle is not None and wind_enu_m_s is not None:
             if not isinstance(self.vehicle, _WindSettable):
                 raise ValueError(f"{self.vehicle.info.name} has no wind setting")
             self.vehicle.set_wind(np.asarray(wind_enu_m_s, dtype=float))
