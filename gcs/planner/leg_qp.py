@@ -29,6 +29,10 @@ import scipy.sparse as sp
 from . import bernstein
 
 OSQP_INFINITY = 1e30
+#: Weight (s^2) of the acceleration term beside the jerk: small against jerk on the
+#: few-second segments of a typical leg, it dominates on very long ones, where minimum
+#: jerk alone lets the curve carry a loiter's turn for hundreds of metres.
+ACCEL_WEIGHT_S2 = 0.01
 
 _SOLVED = {"solved"}
 _SOLVED_INACCURATE = {"solved inaccurate"}
@@ -96,7 +100,14 @@ def sample_parameters(samples_per_segment: int) -> np.ndarray:
 class LegQP:
     """One OSQP problem for legs of ``n_segments`` segments of degree ``degree``."""
 
-    def __init__(self, n_segments: int, degree: int, samples_per_segment: int) -> None:
+    def __init__(
+        self,
+        n_segments: int,
+        degree: int,
+        samples_per_segment: int,
+        accel_weight_s2: float = ACCEL_WEIGHT_S2,
+    ) -> None:
+        self.accel_weight_s2 = float(accel_weight_s2)
         if degree < 7:
             raise ValueError(
                 "degree must be at least 7 to hold position, v, a and jerk at both ends"
@@ -212,10 +223,13 @@ class LegQP:
         # Scaled to unit size: the raw matrix holds entries near 1e5 for degree 9, which
         # slows OSQP's first solve by two orders of magnitude (rho adapts too slowly).
         Q = bernstein.jerk_cost_matrix(n)
-        Q = Q / np.abs(Q).max()
-        self._Q_ii = Q[1:n, 1:n]
-        self._Q_i0 = Q[1:n, 0]
-        self._Q_in = Q[1:n, n]
+        scale = np.abs(Q).max()
+        Q = Q / scale
+        D2 = bernstein.derivative_matrix(n, 2)
+        Qa = D2.T @ bernstein.gram(n - 2) @ D2 / scale
+        self._Q_ii, self._Qa_ii = Q[1:n, 1:n], Qa[1:n, 1:n]
+        self._Q_i0, self._Qa_i0 = Q[1:n, 0], Qa[1:n, 0]
+        self._Q_in, self._Qa_in = Q[1:n, n], Qa[1:n, n]
         iu, ju = np.triu_indices(self.n_int)
         rows, cols = [], []
         for axis in range(3):
@@ -226,6 +240,7 @@ class LegQP:
         self._P_rows = np.concatenate(rows)
         self._P_cols = np.concatenate(cols)
         self._P_tri = self._Q_ii[iu, ju]
+        self._Pa_tri = self._Qa_ii[iu, ju]
 
     def _A_pattern(self) -> tuple[np.ndarray, np.ndarray]:
         rows, cols = [], []
@@ -259,15 +274,13 @@ class LegQP:
         self._P, self._P_perm = self._csc_permutation(
             self._P_rows, self._P_cols, (self.nv, self.nv)
         )
+        self._prepare_csc_values()
         # Placeholder values of the right pattern; the first solve overwrites every one.
         durations = np.ones(self.M)
-        self._A.data[:] = self._A_values(
-            durations, np.zeros((self.n_kappa, 4)), np.ones(self.n_kappa)
-        )[self._A_perm]
+        self._A.data[:] = self._A_csc(durations, np.zeros((self.n_kappa, 4)), self._ones_kappa)
         self._A.data[self._A.data == 0.0] = 1e-12
-        self._P.data[:] = self._P_values(durations)[self._P_perm]
+        self._P.data[:] = self._P_csc(durations)
         self._P.data[self._P.data == 0.0] = 1e-12
-        self._prepare_csc_values()
         self._solver = osqp.OSQP()
         self._solver.setup(
             self._P,
@@ -334,8 +347,10 @@ class LegQP:
         self._Ak_ga = self._Ak_gv + 2  # and of dkappa/da_axis
         # Cost: value of each stored entry before the per-segment weight.
         tri = np.tile(self._P_tri, 3 * self.M)
+        tri_a = np.tile(self._Pa_tri, 3 * self.M)
         seg = np.tile(np.repeat(np.arange(self.M), self._P_tri.size), 3)
         self._Px_base = 2.0 * tri[self._P_perm]
+        self._Pax_base = 2.0 * tri_a[self._P_perm]
         self._Px_seg = seg[self._P_perm]
         self._Ax = np.empty(self._A_perm.size)
 
@@ -353,9 +368,21 @@ class LegQP:
         ) * row_scale[self._Ak_sample]
         return Ax.copy()
 
+    def _cost_weights(self, durations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-segment weights of the jerk and acceleration terms of the cost.
+
+        The cost is the integral of squared jerk plus ``w_a`` times that of squared
+        acceleration: per segment ``p^T Q_j p / T^5 + w_a p^T Q_a p / T^3``, here
+        multiplied by ``T_mean^5`` so the numbers stay near one whatever the leg's length.
+        """
+        Tm = np.sum(durations) / self.M
+        r = Tm / durations
+        r3 = r * r * r
+        return r3 * r * r, self.accel_weight_s2 * Tm * Tm * r3
+
     def _P_csc(self, durations: np.ndarray) -> np.ndarray:
-        w = (np.sum(durations) / (self.M * durations)) ** 5
-        return self._Px_base * w[self._Px_seg]
+        wj, wa = self._cost_weights(durations)
+        return self._Px_base * wj[self._Px_seg] + self._Pax_base * wa[self._Px_seg]
 
     # ------------------------------------------------------------------ values
     def _tref(self, durations: np.ndarray) -> np.ndarray:
@@ -373,13 +400,6 @@ class LegQP:
         kx = (grad[:, 0:1] * dv + grad[:, 2:3] * da) * rs
         ky = (grad[:, 1:2] * dv + grad[:, 3:4] * da) * rs
         return np.concatenate([eq, eq, eq, kx.ravel(), ky.ravel()])
-
-    def _P_values(self, durations: np.ndarray) -> np.ndarray:
-        # Jerk cost of a segment is p^T Q p / T^5; normalising by the mean duration keeps
-        # the numbers near one whatever the leg's length.
-        w = (durations.mean() / durations) ** 5
-        per_seg = 2.0 * w[:, None] * self._P_tri[None, :]
-        return np.tile(per_seg.ravel(), 3)
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -430,9 +450,12 @@ class LegQP:
             k_hi = self._plus_inf_kappa
 
         # Cost: linear term from the fixed end points of every segment.
-        w = (np.sum(T) / (M * T)) ** 5
-        q = (2.0 * w)[:, None, None] * (
-            P[:-1, None, :] * self._Q_i0[None, :, None] + P[1:, None, :] * self._Q_in[None, :, None]
+        wj, wa = self._cost_weights(T)
+        p0, p1 = P[:-1, None, :], P[1:, None, :]
+        q = (2.0 * wj)[:, None, None] * (
+            p0 * self._Q_i0[None, :, None] + p1 * self._Q_in[None, :, None]
+        ) + (2.0 * wa)[:, None, None] * (
+            p0 * self._Qa_i0[None, :, None] + p1 * self._Qa_in[None, :, None]
         )
         self._solver.update(
             q=q.transpose(2, 0, 1).ravel(),

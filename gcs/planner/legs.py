@@ -19,6 +19,8 @@ from .pieces import LegPiece, PolyLeg, horizontal_curvature
 #: Samples per segment for the curvature rows: dense enough that |kappa| between samples
 #: exceeds the bound by about 1% at most on legs like the paper's.
 SAMPLES_PER_SEGMENT = 16
+#: Fraction of the curvature bound the rows enforce at their samples.
+ROW_MARGIN = 0.98
 #: Shortest segment the QP is asked to plan; shorter ones make the problem ill-conditioned.
 MIN_SEGMENT_S = 0.4
 
@@ -49,6 +51,19 @@ def chord_durations(points_enu_m: np.ndarray, speed_m_s: float) -> np.ndarray:
     """First time allocation: straight-line distance over cruise speed."""
     d = np.linalg.norm(np.diff(points_enu_m, axis=0), axis=1)
     return np.maximum(d / speed_m_s, MIN_SEGMENT_S)
+
+
+def refined_durations(
+    points_enu_m: np.ndarray, arc_lengths_m: np.ndarray, speed_m_s: float
+) -> np.ndarray:
+    """Segment times from the last solution's arc lengths, so speed stays near cruise.
+
+    Bounded to [0.8, 1.5] times the chord's time: on long segments more time lets the
+    curve swing wider, which lengthens it, which asks for more time; the bound stops
+    that feedback (the arc-length reference flies at cruise whatever the allocation).
+    """
+    chord = chord_durations(points_enu_m, speed_m_s)
+    return np.clip(np.asarray(arc_lengths_m) / speed_m_s, 0.8 * chord, 1.5 * chord)
 
 
 class LegSolver:
@@ -115,7 +130,9 @@ class LegSolver:
         if linearise_ctrl is not None:
             v_xy, a_xy = qp.velocity_acceleration_xy(linearise_ctrl, T)
             lo, hi = self.kappa_bounds(qp, T, start, end)
-            lin = Linearisation(v_xy=v_xy, a_xy=a_xy, kappa_lo=lo, kappa_hi=hi)
+            # The rows hold at the samples only; between them |kappa| can overshoot by
+            # about 2%, so the rows ask for a little less than the bound that is checked.
+            lin = Linearisation(v_xy, a_xy, kappa_lo=lo * ROW_MARGIN, kappa_hi=hi * ROW_MARGIN)
         res = qp.solve(points, start, end, T, lin)
         fallback = "none"
         osqp_s, iters = res.osqp_s, res.iterations
@@ -132,9 +149,7 @@ class LegSolver:
         else:
             v_xy, a_xy = qp.velocity_acceleration_xy(res.ctrl, T)
             kappa = horizontal_curvature(v_xy, a_xy)
-            if lin is not None:
-                lo, hi = lin.kappa_lo, lin.kappa_hi
-            else:
+            if lin is None:
                 lo, hi = self.kappa_bounds(qp, T, start, end)
             max_k = float(np.max(np.abs(kappa)))
             worst = max(float(np.max(np.maximum(kappa - hi, lo - kappa))), 0.0)

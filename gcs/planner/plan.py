@@ -22,7 +22,7 @@ import numpy as np
 from gcs.mission import GRAVITY_M_S2, Loiter, LoiterExit, Mission, validate
 
 from .leg_qp import BoundaryState
-from .legs import LegDiagnostics, LegSolver, chord_durations
+from .legs import LegDiagnostics, LegSolver, chord_durations, refined_durations
 from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece
 from .reference import MissionReference, PieceInfo, Scheduled
 
@@ -356,14 +356,14 @@ def refine_leg(
     best = result
     for _ in range(max(iterations, 0)):
         prev = best.piece
-        T_new = np.maximum(prev.segment_lengths_m / solver.speed_m_s, 0.4)
+        T_new = refined_durations(points, prev.segment_lengths_m, solver.speed_m_s)
         result = solver.solve(points, start, end, T_new, prev.poly.ctrl)
         history.append(result.diagnostics)
         if not result.ok:
             break
         settled = np.max(np.abs(T_new - prev.poly.durations_s) / T_new) < 0.01
         best = result
-        if result.diagnostics.worst_violation <= 0.005 * solver.kappa_max and settled:
+        if result.diagnostics.worst_violation <= 0.01 * solver.kappa_max and settled:
             break
     return best.piece, tuple(history)
 

@@ -19,9 +19,10 @@ import numpy as np
 
 from . import bernstein
 from .leg_qp import BoundaryState
-from .legs import MIN_SEGMENT_S, LegResult, LegSolver
+from .legs import LegResult, LegSolver, refined_durations
 from .pieces import Circle, LegPiece, LoiterPiece, horizontal_curvature
 from .reference import MissionReference, PieceInfo
+from .sample import ReferenceSample
 
 #: The first segment of a replanned leg is at least this long; closer to a waypoint the
 #: new plan starts at the waypoint itself.
@@ -77,6 +78,8 @@ class Replanner:
     ) -> ReplanResult:
         ref = reference.extended(t_switch + 1.0)
         entry = ref.entry_at(t_switch)
+        if not _finite(ref.sample(t_switch)):
+            return self._keep_or_loiter(ref, t_s, t_switch, t_wall, "non-finite reference")
         if entry.info.kind != "bernstein" or not isinstance(entry.piece, LegPiece):
             return self._skip(ref, t_s, t_switch, entry.info, t_wall, "on a loiter")
         leg: LegPiece = entry.piece
@@ -91,13 +94,14 @@ class Replanner:
         if k >= len(J):
             return self._skip(ref, t_s, t_switch, entry.info, t_wall, "at the end of the leg")
         start = ref.sample(t_switch)
-        state = (start.p_enu_m, start.v_enu_m_s, start.a_enu_m_s2, start.j_enu_m_s3)
-        if not all(np.all(np.isfinite(x)) for x in state):
+        if not _finite(start):
             return self._keep_or_loiter(ref, t_s, t_switch, t_wall, "non-finite reference")
-        start_state = BoundaryState(*state)
+        start_state = BoundaryState(
+            start.p_enu_m, start.v_enu_m_s, start.a_enu_m_s2, start.j_enu_m_s3
+        )
         points = np.vstack([start.p_enu_m[None, :], leg.points_enu_m[k:]])
-        durations = np.concatenate([[J[k] - tau], np.diff(J[k:])])
-        durations = np.maximum(durations, MIN_SEGMENT_S)
+        lengths = leg.speed_m_s * np.concatenate([[J[k] - tau], np.diff(J[k:])])
+        durations = refined_durations(points, lengths, leg.speed_m_s)
         lin = self._linearisation_ctrl(leg, tau, k)
         result: LegResult = self.solver.solve(
             points, start_state, leg.end, durations, lin, dense_check=False
@@ -165,10 +169,7 @@ class Replanner:
         action = "kept"
         out = ref
         try:
-            s = ref.sample(t_switch)
-            usable = all(
-                np.all(np.isfinite(x)) for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3)
-            )
+            usable = _finite(ref.sample(t_switch))
         except Exception:
             usable = False
         if not usable:
@@ -194,6 +195,12 @@ class Replanner:
                 reason=reason,
             ),
         )
+
+
+def _finite(s: ReferenceSample) -> bool:
+    return all(
+        bool(np.all(np.isfinite(x))) for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3)
+    )
 
 
 def loiter_at(

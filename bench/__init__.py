@@ -1,0 +1,1 @@
+"""Benchmarks, run by `gcs bench ...`; figures go to docs/benchmarks.md."""

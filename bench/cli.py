@@ -1,0 +1,33 @@
+"""`gcs bench NAME`: planner, flight and server benchmarks."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+
+BENCHES = {
+    "planner": "bench.planner",
+    "flight": "bench.flight",
+    "server": "bench.server",
+}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", choices=sorted(BENCHES), help="which benchmark")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--out", type=Path, default=Path("out/bench"), help="folder for plots")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+
+
+def run(args: argparse.Namespace) -> int:
+    module = importlib.import_module(BENCHES[args.name])
+    result = module.run(out_dir=args.out, quick=args.quick)
+    if args.json:
+        json.dump(result, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(module.format_table(result))
+    return 0

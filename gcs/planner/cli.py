@@ -1,0 +1,76 @@
+"""`gcs plan MISSION`: plan a mission file and print its report (paper Sec. V)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from gcs.cli import UsageError
+from gcs.mission import MissionError, load_mission
+
+from .plan import PlanningError, plan_mission
+from .report import plan_report, replan_legs, samples_document
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", help="a .plan, .waypoints or project JSON mission file")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    p.add_argument(
+        "--replan-iterations",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run N successive replans of each leg first, as the flight would",
+    )
+    p.add_argument("--samples", type=Path, metavar="OUT.json", help="write reference samples")
+    p.add_argument("--dt", type=float, default=0.05, metavar="S", help="sample step (s)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.replan_iterations < 0:
+        raise UsageError("gcs plan: --replan-iterations must be 0 or more")
+    if not args.dt > 0 or args.dt > 10:
+        raise UsageError("gcs plan: --dt must be in (0, 10] seconds")
+    try:
+        mission = load_mission(args.mission)
+        plan = plan_mission(mission)
+    except (MissionError, PlanningError) as exc:
+        raise UsageError(f"gcs plan: {exc}") from None
+    ref, replans = plan.reference(), {}
+    if args.replan_iterations:
+        ref, replans = replan_legs(plan, args.replan_iterations)
+    report = plan_report(plan, ref, replans, args.replan_iterations)
+    if args.samples:
+        try:
+            args.samples.write_text(json.dumps(samples_document(plan, ref, args.dt)))
+        except OSError as exc:
+            raise UsageError(f"gcs plan: cannot write {args.samples}: {exc.strerror}") from None
+    if args.json:
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(format_report(report))
+    return 0
+
+
+def format_report(r: dict) -> str:
+    lines = [
+        f"mission {r['mission']!r}: {r['length_m']:.1f} m per lap, {r['duration_s']:.1f} s at "
+        f"{r['cruise_airspeed_m_s']:.1f} m/s, kappa_max {r['kappa_max']:.4f} 1/m "
+        f"(bank limit {r['bank_limit_deg']:.1f} deg allows {r['kappa_bank']:.4f})",
+        f"{'leg':>3}  {'kind':<9} {'wps':>3} {'length m':>9} {'max|k| 1/m':>11} "
+        f"{'max bank':>9} {'solve ms':>9}  status",
+    ]
+    for leg in r["legs"]:
+        status = leg.get("status", "")
+        if leg.get("exceeds_kappa_max") or leg.get("exceeds_bank_limit"):
+            status += "  VIOLATION"
+        lines.append(
+            f"{leg['index']:>3}  {leg['kind']:<9} {leg['waypoints']:>3} {leg['length_m']:>9.1f} "
+            f"{leg['max_abs_kappa']:>11.5f} {leg['max_bank_deg']:>8.1f}d {leg['solve_ms']:>9.2f}  "
+            f"{status}"
+        )
+    lines.append(f"planned in {r['solve_ms']:.1f} ms; violations: {len(r['violations'])}")
+    return "\n".join(lines) + "\n"

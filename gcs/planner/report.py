@@ -1,0 +1,219 @@
+"""Reports of a planned mission: per-leg length, curvature, bank, solve time; samples.
+
+The keys here are what `gcs plan --json` prints and what scripts depend on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .pieces import TWO_PI, LoiterPiece, horizontal_curvature
+from .plan import MissionPlan, bank_angle_deg
+from .reference import MissionReference, Scheduled
+from .replanner import ReplanDiagnostics, Replanner
+
+#: Step of the samples behind the per-leg figures (0.28 m at 14 m/s).
+METRIC_DT_S = 0.02
+
+
+@dataclass(frozen=True)
+class LegWindow:
+    """Where one report leg lies on a reference's time line."""
+
+    number: int
+    kind: str
+    items: tuple[int, ...]
+    t0_s: float
+    t1_s: float
+    entries: tuple[Scheduled, ...]
+
+
+def lap_of(plan: MissionPlan) -> int:
+    """Which lap of the reference the report describes: the first full cycle, if any."""
+    return 1 if plan.cycle else 0
+
+
+def leg_windows(plan: MissionPlan, reference: MissionReference) -> list[LegWindow]:
+    """The report's legs (one lap, flight order) located on ``reference``."""
+    lap = lap_of(plan)
+    horizon = plan.reference().concrete_end_s + 2.0 * max(plan.lap_duration_s(), 1.0)
+    ref = reference.extended(horizon)
+    windows = []
+    for pp in plan.legs():
+        entries = tuple(e for e in ref.entries if e.info.leg == pp.info.leg and e.info.lap == lap)
+        if not entries:
+            continue
+        t0 = entries[0].t0_s
+        last = entries[-1]
+        t1 = last.t1_s
+        if not math.isfinite(t1):  # a final loiter: report one turn of it
+            piece = last.piece
+            assert isinstance(piece, LoiterPiece)
+            t1 = last.t0_s + TWO_PI / piece.circle.rate_rad_s
+        windows.append(LegWindow(pp.info.leg, pp.info.kind, pp.info.items, t0, t1, entries))
+    return windows
+
+
+def replan_legs(
+    plan: MissionPlan, iterations: int, reference: MissionReference | None = None
+) -> tuple[MissionReference, dict[int, list[ReplanDiagnostics]]]:
+    """Run ``iterations`` successive replans on each Bernstein leg of the lap, as a flight.
+
+    Replans come at the mission's replanning rate from the start of each leg; the
+    expected solve time is taken as zero so that the result does not depend on the
+    machine.
+    """
+    ref = reference or plan.reference()
+    replanner = Replanner(plan.solver, t_opt_s=0.0)
+    dt = 1.0 / plan.mission.settings.replan_rate_hz
+    log: dict[int, list[ReplanDiagnostics]] = {}
+    for w in leg_windows(plan, ref):
+        if w.kind != "bernstein":
+            continue
+        # Windows move as earlier legs are replanned: find this leg again each time.
+        window = next(x for x in leg_windows(plan, ref) if x.number == w.number)
+        t = window.t0_s
+        for _ in range(iterations):
+            t += dt
+            result = replanner.replan(ref, t)
+            ref = result.reference
+            log.setdefault(w.number, []).append(result.diagnostics)
+    return ref, log
+
+
+def sample_window(reference: MissionReference, t0_s: float, t1_s: float, dt_s: float):
+    """Samples of a reference on ``[t0, t1]`` every ``dt_s`` (end included)."""
+    n = max(math.floor((t1_s - t0_s) / dt_s + 1e-9) + 1, 2)
+    t = t0_s + dt_s * np.arange(n)
+    return t, reference.sample(t)
+
+
+def plan_report(
+    plan: MissionPlan,
+    reference: MissionReference | None = None,
+    replans: dict[int, list[ReplanDiagnostics]] | None = None,
+    replan_iterations: int = 0,
+) -> dict:
+    """The report of `gcs plan --json` (keys are relied on by scripts)."""
+    s = plan.mission.settings
+    V = s.cruise_airspeed_m_s
+    ref = reference or plan.reference()
+    replans = replans or {}
+    legs = []
+    total_length = 0.0
+    for w in leg_windows(plan, ref):
+        _, smp = sample_window(ref, w.t0_s, w.t1_s, METRIC_DT_S)
+        kappa = horizontal_curvature(smp.v_enu_m_s, smp.a_enu_m_s2)
+        length = (w.t1_s - w.t0_s) * V
+        total_length += length
+        pp = next(p for p in plan.legs() if p.info.leg == w.number)
+        entry = {
+            "index": len(legs),
+            "kind": w.kind,
+            "items": list(w.items),
+            "waypoints": len(w.items) if w.kind == "bernstein" else 0,
+            "length_m": round(length, 3),
+            "duration_s": round(w.t1_s - w.t0_s, 3),
+            "max_abs_kappa": float(np.max(np.abs(kappa))),
+            "max_bank_deg": float(np.max(bank_angle_deg(kappa, V))),
+            "solve_ms": 0.0,
+        }
+        if w.kind == "loiter":
+            piece = w.entries[0].piece
+            assert isinstance(piece, LoiterPiece)
+            entry["radius_m"] = piece.circle.radius_m
+            entry["clockwise"] = not piece.circle.ccw
+            entry["turns_flown"] = round((w.t1_s - w.t0_s) * piece.circle.rate_rad_s / TWO_PI, 3)
+        else:
+            history = replans.get(w.number) or []
+            if history:
+                last = history[-1]
+                entry.update(
+                    solve_ms=last.solve_ms,
+                    osqp_ms=last.osqp_ms,
+                    iterations=last.iterations,
+                    status=last.status,
+                    worst_violation=last.worst_violation,
+                    replans=len(history),
+                    worst_violation_by_replan=[d.worst_violation for d in history],
+                )
+            else:
+                d = pp.diagnostics
+                assert d is not None
+                entry.update(
+                    solve_ms=d.solve_ms,
+                    osqp_ms=d.osqp_ms,
+                    iterations=d.iterations,
+                    status=d.status,
+                    worst_violation=d.worst_violation,
+                    refine_passes=len(pp.history),
+                    plan_ms=sum(h.solve_ms for h in pp.history),
+                )
+            entry["exceeds_kappa_max"] = bool(entry["worst_violation"] > 0.05 * s.kappa_max)
+        entry["exceeds_bank_limit"] = bool(entry["max_bank_deg"] > s.bank_limit_deg + 1e-9)
+        legs.append(entry)
+    duration = total_length / V
+    return {
+        "mission": plan.mission.name,
+        "length_m": round(total_length, 3),
+        "duration_s": round(duration, 3),
+        "cruise_airspeed_m_s": V,
+        "kappa_max": s.kappa_max,
+        "kappa_bank": s.kappa_bank,
+        "bank_limit_deg": s.bank_limit_deg,
+        "min_loiter_radius_m": s.min_loiter_radius_m,
+        "degree": s.degree,
+        "loops": bool(plan.cycle),
+        "replan_iterations": replan_iterations,
+        "max_abs_kappa": max((leg["max_abs_kappa"] for leg in legs), default=0.0),
+        "max_bank_deg": max((leg["max_bank_deg"] for leg in legs), default=0.0),
+        "solve_ms": sum(leg.get("plan_ms", leg["solve_ms"]) for leg in legs),
+        "violations": [
+            {"leg": leg["index"], "kind": k}
+            for leg in legs
+            for k in ("kappa", "bank")
+            if leg.get(f"exceeds_{'kappa_max' if k == 'kappa' else 'bank_limit'}")
+        ],
+        "legs": legs,
+    }
+
+
+def samples_document(
+    plan: MissionPlan, reference: MissionReference | None = None, dt_s: float = 0.05
+) -> dict:
+    """Samples of the first lap (from t = 0) for `gcs plan --samples`."""
+    ref = reference or plan.reference()
+    windows = leg_windows(plan, ref)
+    t_end = max(w.t1_s for w in windows)
+    t, smp = sample_window(ref, 0.0, t_end, dt_s)
+    legs = np.empty(t.size, dtype=int)
+    kinds = []
+    for i, ti in enumerate(t.tolist()):
+        e = ref.entry_at(ti)
+        legs[i] = e.info.leg
+        kinds.append(e.info.kind)
+    home = plan.mission.home
+    items = plan.mission.items
+    return {
+        "dt_s": dt_s,
+        "t": t.tolist(),
+        "p": smp.p_enu_m.tolist(),
+        "v": smp.v_enu_m_s.tolist(),
+        "a": smp.a_enu_m_s2.tolist(),
+        "j": smp.j_enu_m_s3.tolist(),
+        "kappa": horizontal_curvature(smp.v_enu_m_s, smp.a_enu_m_s2).tolist(),
+        "leg": legs.tolist(),
+        "kind": kinds,
+        "home": {
+            "latitude_deg": home.latitude_deg,
+            "longitude_deg": home.longitude_deg,
+            "altitude_amsl_m": home.altitude_amsl_m,
+        },
+        "waypoints": [
+            {"index": i, "kind": item.kind, "p": plan.items_enu_m[i].tolist()}
+            for i, item in enumerate(items)
+        ],
+    }

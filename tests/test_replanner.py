@@ -1,0 +1,133 @@
+"""The replanner: continuous switches, fixed QP structure, fallbacks (paper Sec. IV-B)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.mission import load_mission
+from gcs.planner.legs import LegSolver
+from gcs.planner.plan import plan_mission
+from gcs.planner.reference import MissionReference, Scheduled
+from gcs.planner.replanner import Replanner
+
+PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_mission.plan"
+
+
+@pytest.fixture
+def plan():
+    return plan_mission(load_mission(PAPER))
+
+
+def first_leg_entry(ref: MissionReference) -> Scheduled:
+    return next(e for e in ref.entries if e.info.kind == "bernstein")
+
+
+def test_switch_is_continuous_up_to_jerk(plan):
+    ref = plan.reference().extended(300.0)
+    e = first_leg_entry(ref)
+    replanner = Replanner(plan.solver, t_opt_s=0.02)
+    t = e.t0_s + 3.3
+    result = replanner.replan(ref, t)
+    d = result.diagnostics
+    assert d.action == "replanned" and d.status == "solved"
+    assert d.t_switch_s == pytest.approx(t + 0.02)
+    old = ref.sample(d.t_switch_s)
+    new = result.reference.sample(d.t_switch_s)
+    for a, b in zip(
+        (old.p_enu_m, old.v_enu_m_s, old.a_enu_m_s2, old.j_enu_m_s3),
+        (new.p_enu_m, new.v_enu_m_s, new.a_enu_m_s2, new.j_enu_m_s3),
+        strict=True,
+    ):
+        assert np.linalg.norm(a - b) < 1e-5
+    # Before the switch nothing changed.
+    t_before = np.linspace(0.0, d.t_switch_s - 1e-3, 200)
+    assert np.allclose(ref.sample(t_before).p_enu_m, result.reference.sample(t_before).p_enu_m)
+
+
+def test_replans_reuse_one_qp_per_structure(plan):
+    ref = plan.reference().extended(300.0)
+    e = first_leg_entry(ref)
+    replanner = Replanner(plan.solver, t_opt_s=0.0)
+    t = e.t0_s
+    seen: dict[int, tuple[int, int]] = {}
+    qps = {}
+    while t < e.t1_s - 1.0:
+        t += 0.1
+        result = replanner.replan(ref, t)
+        ref = result.reference
+        assert result.diagnostics.action in {"replanned", "skipped"}
+        for m, qp in plan.solver._problems.items():
+            qps.setdefault(m, qp)
+            assert qps[m] is qp  # set up once, updated in place afterwards
+            pattern = (qp._A.nnz, qp._P.nnz)
+            assert seen.setdefault(m, pattern) == pattern
+    # The leg through 4 waypoints dropped them one by one: structures 5..1 segments.
+    assert {1, 2, 3, 4, 5} <= set(plan.solver._problems)
+
+
+def test_replan_on_a_loiter_changes_nothing(plan):
+    ref = plan.reference()
+    result = Replanner(plan.solver).replan(ref, 1.0)
+    assert result.diagnostics.action == "skipped"
+    assert result.reference is ref or result.reference.entries == ref.entries
+
+
+class FailingSolver(LegSolver):
+    def solve(self, *args, **kwargs):
+        result = super().solve(*args, **kwargs)
+        return type(result)(result.piece, result.diagnostics, ok=False)
+
+
+class ExplodingSolver(LegSolver):
+    def solve(self, *args, **kwargs):
+        raise RuntimeError("injected planner failure")
+
+
+@pytest.mark.parametrize("solver_type", [FailingSolver, ExplodingSolver])
+def test_failed_solve_keeps_the_last_plan(plan, solver_type):
+    ref = plan.reference().extended(300.0)
+    e = first_leg_entry(ref)
+    s = plan.mission.settings
+    replanner = Replanner(solver_type(s.cruise_airspeed_m_s, s.kappa_max, s.degree))
+    result = replanner.replan(ref, e.t0_s + 2.0)
+    assert result.diagnostics.action == "kept"
+    t = np.linspace(0, 200, 400)
+    assert np.allclose(result.reference.sample(t).p_enu_m, ref.sample(t).p_enu_m)
+
+
+def test_unusable_reference_falls_back_to_a_loiter(plan):
+    ref = plan.reference().extended(300.0)
+    e = first_leg_entry(ref)
+
+    class Broken:
+        duration_s = e.duration_s
+        length_m = e.piece.length_m
+
+        def evaluate(self, tau):
+            nan = np.full((np.size(tau), 3), np.nan)
+            return nan, nan, nan, nan
+
+    broken_entries = tuple(
+        Scheduled(x.t0_s, x.duration_s, Broken(), x.info) if x is e else x for x in ref.entries
+    )
+    broken = MissionReference(broken_entries, ref.cycle, ref.speed_m_s)
+    result = Replanner(plan.solver).replan(broken, e.t0_s + 5.0)
+    assert result.diagnostics.action == "loiter"
+    later = result.reference.sample(np.linspace(e.t0_s + 6.0, e.t0_s + 100.0, 50))
+    assert np.all(np.isfinite(later.p_enu_m)) and np.all(np.isfinite(later.j_enu_m_s3))
+    speed = np.linalg.norm(later.v_enu_m_s, axis=1)
+    assert np.allclose(speed, plan.speed_m_s)
+
+
+def test_replanning_never_raises_or_returns_nan(plan):
+    ref = plan.reference()
+    replanner = Replanner(plan.solver, t_opt_s=0.01)
+    rng = np.random.default_rng(0)
+    for t in np.sort(rng.uniform(0.0, 3 * plan.lap_duration_s(), 60)):
+        result = replanner.replan(ref, float(t))
+        ref = result.reference
+        s = ref.sample(float(t) + 0.5)
+        assert all(np.all(np.isfinite(x)) for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2))
