@@ -55,20 +55,24 @@ class ControllerParams:
     """Gains and limits of :class:`FlatnessController`.
 
     The jerk gains place the error dynamics ``e''' + k2 e'' + k1 e' + k0 e = 0`` at
-    ``(s + lam)^3`` (see :meth:`from_pole`). ``lam = 0.8 rad/s`` keeps the outer loop
-    about 4x slower than the inner attitude loop (time constant 0.3-0.4 s, i.e. 2.5-3
-    rad/s), so the lag of the inner loop costs little phase; faster poles excite the
-    roll loop, slower ones let wind push the aircraft off the path.
+    ``(s + lam)^3`` (see :meth:`from_pole`); the default ``lam = 1 rad/s`` gives
+    ``k2 = 3, k1 = 3, k0 = 1``. The inner attitude loop answers in 0.3-0.4 s (2.5-3
+    rad/s), so the outer loop stays about 3x slower and the inner lag costs it little
+    phase. On the point-mass model poles up to 2 rad/s stay stable even with a pure 0.5 s
+    lag, but with GPS-like noise (0.3 m, 0.1 m/s) the roll-command jitter more than
+    doubles from 1 to 1.5 rad/s; at 0.8 rad/s a 3 m/s wind and model errors push the
+    aircraft about 20-50 % further off the path (docs/controller.md).
     """
 
     mode: Mode = "path"
-    k0: float = 0.8**3
-    k1: float = 3 * 0.8**2
-    k2: float = 3 * 0.8
+    k0: float = 1.0
+    k1: float = 3.0
+    k2: float = 3.0
     accel_feedback: AccelFeedback = "observer"
-    # Velocity observer for the acceleration correction: poles at -observer_rad_s (double).
-    # Slower than the tracking loop so it only takes out steady model errors.
-    observer_rad_s: float = 0.5
+    # Velocity observer for the acceleration correction: a double pole at -observer_rad_s,
+    # as fast as the tracking loop (0.5 rad/s left up to 1.6x the path error under model
+    # errors); its output is an integral of the innovation, so velocity noise is filtered.
+    observer_rad_s: float = 1.0
     accel_bias_max_m_s2: float = 3.0
     # Path mode: airspeed loop V_dot = k_V (V_c - V); None cruises at the reference speed.
     speed_gain_per_s: float = 0.6

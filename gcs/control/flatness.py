@@ -104,7 +104,8 @@ def level_r_z(r_x: np.ndarray) -> np.ndarray:
     """
     down = np.array([0.0, 0.0, -1.0])
     rz = down - np.sum(down * r_x, axis=-1, keepdims=True) * r_x
-    return _normalise(rz, np.broadcast_to(np.array([1.0, 0.0, 0.0]), rz.shape))
+    # A nearly vertical r_x leaves a tiny, inaccurate horizontal part: use east instead.
+    return _normalise(rz, np.broadcast_to(np.array([1.0, 0.0, 0.0]), rz.shape), eps=1e-6)
 
 
 def flat_state(
@@ -145,6 +146,9 @@ def flat_state(
     # a_vz_min when a_n vanishes: continuous at the bound, defined at zero.
     deficit = np.maximum(a_vz_min_m_s2 - n, 0.0)[..., None]
     r_z = _normalise(-a_n + deficit * fallback, fallback)
+    # One Gram-Schmidt step: the blend and the fallbacks are perpendicular to r_x only up
+    # to rounding, and a frame must be orthonormal to machine precision.
+    r_z = _normalise(r_z - np.sum(r_z * r_x, axis=-1, keepdims=True) * r_x, fallback)
     r_y = np.cross(r_z, r_x)
     R = np.stack([r_x, r_y, r_z], axis=-1)
     a_vz = -np.maximum(n, a_vz_min_m_s2)
@@ -353,6 +357,8 @@ def flat_state_f(
                 h0, h1, h2 = 1.0, 0.0, 0.0
         k = a_vz_min - n
         z0, z1, z2 = -n0 + k * h0, -n1 + k * h1, -n2 + k * h2
+        d = z0 * rx0 + z1 * rx1 + z2 * rx2
+        z0, z1, z2 = z0 - d * rx0, z1 - d * rx1, z2 - d * rx2
         zn = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
         if zn > 1e-9:
             rz0, rz1, rz2 = z0 / zn, z1 / zn, z2 / zn
