@@ -210,7 +210,8 @@ def trim(
     """Steady coordinated flight: constant airspeed, flight-path angle and bank.
 
     Then ``a_vx = -g_vx = g sin(gamma)`` and ``a_vz = -g cos(gamma) / cos(phi)``
-    (lift carries the weight's normal component and the turn).
+    (lift carries the weight's normal component and the turn). Iterated to machine
+    precision: a simulator started from it must not drift.
     """
     cb = max(math.cos(bank_rad), 0.1)
     return thrust_and_alpha(
@@ -218,4 +219,5 @@ def trim(
         g_m_s2 * math.sin(flight_path_rad),
         -g_m_s2 * math.cos(flight_path_rad) / cb,
         airspeed_m_s,
+        iterations=8,
     )

@@ -61,7 +61,7 @@ def fly(
         )
     )
     ctrl.reset(0.0, state, reference)
-    n = int(round(duration_s / dt_s))
+    n = round(duration_s / dt_s)
     rows: dict[str, list] = {k: [] for k in FlightLog.__dataclass_fields__}
     for _ in range(n):
         cmd = ctrl.update(state.t_s, state, reference)
