@@ -1,0 +1,134 @@
+"""The GCS link over each transport, its health figures, and STATUSTEXT delivery."""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import threading
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from gcs.mavlink import GcsLink, LinkTimeoutError, StatusText
+from gcs.mavlink.connection import UdpInTransport, open_transport
+from gcs.mavlink.endpoint import mavlink
+from gcs.mavlink.relay import UdpRelay
+from gcs.mavlink.sitl import MavlinkSitl
+from gcs.vehicle.pointmass import PointMassVehicle
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def sitl() -> Iterator[MavlinkSitl]:
+    with MavlinkSitl(PointMassVehicle(), port=0) as sim:
+        yield sim
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_udpin_waits_for_a_vehicle_that_sends_first() -> None:
+    """PX4 SITL style: the GCS listens, the vehicle sends to the GCS port."""
+    port = free_udp_port()
+    with (
+        GcsLink(f"udpin:127.0.0.1:{port}").open() as link,
+        MavlinkSitl(PointMassVehicle(), port=0, gcs_address=("127.0.0.1", port)),
+    ):
+        vehicle = link.wait_for_vehicle(3.0)
+        assert vehicle.is_px4
+        link.set_mode("AUTO.RTL")  # commands reach the sitl at the learnt address
+        link.wait_mode("AUTO.RTL", 2.0)
+
+
+def test_tcp_transport_carries_mavlink() -> None:
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+    received = bytearray()
+
+    def vehicle() -> None:
+        conn, _ = server.accept()
+        mav = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)
+        conn.settimeout(0.1)
+        for _ in range(20):
+            hb = mav.heartbeat_encode(
+                mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_PX4, 1, 0, 4
+            )
+            conn.sendall(bytes(hb.pack(mav)))
+            with contextlib.suppress(TimeoutError):  # nothing from the GCS this round
+                received.extend(conn.recv(4096))
+        conn.close()
+
+    thread = threading.Thread(target=vehicle, daemon=True)
+    thread.start()
+    with GcsLink(f"tcp:127.0.0.1:{port}").open() as link:
+        identity = link.wait_for_vehicle(3.0)
+        assert (identity.system_id, identity.is_px4, identity.is_fixed_wing) == (7, True, True)
+        thread.join(timeout=5.0)
+    server.close()
+    # The GCS heartbeat went the other way.
+    parser = mavlink.MAVLink(None)
+    messages = parser.parse_buffer(bytes(received)) or []
+    assert any(m.get_type() == "HEARTBEAT" and m.type == mavlink.MAV_TYPE_GCS for m in messages)
+
+
+def test_tcp_refused_is_a_clear_error() -> None:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]  # bound, not listening: connection refused
+        with pytest.raises(ConnectionError, match=f"tcp:127.0.0.1:{port}"):
+            open_transport(f"tcp:127.0.0.1:{port}")
+
+
+def test_serial_without_a_port_is_a_clear_error() -> None:
+    with pytest.raises(ConnectionError, match=r"pyserial|cannot open the serial port"):
+        open_transport("/dev/ttyDOES_NOT_EXIST:57600")
+
+
+def test_no_vehicle_is_a_timeout_not_a_hang() -> None:
+    transport = UdpInTransport("127.0.0.1", 0)
+    with GcsLink(transport).open() as link:
+        start = time.monotonic()
+        with pytest.raises(LinkTimeoutError, match=r"no vehicle heartbeat .* within 0.3 s"):
+            link.wait_for_vehicle(0.3)
+        assert time.monotonic() - start < 1.0
+        assert not link.report().connected
+
+
+def test_statustext_reaches_the_callback_and_the_queue(sitl: MavlinkSitl) -> None:
+    seen: list[StatusText] = []
+    with GcsLink(sitl.connection_string, on_statustext=seen.append).open() as link:
+        link.wait_for_vehicle(3.0)
+        with pytest.raises(Exception, match="DENIED"):
+            link.set_mode("OFFBOARD")
+        time.sleep(0.1)
+        texts = link.statustexts()
+        assert [t.text for t in texts] == ["Switching to Offboard is currently not available"]
+        assert texts[0].severity_name == "CRITICAL"
+        assert seen == texts
+        assert link.statustexts() == []  # drained
+
+
+@pytest.mark.slow
+def test_health_figures_on_a_lossy_link(sitl: MavlinkSitl) -> None:
+    with (
+        UdpRelay(sitl.port, drop_fraction=0.2, seed=3) as relay,
+        GcsLink(relay.connection_string).open() as link,
+    ):
+        link.wait_for_vehicle(5.0)
+        assert link.request_telemetry({"ATTITUDE_QUATERNION": 50.0}) == {}
+        with pytest.raises(ValueError, match="unknown MAVLink message 'FOO_BAR'"):
+            link.request_telemetry({"FOO_BAR": 1.0})
+        time.sleep(5.0)
+        report = link.report()
+        assert report.connected
+        # Loss is estimated from the vehicle's sequence numbers (downlink only).
+        assert 0.12 < report.loss_fraction < 0.28
+        assert 30.0 < report.rates_hz["ATTITUDE_QUATERNION"] < 45.0  # 50 Hz less 20%
+        assert report.last_heartbeat_age_s < 3.0
