@@ -14,7 +14,11 @@ simulation as on the real aircraft. It mirrors PX4's ``FixedwingAttitudeControl`
    added as body-rate feed-forward. A coordinated turn's own body rates are already part of
    step 1, so only the part of the command's rates beyond the steady coordinated turn at
    the commanded attitude is added; otherwise a flatness command in a steady turn
-   (``omega_vy = psi_dot sin(phi)``) would be counted twice.
+   (``omega_vy = psi_dot sin(phi)``) would be counted twice. A feed-forward of exactly
+   zero means "none given" (as a MAVLink ``type_mask`` that ignores body rates): commands
+   from attitude-only generators (loiter fallbacks, wings-level holds) then get PX4's
+   behaviour, coordination included, instead of a literal zero body rate that would make
+   a banked aircraft sag.
 3. Rate loop: PI on the body-rate error plus rate feed-forward, with PX4's airspeed scaling
    ``s = V_trim / V``: PI terms scale with ``s^2`` (control power grows with dynamic
    pressure), the feed-forward with ``s`` (a steady roll rate per aileron grows with ``V``).
@@ -45,9 +49,13 @@ G_M_S2 = 9.80665
 class InnerLoopParams:
     """Gains and limits; names follow the PX4 parameters they stand for.
 
-    Defaults are PX4's fixed-wing defaults where those fit the Bixler-3 model, and tuned on
-    the JSBSim model where they do not (rate feed-forward and pitch gains: the Bixler's
-    elevator power per rad/s of steady pitch rate differs from PX4's reference airframe).
+    Time constants and rate limits are PX4's fixed-wing defaults. Rate-loop gains were
+    tuned on the JSBSim Bixler-3 (45 deg bank steps and reversals, throttle steps):
+    the feed-forwards match its steady roll rate per aileron (about 2.2 rad/s at 14 m/s)
+    and pitch rate per elevator; P and I are higher than PX4's defaults so that a bank
+    reversal does not overshoot while the roll integrator swaps sign. The yaw integrator
+    is off: the coordination yaw rate is only approximately the true coordinated-turn
+    rate, and integrating the difference drives sideslip that the roll loop then fights.
     """
 
     roll_time_constant_s: float = 0.4  # FW_R_TC
@@ -57,19 +65,19 @@ class InnerLoopParams:
     pitch_rate_max_down_rad_s: float = math.radians(60.0)  # FW_P_RMAX_NEG
     yaw_rate_max_rad_s: float = math.radians(50.0)  # FW_Y_RMAX
     # Roll rate loop: FW_RR_P, FW_RR_I, FW_RR_FF, FW_RR_IMAX.
-    roll_rate_p: float = 0.08
-    roll_rate_i: float = 0.2
+    roll_rate_p: float = 0.25
+    roll_rate_i: float = 0.4
     roll_rate_ff: float = 0.45
     roll_rate_i_max: float = 0.2
     # Pitch rate loop: FW_PR_P, FW_PR_I, FW_PR_FF, FW_PR_IMAX.
-    pitch_rate_p: float = 0.2
-    pitch_rate_i: float = 0.3
-    pitch_rate_ff: float = 0.8
+    pitch_rate_p: float = 0.3
+    pitch_rate_i: float = 0.4
+    pitch_rate_ff: float = 0.9
     pitch_rate_i_max: float = 0.4
     # Yaw rate loop (rudder): FW_YR_P, FW_YR_I, FW_YR_FF, FW_YR_IMAX.
     yaw_rate_p: float = 0.1
-    yaw_rate_i: float = 0.1
-    yaw_rate_ff: float = 0.3
+    yaw_rate_i: float = 0.0
+    yaw_rate_ff: float = 0.2
     yaw_rate_i_max: float = 0.2
     # Airspeed scaling: FW_AIRSPD_TRIM, and the clamp of the airspeed it divides by
     # (FW_AIRSPD_STALL, FW_AIRSPD_MAX) so that scaling stays bounded.
@@ -201,11 +209,17 @@ def _rate_setpoint(
     phi_dot = (roll_cmd_rad - roll_rad) / params.roll_time_constant_s
     theta_dot = (pitch_cmd_rad - pitch_rad) / params.pitch_time_constant_s
     tp, tq, tr = _turn_rates(roll_rad, pitch_rad, v_m_s, roll_max)
-    # Part of the commanded rates already implied by a steady turn at the commanded attitude.
-    cp, cq, _ = _turn_rates(roll_cmd_rad, pitch_cmd_rad, v_m_s, roll_max)
-    p = phi_dot + tp + (roll_rate_ff_rad_s - cp)
-    q = math.cos(roll_rad) * theta_dot + tq + (pitch_rate_ff_rad_s - cq)
+    p = phi_dot + tp
+    q = math.cos(roll_rad) * theta_dot + tq
     r = -math.sin(roll_rad) * theta_dot + tr
+    if roll_rate_ff_rad_s != 0.0 or pitch_rate_ff_rad_s != 0.0:
+        # Only the part of the commanded rates beyond the steady turn at the commanded
+        # attitude: the turn itself is already in (tp, tq, tr).
+        cp, cq, _ = _turn_rates(roll_cmd_rad, pitch_cmd_rad, v_m_s, roll_max)
+        if roll_rate_ff_rad_s != 0.0:
+            p += roll_rate_ff_rad_s - cp
+        if pitch_rate_ff_rad_s != 0.0:
+            q += pitch_rate_ff_rad_s - cq
     rr = params.roll_rate_max_rad_s
     yr = params.yaw_rate_max_rad_s
     return (

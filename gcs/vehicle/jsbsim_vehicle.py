@@ -360,12 +360,22 @@ class JsbsimVehicle:
 
         with _quiet_jsbsim():
             _set_integrators(fdm, frozen=False)
+            # Re-initialise every model (turbulence filter states, actuators, engine): a
+            # plain run_ic keeps the Dryden filters' memory of the previous flight.
+            fdm.reset_to_initial_conditions(0)
             fdm["atmosphere/turb-type"] = 0
             fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = 0.0
             fdm["atmosphere/turbulence/milspec/severity"] = 0
-            for name in ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm"):
+            # The trimmer starts from the current controls: the same start every reset
+            # makes the same seed give the same flight to the last digit.
+            for name in (
+                "fcs/aileron-cmd-norm",
+                "fcs/elevator-cmd-norm",
+                "fcs/rudder-cmd-norm",
+                "fcs/pitch-trim-cmd-norm",
+                "fcs/throttle-cmd-norm",
+            ):
                 fdm[name] = 0.0
-            fdm["fcs/pitch-trim-cmd-norm"] = 0.0
             trimmed = self._trim_at(
                 float(lat), float(lon), float(alt), airspeed, heading, gamma, roll
             )
@@ -382,6 +392,11 @@ class JsbsimVehicle:
             self._write_surfaces(trim.aileron, trim.elevator, trim.rudder, trim.throttle)
             self._reinit_with_wind(wind)
             self._apply_turbulence()
+            # One pass of the models with integration suspended (dt = 0): the air data
+            # (airspeed, total wind) take the new wind without time or state moving.
+            fdm.suspend_integration()
+            fdm.run()
+            fdm.resume_integration()
 
         self._trim = trim
         self._inner = InnerLoop(
@@ -674,6 +689,12 @@ class JsbsimVehicle:
         fdm["ic/lat-geod-deg"] = lat_deg
         fdm["ic/long-gc-deg"] = lon_deg
         fdm["ic/h-sl-ft"] = alt_m / FT_M
+        # Every initial-condition input is written, so that nothing of the previous flight
+        # (its alpha, its wind) seeds this trim.
+        for name in ("atmosphere/wind-north-fps", "atmosphere/wind-east-fps"):
+            fdm[name] = 0.0
+        fdm["atmosphere/wind-down-fps"] = 0.0
+        fdm["ic/alpha-rad"] = 0.0
         fdm["ic/vt-fps"] = airspeed_m_s / FT_M
         fdm["ic/beta-rad"] = 0.0
         fdm["ic/psi-true-rad"] = heading_rad

@@ -11,9 +11,11 @@
             I = diag(0.042, 0.029, 0.066) kg m^2, CL0 0.42, CL_alpha 4.4/rad, CD 0.085 at
             alpha 0, Cm_alpha -1.25/rad, Cm_delta_e -0.43/rad), as collected in the
             project's design notes.
-    [EST]   Textbook estimates: Raymer's Oswald-efficiency fit, tail-volume estimates for
-            pitch damping and elevator lift (Nelson, "Flight Stability and Automatic
-            Control", ch. 2-3).
+    [EST]   Textbook estimates: Raymer's Oswald-efficiency fit (D. P. Raymer, "Aircraft
+            Design: A Conceptual Approach"), tail-volume estimates for pitch damping and
+            elevator lift (R. C. Nelson, "Flight Stability and Automatic Control", ch. 2-3),
+            wing strip theory for roll due to yaw rate (B. Etkin, L. D. Reid, "Dynamics of
+            Flight", ch. 5).
 
   Axes: JSBSim structural frame, x aft, y right, z up, metres. Aerodynamic moments are
   taken about the CG (AERORP = CG), as the coefficients of [BM] and [BX2] are.
@@ -408,14 +410,14 @@
         </product>
       </function>
       <function name="aero/moment/roll_r">
-        <description>Roll due to yaw rate, Cl_r = 0.25 [BM revised]</description>
+        <description>Roll due to yaw rate, Cl_r = CL / 4 = 0.1 at the cruise CL of 0.38 (wing strip theory, Etkin and Reid) [EST]; the revised [BM] 0.25 made this lighter, slower airframe spirally unstable</description>
         <product>
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>metrics/bw-ft</property>
           <property>aero/bi2vel</property>
           <property>velocities/r-aero-rad_sec</property>
-          <value>0.25</value>
+          <value>0.1</value>
         </product>
       </function>
       <function name="aero/moment/roll_da">
