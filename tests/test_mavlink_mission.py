@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 
 import pytest
 
-from gcs.mavlink import GcsLink, MissionTimeouts, MissionTransferError
+from gcs.mavlink import GcsLink, MissionServer, MissionTimeouts, MissionTransferError
+from gcs.mavlink.mission_protocol import item_from_message
 from gcs.mavlink.relay import UdpRelay
 from gcs.mavlink.sitl import PX4_DEFAULT_HOME, MavlinkSitl
 from gcs.mission import (
@@ -203,3 +205,32 @@ def test_vtol_takeoff_in_the_vehicle_mission_is_named(sitl: MavlinkSitl) -> None
         assert not vehicle.offboard_active
     finally:
         vehicle.close()
+
+
+def close_items(a: list[MavMissionItem], b: list[MavMissionItem]) -> bool:
+    """Equal but for float32 coordinates: MISSION_ITEM carries degrees in a float32,
+    about 4e-6 deg (0.4 m) of resolution at 47 deg: why MISSION_ITEM_INT replaced it."""
+    return len(a) == len(b) and all(
+        abs(x.x_lat_e7 - y.x_lat_e7) <= 40
+        and abs(x.y_lon_e7 - y.y_lon_e7) <= 40
+        and same_items([replace(x, x_lat_e7=0, y_lon_e7=0)], [replace(y, x_lat_e7=0, y_lon_e7=0)])
+        for x, y in zip(a, b, strict=True)
+    )
+
+
+def test_deprecated_float_messages_both_ways(sitl: MavlinkSitl) -> None:
+    """MISSION_REQUEST is answered with MISSION_ITEM (degrees), on both sides."""
+    items = raw_items(6)
+    # A vehicle that asks with MISSION_REQUEST: the GCS must answer with MISSION_ITEM.
+    sitl.mission = MissionServer(sitl.endpoint, request_int=False)
+    with open_link(sitl.connection_string) as link:
+        link.mission.upload(items)
+        assert close_items(sitl.mission.items, items)
+        assert not same_items(sitl.mission.items, items)  # float32 did round
+        # A GCS that asks with MISSION_REQUEST gets MISSION_ITEM in degrees.
+        with link.endpoint.subscription(("MISSION_ITEM",), (1, 1)) as sub:
+            link.send(link.mav.mission_request_encode(1, 1, 2, 0))
+            msg = sub.get(1.0)
+        assert msg is not None and msg.seq == 2
+        assert msg.x == pytest.approx(items[2].x_lat_e7 / 1e7, abs=1e-5)
+        assert close_items([item_from_message(msg)], [items[2]])

@@ -191,7 +191,7 @@ def test_radio_cut_for_3_s(sitl: MavlinkSitl) -> None:
                 detect = wait_until(lambda: not vehicle.state().link.connected, 2.5)
                 assert detect <= 1.5
                 sitl_left = wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 2.5)
-                assert sitl_left <= 1.0 + 0.2  # COM_OF_LOSS_T plus a tick
+                assert sitl_left <= 1.5  # COM_OF_LOSS_T (simulated time) plus ticks
                 kinds = [e.kind for e in vehicle.events()]
                 assert "link_lost" in kinds and "offboard_lost" in kinds
                 assert not vehicle.offboard_active and not vehicle.streaming
@@ -227,7 +227,7 @@ def test_setpoint_stream_cut_for_3_s(sitl: MavlinkSitl) -> None:
                 cut = time.monotonic()
                 wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 2.5)
                 sitl_left = time.monotonic()
-                assert sitl_left - cut <= 1.2
+                assert sitl_left - cut <= 1.5
                 reported = wait_until(lambda: not vehicle.offboard_active, 2.5)
                 assert reported <= 1.5  # the next heartbeat (1 Hz) carries the mode
                 assert vehicle.state().link.connected

@@ -307,7 +307,8 @@ class MissionServer:
 
     Feed it every message with :meth:`handle` (receive thread) and call :meth:`poll`
     every few tens of milliseconds (any thread) so it can time out and re-request.
-    ``on_change(items)`` runs after every accepted upload or clear.
+    ``on_change(items)`` runs after every accepted upload or clear. With
+    ``request_int=False`` it asks for items with the deprecated MISSION_REQUEST.
     """
 
     def __init__(
@@ -316,6 +317,7 @@ class MissionServer:
         timeouts: MissionTimeouts | None = None,
         on_change: Callable[[list[MavMissionItem]], None] | None = None,
         max_items: int = 500,
+        request_int: bool = True,
     ) -> None:
         self._ep = endpoint
         self.timeouts = timeouts or MissionTimeouts()
@@ -329,7 +331,8 @@ class MissionServer:
         self._buffer: list[MavMissionItem] = []
         self._asked_at = 0.0
         self._asked_retries = 0
-        self._ask_int = True
+        # PX4 asks with MISSION_REQUEST_INT; False behaves like older autopilots.
+        self._ask_int = request_int
         # Last completed upload: a repeated last item means our ACK was lost.
         self._completed: tuple[tuple[int, int], int, float] | None = None
 
@@ -441,7 +444,6 @@ class MissionServer:
             # A repeat (our request was lost) or a gap: ask again for what we need.
             self._ask(expected, reset_retries=False)
             return None
-        self._ask_int = msg.get_type() == "MISSION_ITEM_INT" or self._ask_int
         self._buffer.append(item_from_message(msg))
         if len(self._buffer) < self._count:
             self._ask(len(self._buffer))
