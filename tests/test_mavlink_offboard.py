@@ -15,6 +15,7 @@ from gcs.mavlink.endpoint import mavlink
 from gcs.mavlink.relay import UdpRelay
 from gcs.mavlink.sitl import MavlinkSitl, SitlParams
 from gcs.vehicle.base import AttitudeCommand, Vehicle
+from gcs.vehicle.frames import euler_from_quat_wxyz, quat_wxyz_from_euler
 from gcs.vehicle.mavlink_vehicle import MavlinkVehicle, OffboardError
 from gcs.vehicle.pointmass import PointMassVehicle
 
@@ -314,3 +315,37 @@ def test_offboard_on_the_jsbsim_aircraft() -> None:
             assert sim.mode is Px4Mode.AUTO_LOITER
         finally:
             vehicle.close()
+
+
+def test_setpoints_on_the_wire(sitl: MavlinkSitl) -> None:
+    """SET_ATTITUDE_TARGET: quaternion from roll, pitch and the current yaw (FRD w.r.t. NED),
+    body rates, normalised thrust from the thrust map, yaw rate ignored, 50 Hz."""
+    vehicle = MavlinkVehicle(sitl.connection_string)
+    vehicle.connect()
+    try:
+        command = AttitudeCommand(0.0, 0.3, 0.05, 0.1, -0.02, 2.15)
+        vehicle.send(command)
+        with sitl.endpoint.subscription(("SET_ATTITUDE_TARGET",)) as sub:
+            yaw_before = vehicle.state().yaw_rad
+            vehicle.start_setpoints()
+            first = sub.get(1.0)
+            start = time.monotonic()
+            count = 0
+            while time.monotonic() - start < 1.0:
+                if sub.get(0.1) is not None:
+                    count += 1
+            vehicle.send(command)  # keep the watchdog fed
+        assert first is not None
+        assert first.type_mask == 4  # ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+        assert (first.target_system, first.target_component) == (1, 1)
+        roll, pitch, yaw = euler_from_quat_wxyz(np.array(first.q))
+        assert (roll, pitch) == (pytest.approx(0.3, abs=1e-6), pytest.approx(0.05, abs=1e-6))
+        # The current yaw (the aircraft turns in Hold: it moved a little since).
+        assert math.remainder(yaw - yaw_before, 2 * math.pi) == pytest.approx(0.0, abs=0.05)
+        np.testing.assert_allclose(first.q, quat_wxyz_from_euler(0.3, 0.05, yaw), atol=1e-6)
+        assert (first.body_roll_rate, first.body_pitch_rate) == pytest.approx((0.1, -0.02))
+        assert first.thrust == pytest.approx(2.15 / 4.3)  # default linear map, 4.3 N max
+        assert 40 <= count <= 55
+    finally:
+        vehicle.stop_setpoints()
+        vehicle.close()
