@@ -228,6 +228,20 @@ def measure_throttle_map(altitude_m: float) -> ThrottleMap:
     return ThrottleMap(_THROTTLE_MAP_AIRSPEEDS_M_S, _THROTTLE_MAP_THROTTLES, tuple(rows))
 
 
+def _R_body_ned(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
+    """Rotation from local NED to body FRD for aerospace Euler angles (ZYX)."""
+    cf, sf = math.cos(phi_rad), math.sin(phi_rad)
+    ct, st = math.cos(theta_rad), math.sin(theta_rad)
+    cp, sp = math.cos(psi_rad), math.sin(psi_rad)
+    return np.array(
+        [
+            [ct * cp, ct * sp, -st],
+            [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
+            [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
+        ]
+    )
+
+
 class JsbsimVehicle:
     """JSBSim Bixler-3 with a PX4-like inner loop, implementing the Vehicle Protocol.
 
@@ -347,12 +361,14 @@ class JsbsimVehicle:
         if abs(roll) > math.radians(60.0):
             raise ValueError(f"initial roll must be within +/-60 deg, got {math.degrees(roll)}")
         wind = np.array(self._wind_enu_m_s)
+        # Not flyable until this reset has succeeded (a failed trim leaves JSBSim mid-way).
+        self._trim = None
         v_air = v_enu - wind
         airspeed = float(np.linalg.norm(v_air))
         if not 9.5 <= airspeed <= 22.0:
             raise ValueError(
-                f"initial airspeed |v - wind| = {airspeed:.1f} m/s is outside the trimmable "
-                "range 9.5..22 m/s"
+                f"initial airspeed |v - wind| = {airspeed:.1f} m/s is outside 9.5..22 m/s "
+                "(just above stall to beyond the maximum level-flight speed)"
             )
         heading = math.atan2(v_air[0], v_air[1])
         gamma = math.asin(max(-1.0, min(1.0, v_air[2] / airspeed)))
@@ -752,8 +768,7 @@ class JsbsimVehicle:
             [fdm["velocities/u-fps"], fdm["velocities/v-fps"], fdm["velocities/w-fps"]]
         )
         wind_ned_fps = np.array([wind_enu_m_s[1], wind_enu_m_s[0], -wind_enu_m_s[2]]) / FT_M
-        T_body_ned = np.asarray(fdm.get_propagate().get_Tl2b(), dtype=float).reshape(3, 3)
-        uvw_ground_fps = uvw_fps + T_body_ned @ wind_ned_fps
+        uvw_ground_fps = uvw_fps + _R_body_ned(phi, theta, psi) @ wind_ned_fps
         lat = fdm["position/lat-geod-deg"]
         lon = fdm["position/long-gc-deg"]
         h_ft = fdm["position/h-sl-ft"]
