@@ -202,6 +202,19 @@ def test_wind_from_north_east_is_air_moving_south_west() -> None:
     vehicle.close()
 
 
+def test_set_wind_applies_in_flight_and_at_reset(vehicle: JsbsimVehicle) -> None:
+    vehicle.reset(START)
+    vehicle.set_wind((3.0, 0.0, 0.0))  # air moving east: wind from the west
+    s = vehicle.step(CONTROL_DT)
+    np.testing.assert_allclose(s.wind_enu_m_s, (3.0, 0.0, 0.0), atol=1e-9)
+    start = vehicle.reset(START)
+    np.testing.assert_allclose(start.wind_enu_m_s, (3.0, 0.0, 0.0), atol=1e-9)
+    np.testing.assert_allclose(start.v_enu_m_s, START.v_enu_m_s, atol=1e-3)
+    np.testing.assert_allclose(vehicle.wind_enu_m_s, (3.0, 0.0, 0.0))
+    with pytest.raises(ValueError):
+        vehicle.set_wind((np.nan, 0.0, 0.0))
+
+
 def _flight(turbulence: str, seed: int) -> np.ndarray:
     v = JsbsimVehicle(HOME, turbulence=turbulence, seed=seed)
     v.reset(START)

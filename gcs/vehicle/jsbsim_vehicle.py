@@ -56,7 +56,10 @@ TurbulenceLevel = Literal["none", "light", "moderate", "severe"]
 # MIL-F-8785C low-altitude turbulence: wind speed at 20 ft sets the intensity below
 # 1000 ft (sigma_w = 0.1 W20); light 15 kt, moderate 30 kt, severe 45 kt. Above 2000 ft
 # JSBSim uses the probability-of-exceedance curves instead, so the matching severity
-# index is set too (3: 1e-2 light, 4: 1e-3 moderate, 6: 1e-5 severe).
+# index is set too (3: 1e-2 light, 4: 1e-3 moderate, 6: 1e-5 severe). JSBSim evaluates
+# the model at the altitude above sea level, not above ground: over a field at 450 m
+# AMSL the aircraft at 100 m above ground gets the 1000-2000 ft blend of both models,
+# about 1.5 times the low-altitude intensity with longer length scales.
 MILSPEC_TURBULENCE: dict[str, tuple[float, int]] = {
     "none": (0.0, 0),
     "light": (15.0, 3),
@@ -176,7 +179,7 @@ def _new_fdm(dt_s: float) -> jsbsim.FGFDMExec:
             AIRCRAFT_MODEL,
             str(root),
             str(model_dir / "engine"),
-            str(model_dir / "systems"),
+            str(model_dir),
             True,
         )
     if not ok:
@@ -546,6 +549,26 @@ class JsbsimVehicle:
             pitch_rate_rad_s=q_ff,
             thrust_n=thrust,
         )
+
+    @property
+    def wind_enu_m_s(self) -> np.ndarray:
+        """Steady wind: the velocity of the air mass over the ground, ENU, m/s."""
+        return np.array(self._wind_enu_m_s)
+
+    def set_wind(self, wind_enu_m_s: np.ndarray | tuple[float, float, float]) -> None:
+        """Change the steady wind (ENU air velocity, m/s), as the point-mass vehicle does.
+
+        In flight the new wind applies from the next physics step (a step change, felt
+        as a gust); :meth:`reset` starts in equilibrium with it.
+        """
+        w = np.asarray(wind_enu_m_s, dtype=float).reshape(3)
+        if not np.all(np.isfinite(w)):
+            raise ValueError(f"wind must be finite, got {wind_enu_m_s}")
+        self._wind_enu_m_s = (float(w[0]), float(w[1]), float(w[2]))
+        if self._fdm is not None and self._trim is not None:
+            self._fdm["atmosphere/wind-north-fps"] = float(w[1]) / FT_M
+            self._fdm["atmosphere/wind-east-fps"] = float(w[0]) / FT_M
+            self._fdm["atmosphere/wind-down-fps"] = -float(w[2]) / FT_M
 
     @property
     def physics_dt_s(self) -> float:
