@@ -161,6 +161,7 @@ def thrust_and_alpha(
     airspeed_m_s: float,
     *,
     min_airspeed_m_s: float = 3.0,
+    max_airspeed_m_s: float = 100.0,
     iterations: int = 3,
 ) -> AeroSolution:
     """Invert Sec. II-A: the thrust (N) and angle of attack (rad) for a desired ``a_v``.
@@ -169,10 +170,11 @@ def thrust_and_alpha(
     Newton step per iteration, the axial one for ``a_T = (a_vx + a_D) / cos(alpha)``;
     ``a_T sin(alpha)`` is small, so three passes agree with the exact solution to well
     under 1e-6 rad in the flight envelope. Alpha is held in the linear-lift range and the
-    thrust in ``[0, thrust_max_n]``. The airspeed is clamped from below so the result is
-    finite for any input (NaN inputs give the trim-free fallback ``alpha = 0, T = 0``).
+    thrust in ``[0, thrust_max_n]``. The airspeed is clamped to
+    ``[min_airspeed_m_s, max_airspeed_m_s]`` so the result is finite for any input (NaN
+    inputs give ``alpha = 0, T = 0``).
     """
-    v = airspeed_m_s if airspeed_m_s > min_airspeed_m_s else min_airspeed_m_s
+    v = min(max(airspeed_m_s, min_airspeed_m_s), max_airspeed_m_s)
     if not (math.isfinite(a_vx_m_s2) and math.isfinite(a_vz_m_s2) and math.isfinite(v)):
         return AeroSolution(0.0, 0.0, 0.0, 0.0, True, True)
     q = params.q_accel_m_s2(v)

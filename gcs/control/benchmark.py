@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from gcs.planner.sample import Reference
 from gcs.vehicle.base import InitialCondition
@@ -82,27 +83,29 @@ def fly(
     return FlightLog(**{k: np.asarray(v) for k, v in rows.items()})
 
 
-def path_distance_m(reference: Reference, log: FlightLog, *, window_s: float = 20.0) -> np.ndarray:
-    """Distance from each logged position to the reference path (the nearest point).
+def path_distance_m(reference: Reference, log: FlightLog, *, margin_s: float = 20.0) -> np.ndarray:
+    """Distance from each logged position to the reference path (its nearest point).
 
-    The path is sampled every 0.05 s of reference time within ``window_s`` of the
-    reference time the controller tracked; refined by projection on the local segment.
+    The path is sampled every 0.02 s of reference time over the tracked span (plus
+    ``margin_s`` either side); the nearest sample is refined by projecting onto its two
+    neighbouring chords (error about 0.2 mm on a 45 m circle at 14 m/s).
     """
-    out = np.empty(len(log.t_s))
-    offs = np.arange(-window_s, window_s + 1e-9, 0.05)
-    for i, (tr, p) in enumerate(zip(log.t_ref_s, log.p_enu_m, strict=True)):
-        pts = reference.sample(tr + offs).p_enu_m
-        d = np.linalg.norm(pts - p, axis=1)
-        k = int(np.argmin(d))
-        best = d[k]
+    t = np.arange(log.t_ref_s.min() - margin_s, log.t_ref_s.max() + margin_s, 0.02)
+    pts = reference.sample(t).p_enu_m
+    p = log.p_enu_m
+    # Several nearest samples: a closed path sampled over more than a lap has near
+    # duplicates, and the nearest one may sit at the end of the sampled span.
+    _, ks = cKDTree(pts).query(p, k=4)
+    best = np.full(len(p), np.inf)
+    for k in ks.T:
         for j in (k - 1, k):
-            if 0 <= j < len(pts) - 1:
-                a, b = pts[j], pts[j + 1]
-                ab = b - a
-                u = float(np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12), 0.0, 1.0))
-                best = min(best, float(np.linalg.norm(a + u * ab - p)))
-        out[i] = best
-    return out
+            j = np.clip(j, 0, len(pts) - 2)
+            a, b = pts[j], pts[j + 1]
+            ab = b - a
+            u = np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12)
+            q = a + np.clip(u, 0.0, 1.0)[:, None] * ab
+            best = np.minimum(best, np.linalg.norm(q - p, axis=1))
+    return best
 
 
 @dataclass(frozen=True)
@@ -141,32 +144,44 @@ def summarise(
     )
 
 
-def standard_cases() -> dict[str, tuple[Reference, dict]]:
-    """The cases of the docs' comparison: reference and :func:`fly` keyword arguments."""
+@dataclass(frozen=True)
+class Case:
+    """One benchmark flight: a reference, :func:`fly` arguments, and when scoring starts."""
+
+    reference: Reference
+    fly_kwargs: dict
+    settle_s: float = 10.0
+
+
+def standard_cases() -> dict[str, Case]:
+    """The cases of the docs' comparison.
+
+    Winds of 3 m/s (the paper's field test had 3.4 m/s). "Start 20 m behind" scores the
+    whole flight: the catch-up is the point.
+    """
     circle = CircleReference(center_enu_m=(0.0, 0.0, 100.0), radius_m=45.0, speed=14.0)
     s_curve = SCurveReference(start_enu_m=(0.0, -50.0, 100.0), course_rad=0.0)
     return {
-        "circle r45": (circle, {}),
-        "circle r45, wind 3 m/s": (circle, {"wind_enu_m_s": (3.0, 0.0, 0.0)}),
-        "S-curve": (s_curve, {"duration_s": 40.0}),
-        "S-curve, wind 3 m/s": (s_curve, {"duration_s": 40.0, "wind_enu_m_s": (-2.1, 2.1, 0.0)}),
-        "circle, start 20 m behind": (
-            circle,
-            {"start_offset_enu_m": (14.1, -14.1, 0.0)},
+        "circle r45": Case(circle, {}),
+        "circle r45, wind 3 m/s": Case(circle, {"wind_enu_m_s": (3.0, 0.0, 0.0)}),
+        "S-curve": Case(s_curve, {"duration_s": 40.0}),
+        "S-curve, wind 3 m/s": Case(
+            s_curve, {"duration_s": 40.0, "wind_enu_m_s": (-2.1, 2.1, 0.0)}
+        ),
+        "circle, start 20 m behind": Case(
+            circle, {"start_offset_enu_m": (0.0, -20.0, 0.0), "duration_s": 40.0}, settle_s=0.0
         ),
     }
 
 
-def compare_modes(
-    params: ControllerParams | None = None, settle_s: float = 10.0
-) -> list[ModeResult]:
+def compare_modes(params: ControllerParams | None = None) -> list[ModeResult]:
     """Fly :func:`standard_cases` in time and in path mode."""
     base = params if params is not None else ControllerParams()
     out = []
-    for case, (ref, kw) in standard_cases().items():
+    for name, case in standard_cases().items():
         for mode in ("time", "path"):
-            log = fly(ref, replace(base, mode=mode), **kw)
-            out.append(summarise(case, mode, ref, log, settle_s))
+            log = fly(case.reference, replace(base, mode=mode), **case.fly_kwargs)
+            out.append(summarise(name, mode, case.reference, log, case.settle_s))
     return out
 
 
@@ -193,13 +208,14 @@ def step_time_us(
 def format_table(results: list[ModeResult]) -> str:
     """Markdown table of :func:`compare_modes` results."""
     lines = [
-        "| case | mode | path RMSE (m) | path max (m) | thrust std (N) | thrust range (N) "
-        "| airspeed range (m/s) |",
-        "|---|---|---|---|---|---|---|",
+        "| case | mode | path RMSE (m) | path max (m) | ref. point RMSE (m) | thrust std (N) "
+        "| thrust range (N) | airspeed range (m/s) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(
             f"| {r.case} | {r.mode} | {r.rmse_path_m:.2f} | {r.max_path_m:.2f} "
+            f"| {r.rmse_ref_point_m:.2f} "
             f"| {r.thrust_std_n:.2f} | {r.thrust_range_n[0]:.2f}-{r.thrust_range_n[1]:.2f} "
             f"| {r.airspeed_range_m_s[0]:.1f}-{r.airspeed_range_m_s[1]:.1f} |"
         )

@@ -219,7 +219,7 @@ class FlatnessController:
         roll = float(state.roll_rad) if math.isfinite(state.roll_rad) else 0.0
         roll = _clip(roll, -par.bank_limit_rad, par.bank_limit_rad)
         # Coordinated flight at this bank: lift carries weight / cos(bank), airspeed constant.
-        r_x, r_y, r_z, _, _, _ = flat_state_f(
+        r_x, r_y, r_z, _, _, V = flat_state_f(
             va[0], va[1], va[2], 0.0, 0.0, G_M_S2, (0.0, 0.0, -1.0), par.a_vz_min_m_s2, 1.0
         )
         cr, sr = math.cos(roll), math.sin(roll)
@@ -233,7 +233,19 @@ class FlatnessController:
             -G_M_S2 - g_vx * r_x[2] + a_vz * rz[2],
         )
         self._r_z = rz
-        self._j_c = (0.0, 0.0, 0.0)
+        # The jerk of that steady turn, x''' = R (w x a_v) with w = (0, w_vy, w_vz): the
+        # first step then rotates a_c with the aircraft instead of lagging behind it.
+        ry = (cr * r_y[0] + sr * r_z[0], cr * r_y[1] + sr * r_z[1], cr * r_y[2] + sr * r_z[2])
+        a_vx = -g_vx
+        Vc = max(V, self._v_min)
+        w_vy = -(a_vz - G_M_S2 * rz[2]) / Vc
+        w_vz = -G_M_S2 * ry[2] / Vc
+        j_x, j_y, j_z = w_vy * a_vz, w_vz * a_vx, -w_vy * a_vx
+        self._j_c = (
+            j_x * r_x[0] + j_y * ry[0] + j_z * rz[0],
+            j_x * r_x[1] + j_y * ry[1] + j_z * rz[1],
+            j_x * r_x[2] + j_y * ry[2] + j_z * rz[2],
+        )
         s = vr * t_s
         sample = reference.sample(s / vr)
         xs = self._vec(sample.v_enu_m_s)
@@ -308,14 +320,17 @@ class FlatnessController:
         va = (v[0] - w[0], v[1] - w[1], v[2] - w[2])
         v_air = math.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
 
-        # Velocity observer: v_hat' = a_c + b + l1 (v - v_hat), b' = l2 (v - v_hat).
+        # Velocity observer: v_hat' = a_c + b + l1 (v - v_hat), b' = l2 (v - v_hat); b is
+        # the acceleration the model misses.
         b0, b1, b2 = self._bias
         if par.accel_feedback == "observer":
             wo = par.observer_rad_s
             l1, l2 = 2.0 * wo, wo * wo
-            h0 = self._v_hat[0] + dt * (a_prev[0] + b0)
-            h1 = self._v_hat[1] + dt * (a_prev[1] + b1)
-            h2 = self._v_hat[2] + dt * (a_prev[2] + b2)
+            # Trapezoidal prediction: with a_c ramping over the step, Euler would leave a
+            # bias of dt/2 times the jerk in b (0.01 m/s^2 in a 45 m turn at 50 Hz).
+            h0 = self._v_hat[0] + dt * (0.5 * (a_prev[0] + a0) + b0)
+            h1 = self._v_hat[1] + dt * (0.5 * (a_prev[1] + a1) + b1)
+            h2 = self._v_hat[2] + dt * (0.5 * (a_prev[2] + a2) + b2)
             i0, i1, i2 = v[0] - h0, v[1] - h1, v[2] - h2
             self._v_hat = (h0 + l1 * dt * i0, h1 + l1 * dt * i1, h2 + l1 * dt * i2)
             b0, b1, b2 = _clip_norm(
@@ -373,6 +388,7 @@ class FlatnessController:
         if abs(roll) > par.bank_limit_rad:
             hx, hy = r_x[0], r_x[1]
             hn = math.sqrt(hx * hx + hy * hy)
+            # A vertical velocity has no bank; only the command is clipped then (below).
             if hn > 1e-6:
                 # Level frame: r_y0 = down x r_x (normalised), r_z0 = r_x x r_y0.
                 y0 = (hy / hn, -hx / hn, 0.0)
@@ -392,11 +408,13 @@ class FlatnessController:
         if a_vz < a_vz_lo:
             a_vz, saturated = a_vz_lo, True
 
-        # Thrust and angle of attack (Sec. II-A), saturated; what they achieve goes back
-        # into a_c so the integrator never winds up against a limit.
+        # Thrust and angle of attack (Sec. II-A), saturated. At a limit, what they achieve
+        # goes back into a_c so the integrator never winds up against it (and the bank
+        # and load-factor limits above did the same).
         sol = thrust_and_alpha(ac_par, a_vx, a_vz, v_air, min_airspeed_m_s=self._v_min)
-        saturated = saturated or sol.thrust_saturated or sol.alpha_saturated
-        a_vx, a_vz = sol.a_vx_m_s2, min(sol.a_vz_m_s2, -par.a_vz_min_m_s2)
+        if sol.thrust_saturated or sol.alpha_saturated:
+            saturated = True
+            a_vx, a_vz = sol.a_vx_m_s2, min(sol.a_vz_m_s2, -par.a_vz_min_m_s2)
         a0 = a_vx * r_x[0] + a_vz * r_z[0]
         a1 = a_vx * r_x[1] + a_vz * r_z[1]
         a2 = a_vx * r_x[2] + a_vz * r_z[2] - g
@@ -447,7 +465,7 @@ class FlatnessController:
         self._s3 = s3
         cmd = AttitudeCommand(
             t_s=float(t_s) if math.isfinite(t_s) else self._t,
-            roll_rad=roll,
+            roll_rad=_clip(roll, -par.bank_limit_rad, par.bank_limit_rad),
             pitch_rad=pitch,
             roll_rate_rad_s=w_vx_c,
             pitch_rate_rad_s=w_vy_c,
