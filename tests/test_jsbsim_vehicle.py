@@ -340,6 +340,26 @@ def test_divergence_raises_instead_of_returning_nan(vehicle: JsbsimVehicle) -> N
     assert _finite(_fly(vehicle, 2.0)[-1])
 
 
+@pytest.mark.parametrize("home", [HOME, (47.0, 8.0, 450.0)])
+def test_flying_into_the_ground_never_gives_nan(home: tuple[float, float, float]) -> None:
+    """A crash either ends on the ground with a finite state or raises VehicleDiverged."""
+    vehicle = JsbsimVehicle(home)
+    vehicle.reset(InitialCondition(np.array([0.0, 0.0, 30.0]), START.v_enu_m_s))
+    dive = AttitudeCommand(0.0, 0.0, -1.0, 0.0, 0.0, 5.0)
+    lowest = math.inf
+    try:
+        for _ in range(500):
+            vehicle.send(dive)
+            s = vehicle.step(CONTROL_DT)
+            assert _finite(s)
+            lowest = min(lowest, s.p_enu_m[2])
+    except VehicleDiverged as e:
+        assert "ground" in str(e)
+    else:
+        assert lowest < 1.0
+    vehicle.close()
+
+
 def test_closed_vehicle_refuses_to_fly(vehicle: JsbsimVehicle) -> None:
     vehicle.reset(START)
     vehicle.close()

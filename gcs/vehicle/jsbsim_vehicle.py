@@ -72,7 +72,7 @@ _TURB_TYPE_MILSPEC = 3
 # simulation/do_simple_trim modes: 1 = full (straight flight), 5 = coordinated turn.
 _TRIM_FULL = 1
 _TRIM_TURN = 5
-# Level-flight trim of the default wings-level hold, and of the throttle map's airspeeds.
+# Grid of the measured throttle map (thrust against airspeed and throttle).
 _THROTTLE_MAP_AIRSPEEDS_M_S = tuple(float(v) for v in range(6, 28, 2))
 _THROTTLE_MAP_THROTTLES = tuple(round(0.05 * i, 2) for i in range(21))
 # Divergence guards: body rates or airspeed beyond these are not flight any more.
@@ -190,24 +190,24 @@ def _new_fdm(dt_s: float) -> jsbsim.FGFDMExec:
     return fdm
 
 
-def _set_integrators(fdm: jsbsim.FGFDMExec, frozen: bool) -> None:
-    """Freeze (0 = none) or restore JSBSim's default integrators.
+def _freeze_airframe(fdm: jsbsim.FGFDMExec) -> None:
+    """Switch JSBSim's four state integrators off (0 = none).
 
-    Defaults of jsbsim 1.3: rotational rate and position rectangular Euler (1),
-    translational rate Adams-Bashforth 2 (3), translational position Adams-Bashforth 3 (4).
+    Forces and the propeller's own spin-up still run; the airframe's position, attitude
+    and velocities stay put.
     """
-    defaults = (1, 3, 1, 4)
-    for name, default in zip(_INTEGRATORS, defaults, strict=True):
-        fdm[name] = 0 if frozen else default
+    for name in _INTEGRATORS:
+        fdm[name] = 0
 
 
 @functools.cache
 def measure_throttle_map(altitude_m: float) -> ThrottleMap:
     """Steady thrust of the model's motor and propeller over airspeed and throttle.
 
-    Measured from JSBSim itself with the airframe frozen (integrators off) at zero angle
-    of attack and ``altitude_m`` AMSL, using the propulsion's steady-state solver; cached
-    per altitude (callers round it), as it depends only on the model. Takes about 0.1 s.
+    Measured from JSBSim itself, in a JSBSim instance of its own, with the airframe frozen
+    (integrators off) at zero angle of attack and ``altitude_m`` AMSL, using the
+    propulsion's steady-state solver; cached per altitude (callers round it to 100 m), as
+    it depends only on the model. Takes about 0.1 s.
     """
     fdm = _new_fdm(PHYSICS_DT_MAX_S)
     prop = fdm.get_propulsion()
@@ -219,7 +219,7 @@ def measure_throttle_map(altitude_m: float) -> ThrottleMap:
             fdm["ic/vt-fps"] = v / FT_M
             fdm["ic/alpha-rad"] = 0.0
             fdm.run_ic()
-            _set_integrators(fdm, frozen=True)
+            _freeze_airframe(fdm)
             row = []
             for throttle in _THROTTLE_MAP_THROTTLES:
                 fdm["fcs/throttle-cmd-norm"] = throttle
@@ -227,7 +227,6 @@ def measure_throttle_map(altitude_m: float) -> ThrottleMap:
                 prop.get_steady_state()
                 row.append(fdm["propulsion/engine/thrust-lbs"] * LBF_N)
             rows.append(tuple(row))
-            _set_integrators(fdm, frozen=False)
     return ThrottleMap(_THROTTLE_MAP_AIRSPEEDS_M_S, _THROTTLE_MAP_THROTTLES, tuple(rows))
 
 
@@ -378,7 +377,6 @@ class JsbsimVehicle:
         lat, lon, alt = pymap3d.enu2geodetic(p_enu[0], p_enu[1], p_enu[2], *self._home, deg=True)
 
         with _quiet_jsbsim():
-            _set_integrators(fdm, frozen=False)
             # Re-initialise every model (turbulence filter states, actuators, engine): a
             # plain run_ic keeps the Dryden filters' memory of the previous flight.
             fdm.reset_to_initial_conditions(0)
@@ -701,8 +699,10 @@ class JsbsimVehicle:
                 or v > _AIRSPEED_LIMIT_M_S
             ):
                 self._trim = None  # must reset before flying again
+                agl_m = fdm["position/h-agl-ft"] * FT_M
+                where = "on hitting the ground" if agl_m < 1.0 else f"at {agl_m:.0f} m above ground"
                 raise VehicleDiverged(
-                    f"JSBSim diverged: p, q, r = {p:.3g}, {q:.3g}, {r:.3g} rad/s, "
+                    f"JSBSim diverged {where}: p, q, r = {p:.3g}, {q:.3g}, {r:.3g} rad/s, "
                     f"airspeed {v:.3g} m/s"
                 )
             out = update(roll_c, pitch_c, p_ff, q_ff, thrust_c, phi, theta, p, q, r, v, dt)
