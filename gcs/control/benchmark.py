@@ -17,6 +17,7 @@ from gcs.planner.sample import Reference
 from gcs.vehicle.base import InitialCondition
 from gcs.vehicle.pointmass import PointMassParams, PointMassVehicle
 
+from .aero import AircraftParams
 from .analytic import CircleReference, SCurveReference
 from .controller import ControllerParams, FlatnessController
 
@@ -30,6 +31,7 @@ class FlightLog:
     v_enu_m_s: np.ndarray
     airspeed_m_s: np.ndarray
     roll_rad: np.ndarray
+    roll_cmd_rad: np.ndarray
     thrust_n: np.ndarray
     e_enu_m: np.ndarray
     s_m: np.ndarray
@@ -46,12 +48,19 @@ def fly(
     wind_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
     vehicle_params: PointMassParams | None = None,
     start_offset_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    position_noise_m: float = 0.0,
+    velocity_noise_m_s: float = 0.0,
+    seed: int = 0,
 ) -> FlightLog:
     """Fly ``reference`` for ``duration_s`` at a control rate of ``1 / dt_s``.
 
     The aircraft starts on the reference at ``t = 0`` (plus ``start_offset_enu_m``) with the
-    reference's ground velocity, wings level.
+    reference's ground velocity, wings level. The controller may see the position and
+    velocity with white Gaussian noise (standard deviations per axis, GPS-like); the log
+    holds the true state.
     """
+    rng = np.random.default_rng(seed)
+    noisy = position_noise_m > 0.0 or velocity_noise_m_s > 0.0
     vehicle = PointMassVehicle(vehicle_params, wind_enu_m_s=wind_enu_m_s)
     ctrl = FlatnessController(params)
     r0 = reference.sample(0.0)
@@ -65,7 +74,14 @@ def fly(
     n = round(duration_s / dt_s)
     rows: dict[str, list] = {k: [] for k in FlightLog.__dataclass_fields__}
     for _ in range(n):
-        cmd = ctrl.update(state.t_s, state, reference)
+        seen = state
+        if noisy:
+            seen = replace(
+                state,
+                p_enu_m=state.p_enu_m + rng.normal(0.0, position_noise_m, 3),
+                v_enu_m_s=state.v_enu_m_s + rng.normal(0.0, velocity_noise_m_s, 3),
+            )
+        cmd = ctrl.update(state.t_s, seen, reference)
         d = ctrl.diagnostics
         assert d is not None
         rows["t_s"].append(state.t_s)
@@ -73,6 +89,7 @@ def fly(
         rows["v_enu_m_s"].append(state.v_enu_m_s)
         rows["airspeed_m_s"].append(state.airspeed_m_s)
         rows["roll_rad"].append(state.roll_rad)
+        rows["roll_cmd_rad"].append(cmd.roll_rad)
         rows["thrust_n"].append(cmd.thrust_n)
         rows["e_enu_m"].append(d.e_enu_m)
         rows["s_m"].append(d.s_m)
@@ -182,6 +199,60 @@ def compare_modes(params: ControllerParams | None = None) -> list[ModeResult]:
         for mode in ("time", "path"):
             log = fly(case.reference, replace(base, mode=mode), **case.fly_kwargs)
             out.append(summarise(name, mode, case.reference, log, case.settle_s))
+    return out
+
+
+@dataclass(frozen=True)
+class GainResult:
+    """One pole placement ``(s + lam)^3`` on the wind circle (after 10 s)."""
+
+    lam_rad_s: float
+    rmse_nominal_m: float
+    rmse_model_error_m: float
+    rmse_noise_m: float
+    roll_cmd_jitter_deg: float
+
+
+MODEL_ERROR_VEHICLE = PointMassParams(
+    aircraft=AircraftParams(mass_kg=1.35, CL0=0.36, CD0=0.075), tau_roll_s=0.4, tau_pitch_s=0.4
+)
+"""A heavier airframe with less lift, more drag and a slower inner loop than the
+controller's model: 12 % more mass, CL0 0.36 instead of 0.42, CD0 0.075 instead of 0.06."""
+
+
+def gain_sweep(
+    lams_rad_s: tuple[float, ...] = (0.6, 0.8, 1.0, 1.5, 2.0),
+    params: ControllerParams | None = None,
+) -> list[GainResult]:
+    """Path-mode tracking of the 45 m circle in 3 m/s wind for several poles ``lam``.
+
+    Three runs each: the nominal point mass; :data:`MODEL_ERROR_VEHICLE`; and the nominal
+    one seen through GPS-like noise (0.3 m, 0.1 m/s per axis), where the roll-command
+    jitter is the standard deviation of its step-to-step change.
+    """
+    base = params if params is not None else ControllerParams()
+    case = standard_cases()["circle r45, wind 3 m/s"]
+    out = []
+    for lam in lams_rad_s:
+        p = replace(base, k0=lam**3, k1=3 * lam**2, k2=3 * lam)
+        logs = [
+            fly(case.reference, p, **case.fly_kwargs),
+            fly(case.reference, p, vehicle_params=MODEL_ERROR_VEHICLE, **case.fly_kwargs),
+            fly(
+                case.reference,
+                p,
+                position_noise_m=0.3,
+                velocity_noise_m_s=0.1,
+                **case.fly_kwargs,
+            ),
+        ]
+        rmse = []
+        for log in logs:
+            k = log.t_s >= case.settle_s
+            rmse.append(float(np.sqrt(np.mean(path_distance_m(case.reference, log)[k] ** 2))))
+        k = logs[2].t_s >= case.settle_s
+        jitter = float(np.degrees(np.std(np.diff(logs[2].roll_cmd_rad[k]))))
+        out.append(GainResult(lam, rmse[0], rmse[1], rmse[2], jitter))
     return out
 
 

@@ -58,10 +58,11 @@ class ControllerParams:
     ``(s + lam)^3`` (see :meth:`from_pole`); the default ``lam = 1 rad/s`` gives
     ``k2 = 3, k1 = 3, k0 = 1``. The inner attitude loop answers in 0.3-0.4 s (2.5-3
     rad/s), so the outer loop stays about 3x slower and the inner lag costs it little
-    phase. On the point-mass model poles up to 2 rad/s stay stable even with a pure 0.5 s
-    lag, but with GPS-like noise (0.3 m, 0.1 m/s) the roll-command jitter more than
-    doubles from 1 to 1.5 rad/s; at 0.8 rad/s a 3 m/s wind and model errors push the
-    aircraft about 20-50 % further off the path (docs/controller.md).
+    phase. On the point-mass model (:func:`gcs.control.benchmark.gain_sweep`, 45 m circle
+    in 3 m/s wind) faster poles track better and stay stable up to 2 rad/s, but with
+    GPS-like noise (0.3 m, 0.1 m/s) the roll-command jitter grows from 0.06 deg per step
+    at 1 rad/s to 0.14 at 1.5 and 0.30 at 2; at 0.8 rad/s model errors leave 50 % more
+    path error (1.2 m instead of 0.8 m).
     """
 
     mode: Mode = "path"
@@ -70,8 +71,9 @@ class ControllerParams:
     k2: float = 3.0
     accel_feedback: AccelFeedback = "observer"
     # Velocity observer for the acceleration correction: a double pole at -observer_rad_s,
-    # as fast as the tracking loop (0.5 rad/s left up to 1.6x the path error under model
-    # errors); its output is an integral of the innovation, so velocity noise is filtered.
+    # as fast as the tracking loop (0.5 rad/s did a little worse with model errors, and up
+    # to 1.6x worse behind a slow inner loop without rate feed-forward). Its output is an
+    # integral of the innovation, so velocity noise is filtered.
     observer_rad_s: float = 1.0
     accel_bias_max_m_s2: float = 3.0
     # Path mode: airspeed loop V_dot = k_V (V_c - V); None cruises at the reference speed.
