@@ -27,6 +27,8 @@ class _Parser(argparse.ArgumentParser):
 #: `gcs plan` does not pay for the server's or the simulator's imports).
 COMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("gcs.planner.cli", "plan a mission and print its report"),
+    "fly": ("gcs.flight.cli", "fly a mission on the JSBSim aircraft, the point mass or PX4"),
+    "sitl": ("gcs.mavlink.cli", "serve a simulated PX4 fixed-wing over MAVLink"),
     "bench": ("bench.cli", "run a benchmark (planner, flight, server)"),
 }
 
@@ -58,4 +60,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         return 130
-

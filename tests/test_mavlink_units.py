@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.mavlink import ConnectionSpec, ConnectionStringError, Px4Mode, parse_connection
-from gcs.mavlink.cli import add_sitl_parser
+from gcs.mavlink.cli import add_arguments as add_sitl_arguments
 from gcs.mavlink.endpoint import mavlink
 from gcs.mavlink.px4 import decode_custom_mode, mode_name
 from gcs.mavlink.relay import message_id
@@ -118,13 +118,12 @@ def test_bad_wind_strings(text: str) -> None:
 
 
 def test_sitl_arguments() -> None:
-    parser = argparse.ArgumentParser(prog="gcs")
-    add_sitl_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["sitl", "--port", "14600", "--speed", "4", "--wind", "5@270"])
+    parser = argparse.ArgumentParser(prog="gcs sitl")
+    add_sitl_arguments(parser)
+    args = parser.parse_args(["--port", "14600", "--speed", "4", "--wind", "5@270"])
     assert (args.port, args.speed, args.wind, args.gcs_port) == (14600, 4.0, "5@270", None)
-    assert callable(args.handler)
     with pytest.raises(SystemExit):
-        parser.parse_args(["sitl", "--wind", "strong"])
+        parser.parse_args(["--wind", "strong"])
 
 
 def test_relay_reads_message_ids() -> None:

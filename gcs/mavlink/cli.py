@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-__all__ = ["add_sitl_parser", "run_sitl_command"]
+__all__ = ["add_arguments", "run"]
 
 
 def _port(text: str) -> int:
@@ -32,16 +32,12 @@ def _wind(text: str) -> str:
     return text
 
 
-def add_sitl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``sitl`` sub-command to a ``gcs`` argument parser."""
-    parser = subparsers.add_parser(
-        "sitl",
-        help="simulated PX4 fixed-wing over MAVLink",
-        description=(
-            "Serve a simulated PX4 fixed-wing on UDP 127.0.0.1:PORT. Connect a ground "
-            "station with udpout:127.0.0.1:PORT (QGroundControl: a UDP link with that "
-            "server, or --gcs-port 14550)."
-        ),
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``gcs sitl`` (the ``gcs`` command line builds the sub-parser)."""
+    parser.description = (
+        "Serve a simulated PX4 fixed-wing on UDP 127.0.0.1:PORT. Connect a ground "
+        "station with udpout:127.0.0.1:PORT (QGroundControl: a UDP link with that "
+        "server, or --gcs-port 14550)."
     )
     parser.add_argument("--port", type=_port, default=14560, help="UDP port (default 14560)")
     parser.add_argument(
@@ -60,11 +56,9 @@ def add_sitl_parser(subparsers: argparse._SubParsersAction) -> argparse.Argument
         default=None,
         help="also send to 127.0.0.1:GCS_PORT from the start (as PX4 SITL does to 14550)",
     )
-    parser.set_defaults(handler=run_sitl_command)
-    return parser
 
 
-def run_sitl_command(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Handler of ``gcs sitl``: runs until Ctrl-C."""
     from .sitl import run_sitl
 

@@ -1,0 +1,118 @@
+"""`gcs fly MISSION`: fly a mission on a simulated or real aircraft and report (paper Sec. V)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from gcs.cli import UsageError
+from gcs.mission import MissionError, load_mission
+from gcs.planner.plan import PlanningError
+
+from .runner import FlightConfig, FlightRunner
+from .vehicles import TURBULENCE_LEVELS, make_vehicle, parse_wind
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", help="a .plan, .waypoints or project JSON mission file")
+    p.add_argument(
+        "--vehicle",
+        default="jsbsim",
+        help="jsbsim (default), pointmass, or mavlink:CONNECTION (mavlink:udpin:0.0.0.0:14540)",
+    )
+    p.add_argument("--wind", default="0@0", metavar="SPEED@FROM_DEG", help="steady wind, e.g. 2@45")
+    p.add_argument("--turbulence", default="none", choices=TURBULENCE_LEVELS)
+    stop = p.add_mutually_exclusive_group()
+    stop.add_argument("--laps", type=int, default=None, metavar="N", help="laps to fly (default 1)")
+    stop.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to fly")
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument("--speed", type=float, default=None, metavar="K", help="K times real time")
+    clock.add_argument("--realtime", action="store_true", help="real time (K = 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of turbulence and sensor noise")
+    p.add_argument("--controller", choices=("time", "path"), default="time", help="flatness form")
+    p.add_argument("--log", type=Path, metavar="OUT.csv", help="write the flight log (CSV)")
+    p.add_argument("--report", type=Path, metavar="OUT.json", help="write the report (JSON)")
+    p.add_argument("--plots", type=Path, metavar="DIR", help="write the paper's figures (PNG)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.laps is not None and args.laps < 1:
+        raise UsageError("gcs fly: --laps must be 1 or more")
+    if args.duration is not None and not (0 < args.duration <= 24 * 3600):
+        raise UsageError("gcs fly: --duration must be in (0, 86400] seconds")
+    if args.speed is not None and not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
+        raise UsageError("gcs fly: --speed must be in (0, 1000]")
+    try:
+        wind = parse_wind(args.wind)
+    except ValueError as exc:
+        raise UsageError(f"gcs fly: {exc}") from None
+    try:
+        mission = load_mission(args.mission)
+        vehicle = make_vehicle(args.vehicle, mission.home, wind, args.turbulence, args.seed)
+    except (MissionError, ValueError) as exc:
+        raise UsageError(f"gcs fly: {exc}") from None
+    config = FlightConfig(
+        speed=1.0 if args.realtime else args.speed,
+        laps=args.laps if args.duration is None else None,
+        duration_s=args.duration,
+        controller_mode=args.controller,
+    )
+    if config.laps is None and config.duration_s is None:
+        config = FlightConfig(**{**config.__dict__, "laps": 1})
+    try:
+        vehicle.connect()
+    except Exception as exc:
+        raise UsageError(f"gcs fly: cannot connect to {args.vehicle}: {exc}") from None
+    try:
+        runner = FlightRunner(mission, vehicle, config, log_path=args.log)
+        result = runner.run()
+    except (MissionError, PlanningError) as exc:
+        raise UsageError(f"gcs fly: {exc}") from None
+    finally:
+        vehicle.close()
+    report = result.report
+    if args.report:
+        _write(args.report, json.dumps(report, indent=1) + "\n")
+    if args.plots:
+        try:
+            report["plots"] = [str(p) for p in result.plots(args.plots)]
+        except OSError as exc:
+            raise UsageError(f"gcs fly: cannot write plots to {args.plots}: {exc}") from None
+    if args.json:
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(format_report(report))
+    return 0 if not report.get("error") else 1
+
+
+def _write(path: Path, text: str) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    except OSError as exc:
+        raise UsageError(f"gcs fly: cannot write {path}: {exc.strerror}") from None
+
+
+def format_report(r: dict) -> str:
+    lines = [
+        f"flew {r['flight_time_s']:.1f} s in {r['wall_time_s']:.1f} s "
+        f"({r['realtime_factor']:.1f}x real time), laps completed: {r['laps_completed']}, "
+        f"completed: {r['completed']}" + (f", error: {r['error']}" if r.get("error") else ""),
+        f"RMSE position {r['rmse_pos_m']:.3f} m, velocity {r['rmse_vel_m_s']:.3f} m/s "
+        "(paper, PX4 SITL: 6.031 m, 3.316 m/s; real flight: 13.441 m, 10.895 m/s)",
+        f"roll {r['roll_min_rad']:.3f} .. {r['roll_max_rad']:.3f} rad, lowest airspeed "
+        f"{r['airspeed_min_m_s']:.2f} m/s, thrust {r['thrust_mean_n']:.2f} +/- "
+        f"{r['thrust_std_n']:.2f} N",
+        f"reference |kappa| on legs <= {r['max_abs_kappa_ref']:.5f} 1/m (kappa_max "
+        f"{r['kappa_max']:.4f}; {r['max_abs_kappa_ref_with_joins']:.5f} with the loiter joins)",
+        f"replans: {r['replans']}, t_opt mean {r['t_opt_mean_ms']:.2f} ms, "
+        f"p95 {r['t_opt_p95_ms']:.2f} ms (paper: 62.3 ms in flight)",
+    ]
+    if r.get("plots"):
+        lines.append("plots: " + ", ".join(r["plots"]))
+    return "\n".join(lines) + "\n"

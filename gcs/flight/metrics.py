@@ -1,0 +1,124 @@
+"""Flight figures as the paper reports them (Sec. V): RMSE, roll range, solve times."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs.planner.pieces import LegPiece, horizontal_curvature
+from gcs.planner.plan import MissionPlan
+from gcs.planner.reference import Scheduled
+from gcs.planner.replanner import ReplanDiagnostics
+from gcs.planner.sample import ReferenceSample
+from gcs.vehicle import AttitudeCommand, VehicleState
+
+
+class FlightMetrics:
+    """Accumulates per tick; :meth:`report` gives the `gcs fly --report` object."""
+
+    def __init__(self, plan: MissionPlan) -> None:
+        s = plan.mission.settings
+        self.kappa_max = s.kappa_max
+        self.speed_m_s = s.cruise_airspeed_m_s
+        self.easement_m = plan.solver.easement_m
+        self.items_enu_m = plan.items_enu_m
+        self.n = 0
+        self.sq_pos = 0.0
+        self.sq_vel = 0.0
+        self.roll_min = math.inf
+        self.roll_max = -math.inf
+        self.airspeed_min = math.inf
+        self.kappa_interior = 0.0
+        self.kappa_all = 0.0
+        self.thrust_sq = 0.0
+        self.thrust_sum = 0.0
+        self.replan_ms: list[float] = []
+        self.replan_actions: dict[str, int] = {}
+        self.replan_kappa: list[tuple[float, int, float, float]] = []  # t, leg, max|k|, viol
+        self.series: dict[str, list[float]] = {
+            k: []
+            for k in (
+                "t", "ex", "ey", "ez", "roll_cmd", "roll", "pitch_cmd", "pitch",
+                "airspeed", "thrust", "x", "y", "z", "rx", "ry", "rz",
+            )
+        }  # fmt: skip
+        self._decimate = 5  # keep 20 Hz series for the plots
+
+    def add(
+        self,
+        t: float,
+        state: VehicleState,
+        cmd: AttitudeCommand,
+        ref: ReferenceSample,
+        entry: Scheduled,
+    ) -> None:
+        e = state.p_enu_m - ref.p_enu_m
+        ev = state.v_enu_m_s - ref.v_enu_m_s
+        self.n += 1
+        self.sq_pos += float(e @ e)
+        self.sq_vel += float(ev @ ev)
+        self.roll_min = min(self.roll_min, state.roll_rad)
+        self.roll_max = max(self.roll_max, state.roll_rad)
+        self.airspeed_min = min(self.airspeed_min, state.airspeed_m_s)
+        self.thrust_sum += cmd.thrust_n
+        self.thrust_sq += cmd.thrust_n * cmd.thrust_n
+        if entry.info.kind == "bernstein" and isinstance(entry.piece, LegPiece):
+            kappa = abs(float(horizontal_curvature(ref.v_enu_m_s, ref.a_enu_m_s2)))
+            self.kappa_all = max(self.kappa_all, kappa)
+            if not self._in_easement(t, entry):
+                self.kappa_interior = max(self.kappa_interior, kappa)
+        if self.n % self._decimate == 1:
+            sr = self.series
+            for key, value in (
+                ("t", t), ("ex", e[0]), ("ey", e[1]), ("ez", e[2]),
+                ("roll_cmd", cmd.roll_rad), ("roll", state.roll_rad),
+                ("pitch_cmd", cmd.pitch_rad), ("pitch", state.pitch_rad),
+                ("airspeed", state.airspeed_m_s), ("thrust", cmd.thrust_n),
+                ("x", state.p_enu_m[0]), ("y", state.p_enu_m[1]), ("z", state.p_enu_m[2]),
+                ("rx", ref.p_enu_m[0]), ("ry", ref.p_enu_m[1]), ("rz", ref.p_enu_m[2]),
+            ):  # fmt: skip
+                sr[key].append(float(value))
+
+    def _in_easement(self, t: float, entry: Scheduled) -> bool:
+        """Within the join where the leg must match a loiter tighter than kappa_max."""
+        piece: LegPiece = entry.piece  # type: ignore[assignment]
+        tau = t - entry.t0_s
+        for state, dist in ((piece.start, tau), (piece.end, entry.piece.duration_s - tau)):
+            k = abs(float(horizontal_curvature(state.v_enu_m_s, state.a_enu_m_s2)))
+            if k * 1.02 > self.kappa_max and dist * self.speed_m_s < self.easement_m:
+                return True
+        return False
+
+    def add_replan(self, d: ReplanDiagnostics, wall_ms: float) -> None:
+        self.replan_actions[d.action] = self.replan_actions.get(d.action, 0) + 1
+        if d.action in ("replanned", "kept", "loiter"):
+            self.replan_ms.append(wall_ms)
+        if d.action == "replanned":
+            self.replan_kappa.append((d.t_s, d.leg, d.max_abs_kappa, d.worst_violation))
+
+    def report(self, **extra: object) -> dict:
+        n = max(self.n, 1)
+        ms = np.array(self.replan_ms) if self.replan_ms else np.zeros(1)
+        mean_thrust = self.thrust_sum / n
+        wall = float(extra.pop("wall_s", 0.0))  # type: ignore[arg-type]
+        t_end = float(extra.pop("t_end_s", 0.0))  # type: ignore[arg-type]
+        return {
+            "rmse_pos_m": math.sqrt(self.sq_pos / n),
+            "rmse_vel_m_s": math.sqrt(self.sq_vel / n),
+            "roll_min_rad": self.roll_min if self.n else 0.0,
+            "roll_max_rad": self.roll_max if self.n else 0.0,
+            "airspeed_min_m_s": self.airspeed_min if self.n else 0.0,
+            "max_abs_kappa_ref": self.kappa_interior,
+            "max_abs_kappa_ref_with_joins": self.kappa_all,
+            "kappa_max": self.kappa_max,
+            "thrust_mean_n": mean_thrust,
+            "thrust_std_n": math.sqrt(max(self.thrust_sq / n - mean_thrust**2, 0.0)),
+            "t_opt_mean_ms": float(ms.mean()),
+            "t_opt_p95_ms": float(np.percentile(ms, 95)),
+            "replans": dict(self.replan_actions),
+            "flight_time_s": t_end,
+            "wall_time_s": wall,
+            "realtime_factor": t_end / wall if wall > 0 else 0.0,
+            **extra,
+        }
