@@ -297,6 +297,36 @@ def test_stable_without_rate_feed_forward_and_a_slow_inner_loop() -> None:
     assert np.all(np.isfinite(log.p_enu_m))
 
 
+@pytest.mark.parametrize("mode", ["time", "path"])
+@pytest.mark.parametrize("climb_m_s", [5.0, -5.0])
+def test_a_climb_or_dive_beyond_the_motor_keeps_the_airspeed(mode: str, climb_m_s: float) -> None:
+    """A 5 m/s climb at 14 m/s needs about 6.3 N, the motor gives 4.3 N; a 5 m/s descent
+    needs more drag than the airframe has. The flight-path limit gives up height, not
+    airspeed: the aircraft climbs (or descends) at what the thrust sustains, about 2.6 m/s
+    for sin(gamma) = (T_max/m - a_D) / g, and stays far from the stall."""
+    ref = CircleReference(radius_m=60.0, climb_rate_m_s=climb_m_s)
+    log = fly(ref, ControllerParams(mode=mode), duration_s=40.0)  # type: ignore[arg-type]
+    k = log.t_s >= 20.0
+    tr = trim(AC, 14.0)
+    vz_max = 14.0 * (AC.thrust_max_n - tr.thrust_n) / (AC.mass_kg * G_M_S2)
+    assert abs(np.mean(log.v_enu_m_s[k, 2])) == pytest.approx(vz_max, rel=0.1)
+    if mode == "path":
+        assert np.max(np.abs(log.airspeed_m_s[k] - 14.0)) < 0.1
+    else:
+        assert np.min(log.airspeed_m_s[k]) > 13.0 and np.max(log.airspeed_m_s[k]) < 15.0
+
+
+@pytest.mark.parametrize("mode", ["time", "path"])
+def test_a_circle_too_tight_for_the_bank_limit(mode: str) -> None:
+    """A 15 m circle at 14 m/s needs 53 deg of bank; the limit is 45. Height and a safe
+    airspeed win: roll commands stay at the limit, altitude within 1 m."""
+    par = ControllerParams(mode=mode)  # type: ignore[arg-type]
+    ctrl_log = fly(CircleReference(radius_m=15.0), par, duration_s=40.0)
+    assert np.max(np.abs(ctrl_log.roll_cmd_rad)) <= par.bank_limit_rad + 1e-9
+    assert np.max(np.abs(ctrl_log.p_enu_m[:, 2] - 100.0)) < 1.0
+    assert np.min(ctrl_log.airspeed_m_s) > 1.25 * AC.stall_speed_m_s
+
+
 def test_step_is_cheap() -> None:
     """Median update (reference sample included) of at most 100 us in CPython."""
     best = min(step_time_us(steps=1500) for _ in range(3))

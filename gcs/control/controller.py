@@ -11,8 +11,9 @@ Each step the controller
    ``x_r''' = x_sss s_dot^3 + 3 x_ss s_dot s_ddot + x_s s'''``;
 3. forms the jerk feedback ``x_c''' = x_r''' + k2 e'' + k1 e' + k0 e``, ``e = x_r - x``;
 4. turns ``a_c`` into the commanded attitude ``R_c`` and ``a_vx, a_vz`` with the flat map
-   (air-relative: ``r_x`` from ``v - wind``), saturates bank, load factor, thrust and
-   angle of attack, and writes the saturated values back into ``a_c`` (anti-windup);
+   (air-relative: ``r_x`` from ``v - wind``), saturates the flight path to what the
+   thrust sustains (airspeed before height), bank, load factor, thrust and angle of
+   attack, and writes the saturated values back into ``a_c`` (anti-windup);
 5. inverts Eq. differential_flatness with ``R_c`` and ``x_c'''`` for the roll rate
    ``w_vx`` (the pitch rate ``w_vy`` is the coordinated-flight rate), and the aero model
    for thrust and angle of attack: ``u_c = [theta_c, phi_c, w_vx, w_vy, a_T]``.
@@ -43,7 +44,7 @@ import numpy as np
 from gcs.planner.sample import Reference
 from gcs.vehicle.base import AttitudeCommand, VehicleState
 
-from .aero import G_M_S2, AircraftParams, thrust_and_alpha, trim
+from .aero import G_M_S2, AircraftParams, aero_accelerations, thrust_and_alpha, trim
 from .flatness import euler_f, flat_state_f
 
 Mode = Literal["path", "time"]
@@ -79,6 +80,12 @@ class ControllerParams:
     # Path mode: airspeed loop V_dot = k_V (V_c - V); None cruises at the reference speed.
     speed_gain_per_s: float = 0.6
     cruise_airspeed_m_s: float | None = None
+    # Flight-path limit from the energy available (see update): gamma approaches its
+    # thrust-limited range at this rate. Time mode only protects the airspeed outside
+    # [protect_stall_ratio x stall speed, protect_max_airspeed_m_s].
+    flight_path_gain_rad_s: float = 1.0
+    protect_stall_ratio: float = 1.3
+    protect_max_airspeed_m_s: float = 22.0
     # Saturations. Bank and pitch as PX4's defaults allow with a margin (FW_R_LIM 50 deg,
     # FW_P_LIM 30 deg); load factor 2.5 g (a foam airframe).
     bank_limit_rad: float = math.radians(45.0)
@@ -128,7 +135,8 @@ class ControllerParams:
 class ControllerDiagnostics:
     """What the last :meth:`FlatnessController.update` saw and decided (for logging).
 
-    Errors are reference minus aircraft, ENU. ``t_ref_s`` is the reference time that was
+    Errors are reference minus aircraft, ENU (the position error as measured; velocity and
+    acceleration errors as used, after clipping). ``t_ref_s`` is the reference time that was
     sampled (``s / speed`` in path mode). ``a_vx_m_s2``, ``a_vz_m_s2`` are the commanded
     (saturated) velocity-frame accelerations.
     """
@@ -164,6 +172,19 @@ def _clip_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float
     return x, y, z
 
 
+def _clip_hv(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
+    """Clip the horizontal part's norm and the vertical part separately: a height error
+    the motor cannot make up (a climb too steep) must not shrink the lateral feedback."""
+    n = math.sqrt(x * x + y * y)
+    if n > limit:
+        x, y = x * limit / n, y * limit / n
+    return x, y, _clip(z, -limit, limit)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def _finite3(v: tuple[float, float, float]) -> bool:
     return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
 
@@ -183,6 +204,9 @@ class FlatnessController:
             if self.params.min_airspeed_m_s is not None
             else ac.stall_speed_m_s
         )
+        self._stall = ac.stall_speed_m_s
+        self._alpha = trim(ac, ac.cruise_airspeed_m_s).alpha_rad
+        self._roll = 0.0
         self._ready = False
         self._diag: ControllerDiagnostics | None = None
         self._t = 0.0
@@ -193,7 +217,6 @@ class FlatnessController:
         self._s3 = 0.0
         self._v_hat = (0.0, 0.0, 0.0)
         self._bias = (0.0, 0.0, 0.0)
-        self._last: AttitudeCommand | None = None
 
     @property
     def diagnostics(self) -> ControllerDiagnostics | None:
@@ -235,6 +258,7 @@ class FlatnessController:
             -G_M_S2 - g_vx * r_x[2] + a_vz * rz[2],
         )
         self._r_z = rz
+        self._roll = roll
         # The jerk of that steady turn, x''' = R (w x a_v) with w = (0, w_vy, w_vz): the
         # first step then rotates a_c with the aircraft instead of lagging behind it.
         ry = (cr * r_y[0] + sr * r_z[0], cr * r_y[1] + sr * r_z[1], cr * r_y[2] + sr * r_z[2])
@@ -363,9 +387,10 @@ class FlatnessController:
             v_r, a_r, j_rest = vrv, arv, jrv
 
         # 4. Jerk feedback x_c''' = x_r''' + k2 e'' + k1 e' + k0 e (errors clipped).
-        e = _clip_norm(pr[0] - p[0], pr[1] - p[1], pr[2] - p[2], par.error_limit_m)
-        ed = _clip_norm(v_r[0] - v[0], v_r[1] - v[1], v_r[2] - v[2], par.error_rate_limit_m_s)
-        edd = _clip_norm(
+        e_raw = (pr[0] - p[0], pr[1] - p[1], pr[2] - p[2])
+        e = _clip_hv(e_raw[0], e_raw[1], e_raw[2], par.error_limit_m)
+        ed = _clip_hv(v_r[0] - v[0], v_r[1] - v[1], v_r[2] - v[2], par.error_rate_limit_m_s)
+        edd = _clip_hv(
             a_r[0] - a0 - b0, a_r[1] - a1 - b1, a_r[2] - a2 - b2, par.error_accel_limit_m_s2
         )
         k0, k1, k2 = par.k0, par.k1, par.k2
@@ -381,9 +406,70 @@ class FlatnessController:
             va[0], va[1], va[2], a0, a1, a2 + g, self._r_z, par.a_vz_min_m_s2, self._v_min
         )
         saturated = False
+        # The normal acceleration was changed by a limit: the jerk no longer describes the
+        # commanded attitude's motion, so neither does the roll rate it implies.
+        shaped = False
+        v_c = par.cruise_airspeed_m_s if par.cruise_airspeed_m_s is not None else vr
         if path:
-            v_c = par.cruise_airspeed_m_s if par.cruise_airspeed_m_s is not None else vr
             a_vx = g * r_x[2] + par.speed_gain_per_s * (v_c - v_air)
+            deficit = v_c - v_air
+        else:
+            # Time mode lets the airspeed vary, within a band: V_dot is held within
+            # k_V (V_lo - V) .. k_V (V_hi - V), and only leaving the band is a deficit.
+            v_lo = par.protect_stall_ratio * self._stall
+            v_hi = par.protect_max_airspeed_m_s
+            a_eq = g * r_x[2]
+            a_vx = _clip(
+                a_vx,
+                a_eq + par.speed_gain_per_s * (v_lo - v_air),
+                a_eq + par.speed_gain_per_s * (v_hi - v_air),
+            )
+            deficit = max(v_lo - v_air, 0.0) - max(v_air - v_hi, 0.0)
+
+        # Flight-path limit (energy first, as TECS does): with thrust at its limit the
+        # airspeed holds only if gravity along the path makes up the rest, so
+        # sin(gamma) <= (a_vx_max - k_V deficit) / g (and >= the same with zero thrust).
+        # The upward specific force normal to the path is bounded so that gamma tends to
+        # that range at k_gamma; without this a climb the motor cannot power (or a dive
+        # it cannot brake) trades airspeed for height down to the stall.
+        cg2 = 1.0 - r_x[2] * r_x[2]
+        if cg2 > 1e-6:
+            cg = math.sqrt(cg2)
+            gamma = math.asin(_clip(r_x[2], -1.0, 1.0))
+            a_hi, _ = aero_accelerations(ac_par, v_air, self._alpha, ac_par.thrust_max_n)
+            a_lo, _ = aero_accelerations(ac_par, v_air, self._alpha, 0.0)
+            kd = par.speed_gain_per_s * deficit
+            g_hi = math.asin(_clip((a_hi - kd) / g, -1.0, 1.0))
+            g_lo = math.asin(_clip((a_lo - kd) / g, -1.0, 1.0))
+            # n_up: unit normal to r_x in the vertical plane, upwards; n_lat = r_x x n_up.
+            n_up = (-r_x[2] * r_x[0] / cg, -r_x[2] * r_x[1] / cg, cg)
+            n_lat = (
+                r_x[1] * n_up[2] - r_x[2] * n_up[1],
+                r_x[2] * n_up[0] - r_x[0] * n_up[2],
+                r_x[0] * n_up[1] - r_x[1] * n_up[0],
+            )
+            f_up = a_vz * (r_z[0] * n_up[0] + r_z[1] * n_up[1] + r_z[2] * n_up[2])
+            f_lat = a_vz * (r_z[0] * n_lat[0] + r_z[1] * n_lat[1] + r_z[2] * n_lat[2])
+            vg = max(v_air, self._v_min) * par.flight_path_gain_rad_s
+            f_up_hi = g * cg + vg * (g_hi - gamma)
+            f_up_lo = g * cg + vg * (g_lo - gamma)
+            f_up_new = _clip(f_up, min(f_up_lo, f_up_hi), f_up_hi)
+            if f_up_new != f_up:
+                saturated = shaped = True
+                fn0 = f_up_new * n_up[0] + f_lat * n_lat[0]
+                fn1 = f_up_new * n_up[1] + f_lat * n_lat[1]
+                fn2 = f_up_new * n_up[2] + f_lat * n_lat[2]
+                fn = math.sqrt(fn0 * fn0 + fn1 * fn1 + fn2 * fn2)
+                if fn >= par.a_vz_min_m_s2:
+                    r_z = (-fn0 / fn, -fn1 / fn, -fn2 / fn)
+                    a_vz = -fn
+                else:
+                    a_vz = -par.a_vz_min_m_s2
+                r_y = (
+                    r_z[1] * r_x[2] - r_z[2] * r_x[1],
+                    r_z[2] * r_x[0] - r_z[0] * r_x[2],
+                    r_z[0] * r_x[1] - r_z[1] * r_x[0],
+                )
 
         # Bank limit: rotate r_z about r_x to the limit, keeping the lift's vertical part.
         roll, _, _ = euler_f(r_x, r_y, r_z)
@@ -405,10 +491,10 @@ class FlatnessController:
                 r_z = tuple(-sm * y0[i] + cm * z0[i] for i in range(3))
                 a_vz = min(a_vz * math.cos(roll) / cm, -par.a_vz_min_m_s2)
                 roll = mu
-                saturated = True
+                saturated = shaped = True
         a_vz_lo = -par.load_factor_max * g
         if a_vz < a_vz_lo:
-            a_vz, saturated = a_vz_lo, True
+            a_vz, saturated, shaped = a_vz_lo, True, True
 
         # Thrust and angle of attack (Sec. II-A), saturated. At a limit, what they achieve
         # goes back into a_c so the integrator never winds up against it (and the bank
@@ -416,6 +502,7 @@ class FlatnessController:
         sol = thrust_and_alpha(ac_par, a_vx, a_vz, v_air, min_airspeed_m_s=self._v_min)
         if sol.thrust_saturated or sol.alpha_saturated:
             saturated = True
+            shaped = shaped or sol.alpha_saturated
             a_vx, a_vz = sol.a_vx_m_s2, min(sol.a_vz_m_s2, -par.a_vz_min_m_s2)
         a0 = a_vx * r_x[0] + a_vz * r_z[0]
         a1 = a_vx * r_x[1] + a_vz * r_z[1]
@@ -448,6 +535,9 @@ class FlatnessController:
         # 7. Commands (velocity frame ~ body frame; pitch adds the angle of attack).
         _, pitch_v, yaw = euler_f(r_x, r_y, r_z)
         pitch = _clip(pitch_v + sol.alpha_rad, par.pitch_min_rad, par.pitch_max_rad)
+        if shaped:
+            # Feed forward the rate of the roll command itself (zero at the bank limit).
+            w_vx = _wrap(roll - self._roll) / dt if dt > 1e-6 else 0.0
         w_vx_c = _clip(w_vx, -par.roll_rate_limit_rad_s, par.roll_rate_limit_rad_s)
         w_vy_c = _clip(w_vy, -par.pitch_rate_limit_rad_s, par.pitch_rate_limit_rad_s)
 
@@ -465,6 +555,8 @@ class FlatnessController:
         self._r_z = r_z
         self._s = (s, sd, sdd)
         self._s3 = s3
+        self._alpha = sol.alpha_rad
+        self._roll = roll
         cmd = AttitudeCommand(
             t_s=float(t_s) if math.isfinite(t_s) else self._t,
             roll_rad=_clip(roll, -par.bank_limit_rad, par.bank_limit_rad),
@@ -474,7 +566,6 @@ class FlatnessController:
             thrust_n=sol.thrust_n,
             yaw_rad=yaw,
         )
-        self._last = cmd
         self._diag = ControllerDiagnostics(
             t_s=cmd.t_s,
             mode=par.mode,
@@ -482,7 +573,7 @@ class FlatnessController:
             s_m=s,
             s_dot_m_s=sd,
             s_ddot_m_s2=sdd,
-            e_enu_m=np.array(e),
+            e_enu_m=np.array(e_raw),
             e_dot_enu_m_s=np.array(ed),
             e_ddot_enu_m_s2=np.array(edd),
             accel_bias_enu_m_s2=np.array((b0, b1, b2)),
