@@ -171,3 +171,24 @@ def test_climb_at_full_thrust_matches_the_excess_power() -> None:
     s = _fly(v, 10.0)[-1]
     assert s.airspeed_m_s == pytest.approx(14.0, abs=1e-6)
     assert s.p_enu_m[2] == pytest.approx(140.0 * math.sin(gamma), rel=1e-6)
+
+
+def test_a_trimmed_climbing_turn_is_steady() -> None:
+    """Reset trims bank, climb and their body rates (a climbing turn rolls about body x)."""
+    v = PointMassVehicle()
+    gamma = math.radians(5.0)
+    s0 = v.reset(
+        InitialCondition(
+            np.zeros(3), 14.0 * np.array([math.cos(gamma), 0.0, math.sin(gamma)]), roll_rad=0.3
+        )
+    )
+    s = _fly(v, 10.0)[-1]
+    assert s.roll_rad == pytest.approx(0.3, abs=1e-9)
+    assert s.pitch_rad == pytest.approx(s0.pitch_rad, abs=1e-9)
+    assert s.airspeed_m_s == pytest.approx(14.0, abs=1e-9)
+    assert s.v_enu_m_s[2] == pytest.approx(14.0 * math.sin(gamma), abs=1e-9)
+    # Climbing, the Euler roll rate is p + tan(gamma) (sin(mu) q + cos(mu) r): a steady bank
+    # needs p = -tan(gamma) (sin(mu) q + cos(mu) r), negative in this right turn.
+    p, q, r = s.omega_frd_rad_s
+    assert p == pytest.approx(-math.tan(gamma) * (math.sin(0.3) * q + math.cos(0.3) * r), abs=1e-9)
+    assert p < 0.0

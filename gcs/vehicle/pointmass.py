@@ -127,13 +127,16 @@ class PointMassVehicle:
         gamma = math.asin(max(-1.0, min(1.0, vu / speed)))
         gamma = max(-par.max_flight_path_rad, min(par.max_flight_path_rad, gamma))
         chi = math.atan2(ve, vn) if ve * ve + vn * vn > 0.0 else 0.0
-        mu = max(-par.roll_limit_rad, min(par.roll_limit_rad, float(initial.roll_rad)))
+        roll0 = float(initial.roll_rad) if math.isfinite(initial.roll_rad) else 0.0
+        mu = max(-par.roll_limit_rad, min(par.roll_limit_rad, roll0))
         tr = trim(par.aircraft, speed, gamma, mu)
         theta = gamma + tr.alpha_rad
         self._t_s = 0.0
         self._x = (pe, pn, pu, speed, gamma, chi, mu, theta, tr.thrust_n)
-        # Hold the trim, including its body rates: a steady turn pitches about body y.
+        # Hold the trim, including its body rates: a steady turn pitches about body y
+        # (and rolls about body x when it climbs). Rates of the held attitude, no ff:
         self._cmd = (mu, theta, 0.0, 0.0, tr.thrust_n)
+        self._ff = False
         p_trim, q_trim, _ = self._rates(self._x)
         self._cmd = (mu, theta, p_trim, q_trim, tr.thrust_n)
         self._ff = True
