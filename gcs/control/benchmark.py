@@ -1,8 +1,12 @@
 """Closed-loop runs of the controller on the point-mass vehicle: tests, tuning, docs.
 
 :func:`fly` flies one reference and returns the logged arrays; :func:`compare_modes`
-flies the same cases in time and path mode and summarises them (the table in
-``docs/controller.md`` comes from it); :func:`step_time_us` times a controller step.
+flies the same cases in time and path mode and summarises them, :func:`gain_sweep`
+compares pole placements (the tables in ``docs/controller.md`` come from these two);
+:func:`step_time_us` times a controller step. For example::
+
+    from gcs.control.benchmark import compare_modes, format_table
+    print(format_table(compare_modes()))
 """
 
 from __future__ import annotations
