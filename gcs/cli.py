@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("gcs.planner.cli", "plan a mission and print its report"),
     "fly": ("gcs.flight.cli", "fly a mission on the JSBSim aircraft, the point mass or PX4"),
     "sitl": ("gcs.mavlink.cli", "serve a simulated PX4 fixed-wing over MAVLink"),
+    "serve": ("gcs.server.cli", "serve the ground station: REST API, telemetry, 3D view"),
     "bench": ("bench.cli", "run a benchmark (planner, flight, server)"),
 }
 

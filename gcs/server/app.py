@@ -1,0 +1,112 @@
+"""The FastAPI application: routers, error handlers, security, static pages, lifespan.
+
+The lifespan opens the store (migrating it, loading the examples on first start),
+starts the vehicle and flight managers, the telemetry producer and the viser scene, and
+on the way out stops the flight in the air, the scene and the store, in that order.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+import httpx
+from fastapi import FastAPI
+from fastapi.responses import FileResponse, HTMLResponse, Response
+from fastapi.staticfiles import StaticFiles
+
+from . import errors
+from .config import ServerConfig
+from .dependencies import Services
+from .routers import flights, missions, scene, server, telemetry, vehicle
+from .security import SecurityMiddleware
+from .storage import Store
+from .telemetry import TelemetryHub
+from .workers import FlightManager, RunnerFactory, VehicleManager, real_runner
+
+_log = logging.getLogger(__name__)
+
+PLACEHOLDER_PAGE = """<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>Ground station</title>
+<style>body{font-family:system-ui,sans-serif;margin:2rem;max-width:46rem;line-height:1.5}
+code{background:#eee;padding:0 .2rem}</style></head>
+<body><h1>Ground station</h1>
+<p>The mission editor is not installed yet. Meanwhile:</p>
+<ul>
+<li><a href="/viser/">3D view</a> of the planned, replanned and flown paths</li>
+<li><a href="/docs">REST API</a> (OpenAPI), live telemetry on <code>/ws/telemetry</code></li>
+<li><a href="/api/missions">missions</a>, <a href="/api/flights">flights</a>,
+<a href="/api/vehicle/status">vehicle status</a></li>
+</ul></body></html>
+"""
+
+
+def create_app(
+    config: ServerConfig | None = None, runner_factory: RunnerFactory = real_runner
+) -> FastAPI:
+    """The ground-station app for ``config``; ``runner_factory`` is replaced in tests."""
+    config = config or ServerConfig()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = Store(config.data_dir)
+        store.seed_examples(config.examples_dir)
+        vehicles = VehicleManager(config.vehicle)
+        flight_manager = FlightManager(
+            store, vehicles, runner_factory=runner_factory, write_plots=config.write_plots
+        )
+        scene_3d = None
+        if config.viser:
+            from .scene import Scene3D
+
+            scene_3d = Scene3D(flight_manager, port=config.viser_port, rate_hz=config.scene_hz)
+            scene_3d.start()
+        hub = TelemetryHub(flight_manager, vehicles, rate_hz=config.telemetry_hz)
+        app.state.services = Services(config, store, vehicles, flight_manager, hub, scene_3d)
+        app.state.relay_client = httpx.AsyncClient(timeout=10.0)
+        hub.start()
+        try:
+            yield
+        finally:
+            await hub.stop()
+            await app.state.relay_client.aclose()
+            flight_manager.shutdown()
+            vehicles.close()
+            if scene_3d is not None:
+                scene_3d.stop()
+            store.close()
+
+    app = FastAPI(
+        title="Fixed-wing ground station",
+        summary="Missions, planning, flights and live telemetry",
+        version="1",
+        lifespan=lifespan,
+    )
+    errors.install(app)
+    for module in (server, missions, vehicle, flights, telemetry, scene):
+        app.include_router(module.router)
+    _static(app, config.web_dir)
+    app.add_middleware(SecurityMiddleware, config=config)
+    return app
+
+
+def _static(app: FastAPI, web_dir: Path | None) -> None:
+    """The browser pages at ``/`` (a placeholder until they exist) and vendored Leaflet."""
+    try:
+        import xstatic.pkg.leaflet as leaflet
+
+        app.mount("/vendor/leaflet", StaticFiles(directory=leaflet.BASE_DIR), name="leaflet")
+    except ImportError:  # the map is optional: the editor works on a plain grid
+        pass
+
+    @app.get("/", include_in_schema=False)
+    def index() -> Response:
+        page = web_dir / "index.html" if web_dir is not None else None
+        if page is not None and page.is_file():
+            return FileResponse(page)
+        return HTMLResponse(PLACEHOLDER_PAGE)
+
+    if web_dir is not None and web_dir.is_dir():
+        app.mount("/", StaticFiles(directory=web_dir, html=True), name="web")

@@ -1,0 +1,72 @@
+"""`gcs serve`: the ground station in the browser (FastAPI on uvicorn, viser behind it)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from gcs.cli import UsageError
+
+from .config import DEFAULT_VEHICLE, ServerConfig, default_data_dir, is_loopback
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    p.add_argument(
+        "--vehicle",
+        default=DEFAULT_VEHICLE,
+        help="jsbsim (default), pointmass or mavlink:CONNECTION",
+    )
+    p.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help=f"data directory: database, logs, plots (default {default_data_dir()})",
+    )
+    p.add_argument(
+        "--token",
+        default=None,
+        help="API token (default: $GCS_TOKEN; made up and printed when binding beyond loopback)",
+    )
+    p.add_argument("--viser-port", type=int, default=0, help="viser's loopback port (0: any)")
+    p.add_argument("--no-3d", action="store_true", help="do not start the viser 3D scene")
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from .app import create_app
+    from .security import new_token
+    from .workers import parse_spec
+
+    if not 0 < args.port < 65536:
+        raise UsageError("gcs serve: --port must be in 1..65535")
+    backend, _, connection = args.vehicle.partition(":")
+    try:
+        parse_spec(backend, connection or None)
+    except ValueError as exc:
+        raise UsageError(f"gcs serve: --vehicle: {exc}") from None
+    token = args.token or os.environ.get("GCS_TOKEN") or None
+    made_up = False
+    if token is None and not is_loopback(args.host):
+        token, made_up = new_token(), True
+    config = ServerConfig(
+        data_dir=args.data or default_data_dir(),
+        host=args.host,
+        port=args.port,
+        vehicle=args.vehicle,
+        token=token,
+        viser=not args.no_3d,
+        viser_port=args.viser_port,
+    )
+    shown_host = f"[{args.host}]" if ":" in args.host else args.host
+    url = f"http://{shown_host}:{args.port}/"
+    print(f"ground station: {url}  (data in {config.data_dir})", file=sys.stderr)
+    if made_up:
+        print(f"token: {token}  (open {url}?token={token})", file=sys.stderr)
+    uvicorn.run(create_app(config), host=args.host, port=args.port, log_level="warning")
+    return 0

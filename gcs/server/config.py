@@ -1,0 +1,70 @@
+"""Server settings: one frozen value built by `gcs serve` or by a test."""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: The vehicle a fresh server offers before anyone connects another one.
+DEFAULT_VEHICLE = "jsbsim"
+
+
+def default_data_dir() -> Path:
+    """``$GCS_DATA``, else ``$XDG_DATA_HOME/gcs``, else ``~/.local/share/gcs``."""
+    if os.environ.get("GCS_DATA"):
+        return Path(os.environ["GCS_DATA"])
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "gcs"
+
+
+def project_dir(name: str) -> Path | None:
+    """A folder shipped beside the package (``examples``, ``web``), if this is a checkout."""
+    candidate = Path(__file__).resolve().parents[2] / name
+    return candidate if candidate.is_dir() else None
+
+
+def is_loopback(host: str) -> bool:
+    """True for addresses only this machine can reach (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """Everything the server needs to know at start.
+
+    ``token``: required on every HTTP and websocket call when set; `gcs serve` makes one
+    up when binding anything but loopback. ``viser_port`` 0 lets the OS pick (viser is
+    only ever reached through the relay, so its port does not matter to anyone).
+    ``allowed_origins`` are extra browser origins allowed besides the server's own.
+    """
+
+    data_dir: Path = field(default_factory=default_data_dir)
+    host: str = "127.0.0.1"
+    port: int = 8000
+    vehicle: str = DEFAULT_VEHICLE
+    token: str | None = None
+    viser: bool = True
+    viser_port: int = 0
+    examples_dir: Path | None = field(default_factory=lambda: project_dir("examples"))
+    web_dir: Path | None = field(default_factory=lambda: project_dir("web"))
+    allowed_origins: tuple[str, ...] = ()
+    telemetry_hz: float = 25.0
+    scene_hz: float = 10.0
+    write_plots: bool = True
+
+    @property
+    def token_required(self) -> bool:
+        return self.token is not None
+
+    def __post_init__(self) -> None:
+        if not is_loopback(self.host) and not self.token:
+            # The server can move a real aircraft: never expose it without a token.
+            raise ValueError(f"binding {self.host} (not loopback) needs a token")
+        object.__setattr__(self, "data_dir", Path(self.data_dir))

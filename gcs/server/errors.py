@@ -1,0 +1,102 @@
+"""Errors as HTTP answers: every 422 names the item and the reason.
+
+A mission that fails validation (:class:`gcs.mission.MissionError`) and a request body
+that fails its pydantic model (:class:`fastapi.exceptions.RequestValidationError`) give
+the same body: ``{"detail": "<one line>", "problems": [{"item", "field", "reason",
+"kind"}]}``. Refusals (not found, busy, conflict) give ``{"detail": "<one line>"}``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from gcs.mission import MissionError
+from gcs.planner.plan import PlanningError
+
+from .storage import ConflictError, NotFoundError
+from .workers import FlightBusyError, NotFlyingError
+
+_ITEM_KINDS = ("waypoint", "loiter")
+
+
+def problem(item: int | None, field: str, reason: str, kind: str | None = None) -> dict[str, Any]:
+    return {"item": item, "field": field, "reason": reason, "kind": kind}
+
+
+def problem_response(problems: list[dict[str, Any]], detail: str | None = None) -> JSONResponse:
+    first = problems[0] if problems else problem(None, "request", "invalid request")
+    if detail is None:
+        where = f"item {first['item']}: " if first["item"] is not None else ""
+        detail = where + first["reason"]
+        if len(problems) > 1:
+            detail += f" (and {len(problems) - 1} more)"
+    return JSONResponse({"detail": detail, "problems": problems}, status_code=422)
+
+
+def mission_problems(err: MissionError) -> list[dict[str, Any]]:
+    return [problem(p.item, p.field, p.reason, p.kind) for p in err.problems]
+
+
+def validation_problems(errors: Iterable[Any]) -> list[dict[str, Any]]:
+    """pydantic's error list as problems: ``body.items.3.loiter.radius_m`` is item 3."""
+    out = []
+    for e in errors:
+        loc = [part for part in e.get("loc", ()) if part != "body"]
+        item = kind = None
+        if len(loc) >= 2 and loc[0] == "items" and isinstance(loc[1], int):
+            item = loc[1]
+            loc = loc[2:]
+            if loc and loc[0] in _ITEM_KINDS:
+                kind = loc[0]
+                loc = loc[1:]
+        field = ".".join(str(part) for part in loc) or "body"
+        out.append(problem(item, field, f"{field}: {e.get('msg', 'invalid')}", kind))
+    return out
+
+
+def install(app: FastAPI) -> None:
+    """Register the handlers that turn domain exceptions into answers."""
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        return problem_response(validation_problems(exc.errors()))
+
+    @app.exception_handler(MissionError)
+    async def _mission(_: Request, exc: MissionError) -> JSONResponse:
+        return problem_response(mission_problems(exc), str(exc))
+
+    @app.exception_handler(PlanningError)
+    async def _planning(_: Request, exc: PlanningError) -> JSONResponse:
+        return problem_response([problem(None, "plan", str(exc))], f"cannot plan: {exc}")
+
+    @app.exception_handler(NotFoundError)
+    async def _not_found(_: Request, exc: NotFoundError) -> JSONResponse:
+        return JSONResponse({"detail": f"no such {exc.args[0]}"}, status_code=404)
+
+    @app.exception_handler(ConflictError)
+    async def _conflict(_: Request, exc: ConflictError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    @app.exception_handler(FlightBusyError)
+    async def _busy(_: Request, exc: FlightBusyError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    @app.exception_handler(NotFlyingError)
+    async def _not_flying(_: Request, exc: NotFlyingError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    @app.exception_handler(PermissionError)
+    async def _confirm(_: Request, exc: PermissionError) -> JSONResponse:
+        return problem_response([problem(None, "confirm", str(exc))])
+
+
+#: The answers routes may give besides success, for the OpenAPI document.
+REFUSALS: dict[int | str, dict[str, Any]] = {
+    404: {"description": "No such mission, revision or flight"},
+    422: {"description": "Invalid request: the item and the reason"},
+}

@@ -1,0 +1,271 @@
+"""Pydantic models of the HTTP edge (the domain itself uses frozen dataclasses).
+
+A mission travels as the project's mission JSON (``gcs-mission``, see
+:mod:`gcs.mission.formats.native`) without the ``format``/``version`` keys: field names
+and units are the model's. Types are checked here; whether a mission can be flown is
+checked by :func:`gcs.mission.validate`, and both kinds of failure come back as the same
+422 body (:class:`ProblemResponse`).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from gcs.mission import MAX_ITEMS
+
+_STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+Latitude = Annotated[float, Field(ge=-90.0, le=90.0, description="deg, WGS-84")]
+Longitude = Annotated[float, Field(ge=-180.0, le=180.0, description="deg, WGS-84")]
+AltitudeFrameName = Literal["relative", "amsl"]
+
+
+class HomeModel(BaseModel):
+    """Origin of the mission's world frame (local ENU) and datum of relative altitudes."""
+
+    model_config = _STRICT
+    latitude_deg: Latitude
+    longitude_deg: Longitude
+    altitude_amsl_m: float
+
+
+class WaypointModel(BaseModel):
+    """A pass-through point of a Bernstein leg (NAV_WAYPOINT)."""
+
+    model_config = _STRICT
+    kind: Literal["waypoint"]
+    latitude_deg: Latitude
+    longitude_deg: Longitude
+    altitude_m: float
+    altitude_frame: AltitudeFrameName = "relative"
+    hold_s: float = 0.0
+    acceptance_radius_m: float = 0.0
+
+
+class LoiterModel(BaseModel):
+    """A circle (NAV_LOITER_*); ``clockwise`` seen from above."""
+
+    model_config = _STRICT
+    kind: Literal["loiter"]
+    latitude_deg: Latitude
+    longitude_deg: Longitude
+    altitude_m: float
+    radius_m: float
+    clockwise: bool = True
+    exit: Literal["turns", "time", "unlimited", "altitude"] = "turns"
+    turns: float = 1.0
+    time_s: float = 0.0
+    altitude_frame: AltitudeFrameName = "relative"
+    heading_required: bool = False
+
+
+ItemModel = Annotated[WaypointModel | LoiterModel, Field(discriminator="kind")]
+
+
+class SettingsModel(BaseModel):
+    """How the mission is planned and flown (see :class:`gcs.mission.MissionSettings`)."""
+
+    model_config = _STRICT
+    cruise_airspeed_m_s: float = 14.0
+    bank_limit_deg: float = 35.0
+    kappa_max: float = Field(0.02, description="1/m, bound on |horizontal curvature|")
+    degree: int = 9
+    replan_rate_hz: float = 10.0
+    loop_to: int | None = Field(None, description="item flown after the last one; null: no loop")
+    loop_repeat: int = -1
+
+
+class MissionBody(BaseModel):
+    """A mission as the editor sends it."""
+
+    model_config = _STRICT
+    name: Annotated[str, Field(min_length=1, max_length=200)]
+    home: HomeModel
+    settings: SettingsModel = Field(default_factory=SettingsModel)
+    items: Annotated[list[ItemModel], Field(max_length=MAX_ITEMS)]
+
+
+class Problem(BaseModel):
+    """One thing wrong with a request: ``item`` is the 0-based mission item, if any."""
+
+    item: int | None
+    field: str
+    reason: str
+    kind: str | None = None
+
+
+class ProblemResponse(BaseModel):
+    """Body of every 422: ``detail`` is one line, ``problems`` lists each problem."""
+
+    detail: str
+    problems: list[Problem]
+
+
+class ErrorResponse(BaseModel):
+    """Body of 401, 403, 404, 409 and other refusals."""
+
+    detail: str
+
+
+class MissionSummary(BaseModel):
+    id: int
+    name: str
+    revision: int
+    created_at: str
+    updated_at: str
+    items: int
+    waypoints: int
+    loiters: int
+    loops: bool
+
+
+class MissionOut(MissionSummary):
+    mission: MissionBody
+
+
+class RevisionOut(BaseModel):
+    revision: int
+    created_at: str
+    source: str = Field(description="api, import:<file>, example:<file>")
+    name: str
+
+
+class RevisionDetail(RevisionOut):
+    mission: MissionBody
+
+
+class PreviewOut(BaseModel):
+    """The planned mission: per-leg report, reference samples (ENU) and violations."""
+
+    report: dict[str, Any]
+    samples: dict[str, Any] | None
+    violations: list[dict[str, Any]]
+    plan_ms: float
+
+
+class BackendOut(BaseModel):
+    id: str
+    simulated: bool
+    description: str
+    needs_connection: bool = False
+    example: str | None = None
+
+
+class ConnectRequest(BaseModel):
+    """``backend`` jsbsim, pointmass or mavlink; ``connection`` for mavlink only."""
+
+    model_config = ConfigDict(extra="forbid")
+    backend: Literal["jsbsim", "pointmass", "mavlink"]
+    connection: Annotated[str | None, Field(max_length=200)] = Field(
+        None, description="MAVLink connection string, e.g. udpin:0.0.0.0:14540"
+    )
+
+
+class LinkOut(BaseModel):
+    connected: bool
+    last_heartbeat_age_s: float | None
+    messages_per_s: float | None
+    loss_fraction: float | None
+
+
+class VehicleStateOut(BaseModel):
+    t_s: float
+    p_enu_m: list[float]
+    v_enu_m_s: list[float]
+    latitude_deg: float | None
+    longitude_deg: float | None
+    altitude_amsl_m: float | None
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    airspeed_m_s: float
+    wind_enu_m_s: list[float]
+    throttle: float
+    mode: str
+    armed: bool
+    battery_fraction: float | None
+
+
+class VehicleStatus(BaseModel):
+    spec: str | None = Field(description="jsbsim, pointmass, mavlink:CONNECTION or null")
+    backend: str | None
+    simulated: bool | None
+    connected: bool
+    flying: bool
+    error: str = ""
+    link: LinkOut | None = None
+    state: VehicleStateOut | None = None
+
+
+class WindIn(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    speed_m_s: Annotated[float, Field(ge=0.0, le=30.0)]
+    from_deg: Annotated[float, Field(ge=0.0, le=360.0, description="direction it blows from")]
+
+
+class FlightStart(BaseModel):
+    """Start the mission on the connected vehicle.
+
+    ``speed``: simulated time per real second (1 = real time, null = as fast as
+    possible); a real vehicle always flies at 1. ``laps``/``duration_s`` end the flight
+    (a mission without a loop ends in its final loiter). ``confirm`` must be true to
+    move a real vehicle.
+    """
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    mission_id: int
+    revision: int | None = Field(None, description="default: the latest")
+    speed: Annotated[float | None, Field(gt=0.0, le=1000.0)] = 1.0
+    laps: Annotated[int | None, Field(ge=1, le=1000)] = 1
+    duration_s: Annotated[float | None, Field(gt=0.0, le=4 * 3600.0)] = None
+    controller_mode: Literal["path", "time"] = "path"
+    wind: WindIn | None = None
+    turbulence: Literal["none", "light", "moderate", "severe"] = "none"
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
+    confirm: bool = False
+
+
+class Confirm(BaseModel):
+    """``confirm`` must be true to resume a real vehicle."""
+
+    model_config = ConfigDict(extra="forbid")
+    confirm: bool = False
+
+
+class FlightFileOut(BaseModel):
+    kind: str
+    name: str
+    url: str
+
+
+class FlightOut(BaseModel):
+    id: int
+    mission_id: int | None
+    mission_revision: int | None
+    mission_name: str
+    vehicle: str
+    simulated: bool
+    speed: float | None
+    laps: int | None
+    duration_s: float | None
+    state: Literal[
+        "starting", "flying", "paused", "completed", "aborted", "failed", "interrupted", "stopped"
+    ]
+    error: str
+    created_at: str
+    started_at: str | None
+    ended_at: str | None
+    metrics: dict[str, Any] | None
+    files: list[FlightFileOut]
+    live: dict[str, Any] | None = Field(None, description="progress while in the air")
+
+
+class ServerInfo(BaseModel):
+    version: str
+    viser_version: str
+    data_dir_schema_version: int
+    token_required: bool
+    scene_url: str | None
+    telemetry_url: str

@@ -1,0 +1,1 @@
+"""One APIRouter per resource; :mod:`gcs.server.app` wires them."""

@@ -1,0 +1,214 @@
+"""`/api/flights`: start, pause, resume, abort; past flights, their logs and plots."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, Query, status
+from fastapi.responses import FileResponse
+
+from gcs.mission import loads_json
+
+from ..dependencies import FlightsDep, StoreDep
+from ..errors import REFUSALS
+from ..models import (
+    Confirm,
+    ErrorResponse,
+    FlightFileOut,
+    FlightOut,
+    FlightStart,
+    ProblemResponse,
+    RevisionDetail,
+)
+from ..storage import FlightRecord, NotFoundError, Store
+from ..workers import FlightManager, FlightRequest
+from .missions import body_of
+
+router = APIRouter(prefix="/api/flights", tags=["flights"], responses=REFUSALS)
+
+_BUSY = {409: {"model": ErrorResponse, "description": "Another flight, or not in the air"}}
+_422 = {422: {"model": ProblemResponse, "description": "The field and the reason"}}
+
+
+def file_url(record: FlightRecord, kind: str, name: str) -> str:
+    base = f"/api/flights/{record.id}"
+    if kind == "log":
+        return f"{base}/log"
+    if kind == "replans":
+        return f"{base}/log?kind=replans"
+    return f"{base}/plots/{name}"
+
+
+def flight_out(record: FlightRecord, flights: FlightManager) -> dict[str, Any]:
+    active = flights.active
+    live = active.live() if active is not None and active.id == record.id else None
+    return {
+        "id": record.id,
+        "mission_id": record.mission_id,
+        "mission_revision": record.mission_revision,
+        "mission_name": record.mission_name,
+        "vehicle": record.vehicle,
+        "simulated": record.simulated,
+        "speed": record.speed,
+        "laps": record.laps,
+        "duration_s": record.duration_s,
+        "state": record.state,
+        "error": record.error,
+        "created_at": record.created_at,
+        "started_at": record.started_at,
+        "ended_at": record.ended_at,
+        "metrics": record.metrics,
+        "files": [
+            {"kind": f.kind, "name": f.name, "url": file_url(record, f.kind, f.name)}
+            for f in record.files
+        ],
+        "live": live,
+    }
+
+
+@router.post(
+    "",
+    response_model=FlightOut,
+    status_code=status.HTTP_201_CREATED,
+    responses={**_BUSY, **_422},
+    summary="Start a mission on the connected vehicle",
+)
+def start_flight(body: FlightStart, store: StoreDep, flights: FlightsDep) -> dict[str, Any]:
+    """The flight starts in the background (state ``starting``, then ``flying``)."""
+    record = store.get_mission(body.mission_id)
+    revision = body.revision or record.revision
+    document = (
+        record.document
+        if revision == record.revision
+        else store.get_revision(body.mission_id, revision).document
+    )
+    mission = loads_json(document)
+    from gcs.planner.plan import plan_mission
+
+    # Plan here (about 20 ms) so an unflyable mission is a 422 now, not a failed flight.
+    plan_mission(mission)
+    request = FlightRequest(
+        mission=mission,
+        mission_id=body.mission_id,
+        mission_revision=revision,
+        speed=body.speed,
+        laps=body.laps,
+        duration_s=body.duration_s,
+        controller_mode=body.controller_mode,
+        wind_speed_m_s=body.wind.speed_m_s if body.wind else 0.0,
+        wind_from_deg=body.wind.from_deg if body.wind else 0.0,
+        turbulence=body.turbulence,
+        seed=body.seed,
+    )
+    return flight_out(flights.start(request, confirm=body.confirm), flights)
+
+
+@router.get("", response_model=list[FlightOut], summary="Flights, with their metrics")
+def list_flights(store: StoreDep, flights: FlightsDep) -> list[dict[str, Any]]:
+    return [flight_out(r, flights) for r in store.list_flights()]
+
+
+@router.get("/current", response_model=FlightOut | None, summary="The flight in the air")
+def current_flight(store: StoreDep, flights: FlightsDep) -> dict[str, Any] | None:
+    active = flights.active
+    return None if active is None else flight_out(store.get_flight(active.id), flights)
+
+
+@router.get("/{flight_id}", response_model=FlightOut, summary="One flight")
+def get_flight(flight_id: int, store: StoreDep, flights: FlightsDep) -> dict[str, Any]:
+    return flight_out(store.get_flight(flight_id), flights)
+
+
+@router.post(
+    "/{flight_id}/pause", response_model=FlightOut, responses=_BUSY, summary="Loiter where it is"
+)
+def pause_flight(flight_id: int, flights: FlightsDep) -> dict[str, Any]:
+    return flight_out(flights.pause(flight_id), flights)
+
+
+@router.post(
+    "/{flight_id}/resume",
+    response_model=FlightOut,
+    responses={**_BUSY, **_422},
+    summary="Rejoin the mission (a real vehicle needs confirm: true)",
+)
+def resume_flight(
+    flight_id: int, flights: FlightsDep, body: Annotated[Confirm | None, Body()] = None
+) -> dict[str, Any]:
+    return flight_out(flights.resume(flight_id, bool(body and body.confirm)), flights)
+
+
+@router.post(
+    "/{flight_id}/abort",
+    response_model=FlightOut,
+    responses=_BUSY,
+    summary="Abort: loiter where it is, end the flight",
+)
+def abort_flight(flight_id: int, flights: FlightsDep) -> dict[str, Any]:
+    return flight_out(flights.abort(flight_id), flights)
+
+
+@router.get(
+    "/{flight_id}/mission", response_model=RevisionDetail, summary="The mission as it was flown"
+)
+def flight_mission(flight_id: int, store: StoreDep) -> dict[str, Any]:
+    record = store.get_flight(flight_id)
+    if record.mission_id is None or record.mission_revision is None:
+        raise NotFoundError(f"mission of flight {flight_id}")
+    r = store.get_revision(record.mission_id, record.mission_revision)
+    return {
+        "revision": r.revision,
+        "created_at": r.created_at,
+        "source": r.source,
+        "name": r.name,
+        "mission": body_of(r.document),
+    }
+
+
+@router.get(
+    "/{flight_id}/log",
+    response_class=FileResponse,
+    responses={200: {"content": {"text/csv": {}}, "description": "The CSV log"}},
+    summary="Download the flight log (CSV)",
+)
+def flight_log(
+    flight_id: int,
+    store: StoreDep,
+    kind: Annotated[Literal["ticks", "replans"], Query(description="100 Hz ticks or replans")] = (
+        "ticks"
+    ),
+) -> FileResponse:
+    """Readable while the flight is in the air (rows are flushed at least once a second)."""
+    record = store.get_flight(flight_id)
+    entry = record.file("log" if kind == "ticks" else "replans")
+    return _file(store, entry, f"flight {flight_id} {kind} log", "text/csv")
+
+
+@router.get("/{flight_id}/plots", response_model=list[FlightFileOut], summary="Report plots")
+def flight_plots(flight_id: int, store: StoreDep) -> list[dict[str, Any]]:
+    record = store.get_flight(flight_id)
+    return [
+        {"kind": f.kind, "name": f.name, "url": file_url(record, f.kind, f.name)}
+        for f in record.files
+        if f.kind == "plot"
+    ]
+
+
+@router.get(
+    "/{flight_id}/plots/{name}",
+    response_class=FileResponse,
+    responses={200: {"content": {"image/png": {}}, "description": "A PNG figure"}},
+    summary="One report plot (PNG)",
+)
+def flight_plot(flight_id: int, name: str, store: StoreDep) -> FileResponse:
+    entry = store.get_flight(flight_id).file("plot", name)
+    return _file(store, entry, f"plot {name!r} of flight {flight_id}", "image/png")
+
+
+def _file(store: Store, entry: Any, what: str, media_type: str) -> FileResponse:
+    if entry is None:
+        raise NotFoundError(what)
+    path = store.resolve(entry.path)
+    if not path.is_file():
+        raise NotFoundError(what)
+    return FileResponse(path, media_type=media_type, filename=path.name)

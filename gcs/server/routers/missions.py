@@ -1,0 +1,260 @@
+"""`/api/missions`: create, read, update, delete, revisions, import/export, preview."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from fastapi import APIRouter, Query, Request, Response, status
+from fastapi.responses import JSONResponse
+
+from gcs.mission import Mission, MissionError, dumps_mission, loads_json, loads_mission
+from gcs.mission.formats.native import FORMAT_NAME, FORMAT_VERSION
+from gcs.planner.plan import plan_mission
+from gcs.planner.report import plan_report, samples_document
+
+from ..dependencies import StoreDep
+from ..errors import REFUSALS
+from ..models import (
+    ErrorResponse,
+    MissionBody,
+    MissionOut,
+    MissionSummary,
+    PreviewOut,
+    ProblemResponse,
+    RevisionDetail,
+    RevisionOut,
+)
+from ..storage import MissionRecord, finite_json
+
+router = APIRouter(prefix="/api/missions", tags=["missions"], responses=REFUSALS)
+
+#: Largest mission file accepted by import (2000 items of .plan are about 1 MB).
+MAX_IMPORT_BYTES = 4 * 1024 * 1024
+EXPORT_FORMATS: dict[str, tuple[str, str]] = {
+    "plan": (".plan", "application/json"),
+    "waypoints": (".waypoints", "text/plain; charset=utf-8"),
+    "json": (".json", "application/json"),
+}
+_422 = {422: {"model": ProblemResponse, "description": "The item and the reason"}}
+
+
+def mission_from_body(body: MissionBody) -> Mission:
+    """A validated mission from the request (raises MissionError naming the item)."""
+    data = body.model_dump(mode="json")
+    return loads_json(json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **data}))
+
+
+def body_of(document: str) -> dict[str, Any]:
+    """A stored mission JSON as the API's mission body (no format/version keys)."""
+    data = json.loads(document)
+    data.pop("format", None)
+    data.pop("version", None)
+    return data
+
+
+def summary(record: MissionRecord) -> dict[str, Any]:
+    return {
+        "id": record.id,
+        "name": record.name,
+        "revision": record.revision,
+        "created_at": record.created_at,
+        "updated_at": record.updated_at,
+        **record.summary,
+    }
+
+
+def mission_out(record: MissionRecord) -> dict[str, Any]:
+    return {**summary(record), "mission": body_of(record.document)}
+
+
+@router.get("", response_model=list[MissionSummary], summary="List missions")
+def list_missions(store: StoreDep) -> list[dict[str, Any]]:
+    return [summary(r) for r in store.list_missions()]
+
+
+@router.post(
+    "",
+    response_model=MissionOut,
+    status_code=status.HTTP_201_CREATED,
+    responses=_422,
+    summary="Create a mission",
+)
+def create_mission(body: MissionBody, store: StoreDep) -> dict[str, Any]:
+    mission = mission_from_body(body)  # validated before anything is written
+    return mission_out(store.create_mission(mission, source="api"))
+
+
+@router.post(
+    "/import",
+    response_model=MissionOut,
+    status_code=status.HTTP_201_CREATED,
+    responses=_422,
+    summary="Import a mission file (.plan, .waypoints, project JSON)",
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "text/plain": {"schema": {"type": "string"}},
+                "application/json": {"schema": {"type": "object"}},
+                "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
+            },
+        }
+    },
+)
+async def import_mission(
+    request: Request,
+    store: StoreDep,
+    filename: Annotated[
+        str, Query(max_length=255, description="the file's name: picks format and name")
+    ] = "",
+    name: Annotated[str | None, Query(min_length=1, max_length=200)] = None,
+) -> dict[str, Any]:
+    """The request body is the file's content; ``filename`` picks the format."""
+    raw = await request.body()
+    if len(raw) > MAX_IMPORT_BYTES:
+        raise MissionError.single(None, "file", f"{len(raw)} bytes is too large for a mission")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise MissionError.single(None, "file", f"is not UTF-8 text (byte {err.start})") from None
+    hint = Path(filename).name if filename else ""
+    mission = loads_mission(text, hint)
+    if name:
+        mission = Mission(name, mission.home, mission.items, mission.settings)
+    return mission_out(store.create_mission(mission, source=f"import:{hint or 'upload'}"))
+
+
+@router.post("/preview", response_model=PreviewOut, responses=_422, summary="Plan a draft")
+def preview_draft(
+    body: MissionBody,
+    dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
+    samples: bool = True,
+) -> Response:
+    """Plan an unsaved mission: per-leg report, samples, violations. Writes nothing."""
+    return preview_response(mission_from_body(body), dt_s, samples)
+
+
+@router.get("/{mission_id}", response_model=MissionOut, summary="Get a mission")
+def get_mission(mission_id: int, store: StoreDep) -> dict[str, Any]:
+    return mission_out(store.get_mission(mission_id))
+
+
+@router.put(
+    "/{mission_id}",
+    response_model=MissionOut,
+    responses={**_422, 409: {"model": ErrorResponse, "description": "Stale revision"}},
+    summary="Replace a mission (a new revision)",
+)
+def update_mission(
+    mission_id: int,
+    body: MissionBody,
+    store: StoreDep,
+    expected_revision: Annotated[
+        int | None, Query(ge=1, description="refuse (409) unless this is the latest revision")
+    ] = None,
+) -> dict[str, Any]:
+    mission = mission_from_body(body)
+    return mission_out(
+        store.update_mission(mission_id, mission, "api", expected_revision=expected_revision)
+    )
+
+
+@router.delete("/{mission_id}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a mission")
+def delete_mission(mission_id: int, store: StoreDep) -> Response:
+    """Hidden from the list; its revisions stay for the flights that flew it."""
+    store.delete_mission(mission_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.get("/{mission_id}/revisions", response_model=list[RevisionOut], summary="Revision history")
+def list_revisions(mission_id: int, store: StoreDep) -> list[dict[str, Any]]:
+    return [
+        {"revision": r.revision, "created_at": r.created_at, "source": r.source, "name": r.name}
+        for r in store.revisions(mission_id)
+    ]
+
+
+@router.get(
+    "/{mission_id}/revisions/{revision}", response_model=RevisionDetail, summary="One revision"
+)
+def get_revision(mission_id: int, revision: int, store: StoreDep) -> dict[str, Any]:
+    r = store.get_revision(mission_id, revision)
+    return {
+        "revision": r.revision,
+        "created_at": r.created_at,
+        "source": r.source,
+        "name": r.name,
+        "mission": body_of(r.document),
+    }
+
+
+@router.get(
+    "/{mission_id}/export",
+    summary="Export a mission file",
+    responses={200: {"content": {"application/json": {}, "text/plain": {}}}},
+)
+def export_mission(
+    mission_id: int,
+    store: StoreDep,
+    format: Literal["plan", "waypoints", "json"] = "plan",
+    revision: Annotated[int | None, Query(ge=1)] = None,
+) -> Response:
+    """QGroundControl ``.plan``, ``QGC WPL 110`` ``.waypoints`` or the project's JSON."""
+    record = store.get_mission(mission_id)
+    document = (
+        record.document if revision is None else store.get_revision(mission_id, revision).document
+    )
+    mission = loads_json(document)
+    suffix, media_type = EXPORT_FORMATS[format]
+    text = dumps_mission(mission, f"mission{suffix}")
+    filename = _safe_filename(mission.name) + suffix
+    return Response(
+        text,
+        media_type=media_type,
+        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+    )
+
+
+@router.get(
+    "/{mission_id}/preview", response_model=PreviewOut, responses=_422, summary="Plan a mission"
+)
+def preview_mission(
+    mission_id: int,
+    store: StoreDep,
+    dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
+    samples: bool = True,
+) -> Response:
+    return preview_response(store.get_mission(mission_id).mission, dt_s, samples)
+
+
+def preview_response(mission: Mission, dt_s: float, samples: bool) -> Response:
+    """The planned mission as JSON, encoded once (the samples are large)."""
+    t0 = time.perf_counter()
+    plan = plan_mission(mission)
+    report = plan_report(plan)
+    doc = _compact(samples_document(plan, dt_s=dt_s)) if samples else None
+    body = {
+        "report": report,
+        "samples": doc,
+        "violations": report["violations"],
+        "plan_ms": round((time.perf_counter() - t0) * 1e3, 3),
+    }
+    return JSONResponse(finite_json(body))
+
+
+def _compact(doc: dict[str, Any]) -> dict[str, Any]:
+    """Round the sample arrays (mm, mm/s, ...): a third of the bytes, nothing lost on screen."""
+    out = dict(doc)
+    for key, digits in (("t", 3), ("p", 3), ("v", 3), ("a", 4), ("j", 4), ("kappa", 6)):
+        if key in out:
+            out[key] = np.round(np.asarray(out[key], dtype=float), digits).tolist()
+    return out
+
+
+def _safe_filename(name: str) -> str:
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip("._")
+    return safe[:80] or "mission"

@@ -1,0 +1,44 @@
+"""`/ws/telemetry`: vehicle state, reference and replans at 25 Hz; status every second."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+router = APIRouter(tags=["telemetry"])
+
+
+@router.websocket("/ws/telemetry")
+async def telemetry(websocket: WebSocket) -> None:
+    """JSON text messages, one object each, ``type`` one of status, state, replan, flight.
+
+    The server ignores what the client sends; closing the socket unsubscribes.
+    """
+    hub = websocket.app.state.services.telemetry
+    await websocket.accept()
+    queue = hub.subscribe()
+
+    async def watch_close() -> None:
+        # Reading is how a closed socket is noticed; whatever arrives is dropped.
+        with contextlib.suppress(WebSocketDisconnect):
+            while True:
+                await websocket.receive_text()
+
+    closed = asyncio.create_task(watch_close())
+    try:
+        while not closed.done():
+            getter = asyncio.ensure_future(queue.get())
+            done, _ = await asyncio.wait({getter, closed}, return_when=asyncio.FIRST_COMPLETED)
+            if getter not in done:
+                getter.cancel()
+                break
+            await websocket.send_text(getter.result())
+    except (WebSocketDisconnect, RuntimeError, ConnectionError):
+        pass  # the client went away mid-send
+    finally:
+        hub.unsubscribe(queue)
+        closed.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await closed

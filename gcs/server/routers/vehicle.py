@@ -1,0 +1,150 @@
+"""`/api/vehicle`: the backends on offer, connect/disconnect, status."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, HTTPException
+
+from gcs.geodesy import geodetic_from_enu
+from gcs.mission import Home
+
+from ..dependencies import FlightsDep, VehiclesDep
+from ..models import BackendOut, ConnectRequest, ErrorResponse, ProblemResponse, VehicleStatus
+from ..workers import MAVLINK_EXAMPLE, SIMULATED_BACKENDS, FlightManager, VehicleManager, parse_spec
+
+router = APIRouter(prefix="/api/vehicle", tags=["vehicle"])
+
+
+@router.get("/backends", response_model=list[BackendOut], summary="Vehicles on offer")
+def backends() -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = [
+        {"id": name, "simulated": True, "description": text}
+        for name, text in SIMULATED_BACKENDS.items()
+    ]
+    out.append(
+        {
+            "id": "mavlink",
+            "simulated": False,
+            "description": "PX4 over MAVLink (real aircraft or SITL)",
+            "needs_connection": True,
+            "example": MAVLINK_EXAMPLE,
+        }
+    )
+    return out
+
+
+@router.get("/status", response_model=VehicleStatus, summary="Link, mode, state")
+def vehicle_status(vehicles: VehiclesDep, flights: FlightsDep) -> dict[str, Any]:
+    return status_of(vehicles, flights)
+
+
+@router.post(
+    "/connect",
+    response_model=VehicleStatus,
+    responses={
+        409: {"model": ErrorResponse, "description": "A flight is in the air"},
+        422: {"model": ProblemResponse, "description": "Bad backend or connection string"},
+        502: {"model": ErrorResponse, "description": "The vehicle did not answer"},
+    },
+    summary="Choose the vehicle (a simulator, or a MAVLink connection)",
+)
+def connect(body: ConnectRequest, vehicles: VehiclesDep, flights: FlightsDep) -> dict[str, Any]:
+    try:
+        spec = parse_spec(body.backend, body.connection)
+    except ValueError as exc:
+        from ..errors import problem, problem_response
+
+        return problem_response([problem(None, "connection", str(exc))])  # type: ignore[return-value]
+    _refuse_while_flying(flights)
+    try:
+        vehicles.connect(spec)
+    except ConnectionError as exc:
+        raise HTTPException(502, str(exc)) from None
+    return status_of(vehicles, flights)
+
+
+@router.post(
+    "/disconnect",
+    response_model=VehicleStatus,
+    responses={409: {"model": ErrorResponse, "description": "A flight is in the air"}},
+    summary="Disconnect the vehicle",
+)
+def disconnect(vehicles: VehiclesDep, flights: FlightsDep) -> dict[str, Any]:
+    _refuse_while_flying(flights)
+    vehicles.disconnect()
+    return status_of(vehicles, flights)
+
+
+def _refuse_while_flying(flights: FlightManager) -> None:
+    if flights.active is not None:
+        raise HTTPException(409, f"flight {flights.active.id} is in the air: abort it first")
+
+
+def status_of(vehicles: VehicleManager, flights: FlightManager) -> dict[str, Any]:
+    """What the operator sees of the vehicle; the flying state when a flight is in the air."""
+    active = flights.active
+    state = home = None
+    error = vehicles.error
+    snap = active.run.snapshot() if active is not None and active.run is not None else None
+    if snap is not None:
+        state, home = snap.state, active.request.mission.home  # type: ignore[union-attr]
+    elif vehicles.link is not None:
+        link = vehicles.link
+        home = getattr(link, "home", None)
+        try:
+            state = link.state()
+        except Exception as exc:  # no telemetry yet: say so, don't fail the request
+            error = error or f"no state yet: {exc}"
+    out: dict[str, Any] = {
+        "spec": vehicles.spec,
+        "backend": vehicles.spec.split(":", 1)[0] if vehicles.spec else None,
+        "simulated": vehicles.simulated,
+        "connected": vehicles.spec is not None,
+        "flying": active is not None,
+        "error": error,
+        "link": None,
+        "state": None,
+    }
+    if state is not None:
+        out["link"] = {
+            "connected": bool(state.link.connected),
+            "last_heartbeat_age_s": _finite(state.link.last_heartbeat_age_s),
+            "messages_per_s": _finite(state.link.messages_per_s),
+            "loss_fraction": _finite(state.link.loss_fraction),
+        }
+        out["state"] = state_out(state, home)
+    return out
+
+
+def state_out(state: Any, home: Home | None) -> dict[str, Any]:
+    p = np.asarray(state.p_enu_m, dtype=float)
+    lat = lon = alt = None
+    if home is not None and np.all(np.isfinite(p)):
+        lat_a, lon_a, alt_a = geodetic_from_enu(home, p[0], p[1], p[2])
+        lat, lon, alt = float(lat_a), float(lon_a), float(alt_a)
+    return {
+        "t_s": float(state.t_s),
+        "p_enu_m": [float(x) for x in p],
+        "v_enu_m_s": [float(x) for x in np.asarray(state.v_enu_m_s, dtype=float)],
+        "latitude_deg": lat,
+        "longitude_deg": lon,
+        "altitude_amsl_m": alt,
+        "roll_rad": float(state.roll_rad),
+        "pitch_rad": float(state.pitch_rad),
+        "yaw_rad": float(state.yaw_rad),
+        "airspeed_m_s": float(state.airspeed_m_s),
+        "wind_enu_m_s": [float(x) for x in np.asarray(state.wind_enu_m_s, dtype=float)],
+        "throttle": float(state.throttle),
+        "mode": str(state.mode),
+        "armed": bool(state.armed),
+        "battery_fraction": _finite(state.battery_fraction),
+    }
+
+
+def _finite(x: Any) -> float | None:
+    if x is None:
+        return None
+    value = float(x)
+    return value if np.isfinite(value) else None

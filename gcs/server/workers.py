@@ -1,0 +1,489 @@
+"""Flights in background workers, and the vehicle they fly (issue: "Workers").
+
+:class:`FlightManager` starts at most one flight at a time. Each flight has a
+supervisor thread that builds the vehicle and the flight runner (loading JSBSim and
+planning take a moment: the HTTP request does not wait), starts the runner's own
+thread, waits for it to end and then files the outcome: metrics, log files, plots. A
+failure anywhere in a worker ends that flight as ``failed`` with its reason; it never
+reaches the server.
+
+The runner is used through :class:`FlightRun`, the few methods the server needs of
+:class:`gcs.flight.FlightRunner`; tests hand the manager other factories.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from gcs.mission import Mission
+from gcs.vehicle import Vehicle
+
+from .storage import FlightRecord, Store, utc_now
+
+__all__ = [
+    "FlightBusyError",
+    "FlightManager",
+    "FlightRequest",
+    "FlightRun",
+    "NotFlyingError",
+    "RunnerFactory",
+    "VehicleManager",
+    "real_runner",
+]
+
+_log = logging.getLogger(__name__)
+
+SIMULATED_BACKENDS = {
+    "jsbsim": "JSBSim Bixler-3-class aircraft with a PX4-like inner loop",
+    "pointmass": "coordinated-flight point mass (fast, for planning and tests)",
+}
+MAVLINK_EXAMPLE = "udpin:0.0.0.0:14540"
+
+
+class FlightBusyError(RuntimeError):
+    """A flight is already in the air (or the vehicle is busy)."""
+
+
+class NotFlyingError(RuntimeError):
+    """The flight named is not the one in the air."""
+
+
+class FlightRun(Protocol):
+    """What the server needs of a running flight (:class:`gcs.flight.FlightRunner`)."""
+
+    def add_listener(self, callback: Callable[[Any], None]) -> None: ...
+
+    def start(self) -> Any: ...
+
+    def snapshot(self) -> Any | None: ...
+
+    def reference(self) -> Any: ...
+
+    def recent_replans(self, n: int = 5) -> list[tuple[Any, np.ndarray]]: ...
+
+    def pause(self) -> None: ...
+
+    def resume(self) -> None: ...
+
+    def abort(self) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def join(self, timeout: float | None = None) -> bool: ...
+
+    @property
+    def done(self) -> bool: ...
+
+    def result(self) -> Any | None: ...
+
+
+@dataclass(frozen=True)
+class FlightRequest:
+    """What to fly and how (validated at the HTTP edge)."""
+
+    mission: Mission
+    mission_id: int | None
+    mission_revision: int | None
+    speed: float | None = 1.0
+    laps: int | None = 1
+    duration_s: float | None = None
+    controller_mode: str = "path"
+    wind_speed_m_s: float = 0.0
+    wind_from_deg: float = 0.0
+    turbulence: str = "none"
+    seed: int = 0
+
+
+#: Builds the runner of a flight: (request, vehicle, log path) -> run.
+RunnerFactory = Callable[[FlightRequest, Vehicle, Path], FlightRun]
+#: Builds the vehicle of a flight: (spec, request) -> vehicle (connected).
+VehicleFactory = Callable[[str, FlightRequest], Vehicle]
+
+
+def real_runner(request: FlightRequest, vehicle: Vehicle, log_path: Path) -> FlightRun:
+    """The flight runner of :mod:`gcs.flight`."""
+    from gcs.flight import FlightConfig, FlightRunner
+
+    config = FlightConfig(
+        speed=request.speed,
+        laps=request.laps if request.duration_s is None else None,
+        duration_s=request.duration_s,
+        controller_mode=request.controller_mode,
+    )
+    return FlightRunner(request.mission, vehicle, config, log_path=log_path)
+
+
+def real_vehicle(spec: str, request: FlightRequest) -> Vehicle:
+    """A vehicle by name, its world frame at the mission's home, connected."""
+    from gcs.flight import Wind, make_vehicle
+
+    vehicle = make_vehicle(
+        spec,
+        request.mission.home,
+        Wind(request.wind_speed_m_s, request.wind_from_deg),
+        request.turbulence,
+        request.seed,
+    )
+    vehicle.connect()
+    return vehicle
+
+
+def parse_spec(backend: str, connection: str | None) -> str:
+    """A vehicle spec (``jsbsim``, ``pointmass``, ``mavlink:CONNECTION``) or ValueError."""
+    if backend in SIMULATED_BACKENDS:
+        if connection:
+            raise ValueError(f"the {backend} simulator takes no connection string")
+        return backend
+    if backend == "mavlink":
+        if not connection:
+            raise ValueError(f"a MAVLink vehicle needs a connection string, e.g. {MAVLINK_EXAMPLE}")
+        from gcs.mavlink import parse_connection
+
+        parse_connection(connection)  # raises ValueError with the reason
+        return f"mavlink:{connection}"
+    raise ValueError(f"unknown backend {backend!r}: jsbsim, pointmass or mavlink")
+
+
+class VehicleManager:
+    """The vehicle the next flight flies: a simulator by name, or a MAVLink link.
+
+    A simulator is "connected" at once; a fresh aircraft is built for each flight at the
+    mission's home. A MAVLink vehicle keeps its link between flights so that its
+    status shows; a flight reconnects it with the mission's home as world origin.
+    """
+
+    def __init__(self, spec: str | None) -> None:
+        self._lock = threading.Lock()
+        self.spec: str | None = None
+        self.error = ""
+        self._link: Vehicle | None = None
+        if spec:
+            backend, _, connection = spec.partition(":")
+            self.spec = parse_spec(backend, connection or None)
+
+    @property
+    def simulated(self) -> bool | None:
+        if self.spec is None:
+            return None
+        return not self.spec.startswith("mavlink:")
+
+    @property
+    def link(self) -> Vehicle | None:
+        """The open MAVLink vehicle, if any."""
+        return self._link
+
+    def connect(self, spec: str) -> None:
+        """Switch vehicle; a MAVLink link is opened here (blocks up to its timeout)."""
+        with self._lock:
+            self._close_link()
+            self.spec, self.error = spec, ""
+            if spec.startswith("mavlink:"):
+                from gcs.vehicle.mavlink_vehicle import MavlinkVehicle
+
+                vehicle = MavlinkVehicle(spec.removeprefix("mavlink:"))
+                try:
+                    vehicle.connect()
+                except Exception as exc:
+                    self.spec, self.error = None, f"cannot connect: {exc}"
+                    vehicle.close()
+                    raise ConnectionError(self.error) from exc
+                self._link = vehicle
+
+    def disconnect(self) -> None:
+        with self._lock:
+            self._close_link()
+            self.spec, self.error = None, ""
+
+    def vehicle_for(self, request: FlightRequest, build: VehicleFactory) -> Vehicle:
+        """The vehicle a flight flies, connected, its world origin at the mission home."""
+        with self._lock:
+            if self.spec is None:
+                raise FlightBusyError("no vehicle is connected")
+            if self._link is not None:
+                # Reconnect with the mission's home as the world origin: the plan is in
+                # the mission's frame, the link's first frame was the vehicle's home.
+                self._close_link()
+                self._link = build(self.spec, request)
+                return self._link
+            return build(self.spec, request)
+
+    def _close_link(self) -> None:
+        if self._link is not None:
+            try:
+                self._link.close()
+            except Exception:  # closing a dead link must not stop a switch
+                _log.exception("closing the vehicle link")
+            self._link = None
+
+    def close(self) -> None:
+        with self._lock:
+            self._close_link()
+
+
+@dataclass
+class ActiveFlight:
+    """The flight in the air: its row, its runner (once built) and what it reported."""
+
+    id: int
+    request: FlightRequest
+    vehicle_spec: str
+    simulated: bool
+    run: FlightRun | None = None
+    vehicle: Vehicle | None = None
+    state: str = "starting"
+    replans: deque[Any] = field(default_factory=lambda: deque(maxlen=256))
+    replan_seq: int = 0
+    generation: int = 0  # bumped on every change the scene should redraw
+
+    def live(self) -> dict[str, Any]:
+        snap = self.run.snapshot() if self.run is not None else None
+        out: dict[str, Any] = {"state": self.state}
+        if snap is not None:
+            st = snap.status
+            out.update(
+                t_s=float(snap.t_s),
+                lap=st.lap,
+                laps_completed=st.laps_completed,
+                leg=st.leg,
+                kind=st.kind,
+                paused=st.paused,
+                replan_count=snap.replan_count,
+                ticks=snap.ticks,
+                late_ticks=snap.late_ticks,
+            )
+        return out
+
+
+class FlightManager:
+    """Starts, steers and files flights; one in the air at a time."""
+
+    def __init__(
+        self,
+        store: Store,
+        vehicles: VehicleManager,
+        runner_factory: RunnerFactory = real_runner,
+        vehicle_factory: VehicleFactory = real_vehicle,
+        write_plots: bool = True,
+    ) -> None:
+        self.store = store
+        self.vehicles = vehicles
+        self.runner_factory = runner_factory
+        self.vehicle_factory = vehicle_factory
+        self.write_plots = write_plots
+        self._lock = threading.Lock()
+        self._active: ActiveFlight | None = None
+        self._supervisors: list[threading.Thread] = []
+        self._closing = False
+        #: Called (from worker threads) with ("started"|"state"|"done", flight id).
+        self.listeners: list[Callable[[str, int], None]] = []
+        #: Called from the runner thread with each replan diagnostics.
+        self.replan_listeners: list[Callable[[int, Any], None]] = []
+
+    @property
+    def active(self) -> ActiveFlight | None:
+        return self._active
+
+    # ------------------------------------------------------------------ commands
+    def start(self, request: FlightRequest, confirm: bool) -> FlightRecord:
+        """Start a flight in the background; raises FlightBusyError, PermissionError."""
+        with self._lock:
+            if self._closing:
+                raise FlightBusyError("the server is shutting down")
+            if self._active is not None:
+                raise FlightBusyError(f"flight {self._active.id} is in the air: abort it first")
+            spec = self.vehicles.spec
+            if spec is None:
+                raise FlightBusyError("no vehicle is connected: POST /api/vehicle/connect")
+            simulated = bool(self.vehicles.simulated)
+            if not simulated and not confirm:
+                raise PermissionError("flying a real vehicle needs confirm: true")
+            speed = request.speed if simulated else 1.0
+            record = self.store.create_flight(
+                mission_id=request.mission_id,
+                mission_revision=request.mission_revision,
+                mission_name=request.mission.name,
+                vehicle=spec,
+                simulated=simulated,
+                speed=speed,
+                laps=request.laps if request.duration_s is None else None,
+                duration_s=request.duration_s,
+            )
+            active = ActiveFlight(record.id, request, spec, simulated)
+            self._active = active
+            thread = threading.Thread(
+                target=self._supervise, args=(active,), name=f"flight-{record.id}", daemon=True
+            )
+            self._supervisors = [t for t in self._supervisors if t.is_alive()] + [thread]
+            thread.start()
+        self._notify("started", record.id)
+        return record
+
+    def pause(self, flight_id: int) -> FlightRecord:
+        active = self._require(flight_id)
+        if active.run is None or active.state != "flying":
+            raise FlightBusyError(f"flight {flight_id} is {active.state}: cannot pause")
+        active.run.pause()
+        return self._set_state(active, "paused")
+
+    def resume(self, flight_id: int, confirm: bool) -> FlightRecord:
+        active = self._require(flight_id)
+        if not active.simulated and not confirm:
+            raise PermissionError("resuming a real vehicle needs confirm: true")
+        if active.run is None or active.state != "paused":
+            raise FlightBusyError(f"flight {flight_id} is {active.state}: cannot resume")
+        active.run.resume()
+        return self._set_state(active, "flying")
+
+    def abort(self, flight_id: int) -> FlightRecord:
+        """Abort: the aircraft loiters where it is and the flight ends."""
+        active = self._require(flight_id)
+        if active.run is not None:
+            active.run.abort()
+        else:
+            active.state = "aborting"  # the supervisor aborts the run as soon as it exists
+        return self.store.get_flight(flight_id)
+
+    def shutdown(self, timeout_s: float = 10.0) -> None:
+        """Stop the flight in the air (its row says so) and wait for the workers."""
+        with self._lock:
+            self._closing = True
+            active = self._active
+        if active is not None:
+            active.state = "stopping"
+            if active.run is not None:
+                active.run.stop()
+        deadline = time.monotonic() + timeout_s
+        for thread in self._supervisors:
+            thread.join(max(deadline - time.monotonic(), 0.1))
+
+    def _require(self, flight_id: int) -> ActiveFlight:
+        active = self._active
+        if active is None or active.id != flight_id:
+            self.store.get_flight(flight_id)  # NotFoundError for an unknown flight
+            raise NotFlyingError(f"flight {flight_id} is not in the air")
+        return active
+
+    def _set_state(self, active: ActiveFlight, state: str, **fields: Any) -> FlightRecord:
+        active.state = state
+        active.generation += 1
+        record = self.store.update_flight(active.id, state=state, **fields)
+        self._notify("state", active.id)
+        return record
+
+    def _notify(self, kind: str, flight_id: int) -> None:
+        for callback in list(self.listeners):
+            try:
+                callback(kind, flight_id)
+            except Exception:  # a listener's bug must not stop a flight
+                _log.exception("flight listener")
+
+    # ------------------------------------------------------------------ worker
+    def _supervise(self, active: ActiveFlight) -> None:
+        try:
+            self._fly(active)
+        except BaseException as exc:  # whatever happens, the server carries on
+            _log.exception("flight %s failed", active.id)
+            self._end(active, "failed", f"{type(exc).__name__}: {exc}")
+        finally:
+            with self._lock:
+                if self._active is active:
+                    self._active = None
+            self._notify("done", active.id)
+
+    def _fly(self, active: ActiveFlight) -> None:
+        request = active.request
+        folder = self.store.flight_dir(active.id)
+        folder.mkdir(parents=True, exist_ok=True)
+        log_path = folder / "flight.csv"
+        vehicle = self.vehicles.vehicle_for(request, self.vehicle_factory)
+        active.vehicle = vehicle
+        try:
+            run = self.runner_factory(request, vehicle, log_path)
+            run.add_listener(lambda event: self._on_event(active, event))
+            active.run = run
+            if active.state in ("aborting", "stopping"):
+                self._end(active, "aborted" if active.state == "aborting" else "interrupted", "")
+                return
+            self.store.add_flight_file(active.id, "log", log_path.name, log_path)
+            replans_path = log_path.with_suffix(".replans.csv")
+            self.store.add_flight_file(active.id, "replans", replans_path.name, replans_path)
+            run.start()
+            self._set_state(active, "flying", started_at=utc_now())
+            if not active.simulated:
+                self._enter_offboard(active, vehicle)
+            while not run.join(0.5):
+                pass
+            self._file_result(active, run)
+        finally:
+            if active.simulated:
+                try:
+                    vehicle.close()
+                except Exception:
+                    _log.exception("closing the simulator")
+
+    def _enter_offboard(self, active: ActiveFlight, vehicle: Vehicle) -> None:
+        """A real aircraft follows our commands only in OFFBOARD, entered once they flow."""
+        start_offboard = getattr(vehicle, "start_offboard", None)
+        if not callable(start_offboard):
+            return
+        deadline = time.monotonic() + 2.0
+        while active.run is not None and active.run.snapshot() is None:
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.02)
+        try:
+            start_offboard()
+        except Exception:
+            if active.run is not None:
+                active.run.abort()
+            raise
+
+    def _on_event(self, active: ActiveFlight, event: Any) -> None:
+        # Runs in the runner's thread: keep it short.
+        if getattr(event, "kind", "") == "replan":
+            active.replan_seq += 1
+            active.replans.append((active.replan_seq, event.data))
+            for callback in list(self.replan_listeners):
+                try:
+                    callback(active.id, event.data)
+                except Exception:
+                    _log.exception("replan listener")
+
+    def _file_result(self, active: ActiveFlight, run: FlightRun) -> None:
+        result = run.result()
+        report = dict(result.report) if result is not None else {}
+        error = str(report.get("error") or "")
+        if active.state == "stopping":
+            state, error = "interrupted", error or "the server was stopped during the flight"
+        elif error:
+            state = "failed"
+        elif report.get("aborted"):
+            state = "aborted"
+        else:
+            state = "completed" if report.get("completed", True) else "aborted"
+        if result is not None and self.write_plots and active.state != "stopping":
+            try:
+                plots = result.plots(self.store.flight_dir(active.id) / "plots")
+                for path in plots:
+                    self.store.add_flight_file(active.id, "plot", Path(path).name, Path(path))
+            except Exception as exc:  # plots are a bonus; the flight is filed anyway
+                _log.exception("plots of flight %s", active.id)
+                report["plots_error"] = f"{type(exc).__name__}: {exc}"
+        self._end(active, state, error, report)
+
+    def _end(
+        self, active: ActiveFlight, state: str, error: str, metrics: dict | None = None
+    ) -> None:
+        fields: dict[str, Any] = {"error": error, "ended_at": utc_now()}
+        if metrics is not None:
+            fields["metrics"] = metrics
+        self._set_state(active, state, **fields)
