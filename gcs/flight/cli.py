@@ -32,7 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     clock.add_argument("--speed", type=float, default=None, metavar="K", help="K times real time")
     clock.add_argument("--realtime", action="store_true", help="real time (K = 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of turbulence and sensor noise")
-    p.add_argument("--controller", choices=("time", "path"), default="time", help="flatness form")
+    p.add_argument(
+        "--controller", choices=("path", "time"), default="path", help="flatness form (path)"
+    )
     p.add_argument("--log", type=Path, metavar="OUT.csv", help="write the flight log (CSV)")
     p.add_argument("--report", type=Path, metavar="OUT.json", help="write the report (JSON)")
     p.add_argument("--plots", type=Path, metavar="DIR", help="write the paper's figures (PNG)")

@@ -16,13 +16,14 @@ from pathlib import Path
 
 TICK_COLUMNS: tuple[str, ...] = (
     "t_s",
+    "t_ref_s",  # reference time flown: t_s in time mode, s / V in path mode
     "lap",
     "leg",
     "kind",  # 0 loiter, 1 bernstein, 2 pause/abort loiter
     "ref_x_m",
     "ref_y_m",
     "ref_z_m",
-    "ref_vx_m_s",
+    "ref_vx_m_s",  # the reference point's velocity: x_s s_dot in path mode
     "ref_vy_m_s",
     "ref_vz_m_s",
     "ref_kappa_1_m",

@@ -26,6 +26,7 @@ class FlightMetrics:
         self.n = 0
         self.sq_pos = 0.0
         self.sq_vel = 0.0
+        self.sq_pos_clock = 0.0
         self.roll_min = math.inf
         self.roll_max = -math.inf
         self.airspeed_min = math.inf
@@ -48,16 +49,27 @@ class FlightMetrics:
     def add(
         self,
         t: float,
+        t_ref: float,
         state: VehicleState,
         cmd: AttitudeCommand,
         ref: ReferenceSample,
+        v_ref_enu_m_s: np.ndarray,
         entry: Scheduled,
+        clock_ref: ReferenceSample,
     ) -> None:
+        """One tick: ``ref`` is the reference point flown, ``clock_ref`` the timetable's.
+
+        They differ in path mode, where the aircraft keeps its airspeed and the point
+        ``x_r(s(t))`` moves with it at ``v_ref = x_s s_dot``; the timetable ``x_r(t)`` is
+        reported beside.
+        """
         e = state.p_enu_m - ref.p_enu_m
-        ev = state.v_enu_m_s - ref.v_enu_m_s
+        ev = state.v_enu_m_s - v_ref_enu_m_s
+        ec = state.p_enu_m - clock_ref.p_enu_m
         self.n += 1
         self.sq_pos += float(e @ e)
         self.sq_vel += float(ev @ ev)
+        self.sq_pos_clock += float(ec @ ec)
         self.roll_min = min(self.roll_min, state.roll_rad)
         self.roll_max = max(self.roll_max, state.roll_rad)
         self.airspeed_min = min(self.airspeed_min, state.airspeed_m_s)
@@ -66,7 +78,7 @@ class FlightMetrics:
         if entry.info.kind == "bernstein" and isinstance(entry.piece, LegPiece):
             kappa = abs(float(horizontal_curvature(ref.v_enu_m_s, ref.a_enu_m_s2)))
             self.kappa_all = max(self.kappa_all, kappa)
-            if not self._in_easement(t, entry):
+            if not self._in_easement(t_ref, entry):
                 self.kappa_interior = max(self.kappa_interior, kappa)
         if self.n % self._decimate == 1:
             sr = self.series
@@ -106,6 +118,7 @@ class FlightMetrics:
         return {
             "rmse_pos_m": math.sqrt(self.sq_pos / n),
             "rmse_vel_m_s": math.sqrt(self.sq_vel / n),
+            "rmse_pos_timetable_m": math.sqrt(self.sq_pos_clock / n),
             "roll_min_rad": self.roll_min if self.n else 0.0,
             "roll_max_rad": self.roll_max if self.n else 0.0,
             "airspeed_min_m_s": self.airspeed_min if self.n else 0.0,

@@ -60,6 +60,9 @@ class FlightConfig:
     replan: bool = True
     controller_mode: str = "path"
     t_opt_margin_s: float = 0.002
+    # As fast as possible, the switch time assumes this solve time instead of the one
+    # measured, so that a seeded flight is the same on every run and every machine.
+    t_opt_unpaced_s: float = 0.01
     max_duration_s: float = 4 * 3600.0
 
 
@@ -82,9 +85,15 @@ class FlightStatus:
 
 @dataclass(frozen=True)
 class FlightSnapshot:
-    """The latest tick, for telemetry: state, reference, command, progress."""
+    """The latest tick, for telemetry: state, reference, command, progress.
+
+    ``t_s`` is the flight clock; ``t_ref_s`` the reference time flown (equal to it in
+    time mode; ``s / V`` in path mode, where the aircraft keeps its airspeed and the
+    reference point follows it along the path).
+    """
 
     t_s: float
+    t_ref_s: float
     wall_s: float
     state: VehicleState
     reference: ReferenceSample
@@ -141,6 +150,7 @@ class FlightRunner:
         )
         self._controller = FlatnessController(params)
         self._ref: MissionReference = self.plan.reference()
+        self._generation = 0  # bumped whenever the reference is replaced
         self._lock = threading.RLock()
         self._listeners: list[Callable[[FlightEvent], None]] = []
         self._thread: threading.Thread | None = None
@@ -256,20 +266,30 @@ class FlightRunner:
         late = 0
         status = self._status(0.0)
         self._emit("status", status)
+        tr = 0.0  # reference time: the clock in time mode, s / V in path mode
+        path_mode = self._controller.params.mode == "path"
         try:
             while not self._stop.is_set():
-                ref = self._ref
-                self._handle_requests(t, state)
+                self._handle_requests(tr, state)
                 ref = self._ref
                 # Commands from the reference the controller flies now.
                 cmd = self._controller.update(t, state, ref)
                 self.vehicle.send(cmd)
-                sample = ref.sample(t)
-                entry = ref.entry_at(t)
-                self.metrics.add(t, state, cmd, sample, entry)
+                sample = clock_sample = ref.sample(t)
+                v_ref = sample.v_enu_m_s
+                d = self._controller.diagnostics if path_mode else None
+                if d is not None:
+                    # The reference point is x_r(s(t)), its velocity x_s s_dot.
+                    tr = d.t_ref_s
+                    sample = ref.sample(tr)
+                    v_ref = sample.v_enu_m_s * (d.s_dot_m_s / ref.speed_m_s)
+                else:
+                    tr = t
+                entry = ref.entry_at(tr)
+                self.metrics.add(t, tr, state, cmd, sample, v_ref, entry, clock_sample)
                 if tick_log is not None:
-                    tick_log.write(self._tick_row(t, state, cmd, sample, entry))
-                new_status = self._status(t, entry)
+                    tick_log.write(self._tick_row(t, tr, state, cmd, sample, v_ref, entry))
+                new_status = self._status(tr, entry)
                 if (new_status.leg, new_status.lap, new_status.paused) != (
                     status.leg,
                     status.lap,
@@ -278,27 +298,30 @@ class FlightRunner:
                     self._emit("status", new_status)
                 status = new_status
                 self._snapshot = FlightSnapshot(
-                    t, time.perf_counter() - wall0, state, sample, cmd, status,
+                    t, tr, time.perf_counter() - wall0, state, sample, cmd, status,
                     self._last_replan, self._replan_count, k, late,
                 )  # fmt: skip
-                if self._should_stop(t, entry, status):
+                if self._should_stop(t, tr, entry, status):
                     break
                 # Replanning, off the control path.
                 if cfg.replan and self._paused_from is None and not self._aborted:
                     if pending is not None and pending.done():
-                        self._apply_replan(pending.result(), t, replan_log)
+                        self._apply_replan(pending.result(), tr, replan_log)
                         pending = None
                     if t >= next_replan:
                         next_replan += replan_dt
                         if executor is None:
-                            self._apply_replan(self._replan_now(ref, t, 1.0), t, replan_log)
+                            outcome = self._replan_now(ref, tr, None, self._generation)
+                            self._apply_replan(outcome, tr, replan_log)
                         elif pending is None:
-                            pending = executor.submit(self._replan_now, ref, t, speed)
+                            pending = executor.submit(
+                                self._replan_now, ref, tr, speed, self._generation
+                            )
                 # Advance.
                 state = self.vehicle.step(dt)
                 k += 1
                 t = k * dt
-                self._hold_loiters(t)
+                self._hold_loiters(tr)
                 if paced:
                     target = wall0 + t / speed
                     now = time.perf_counter()
@@ -311,6 +334,7 @@ class FlightRunner:
                 executor.shutdown(wait=True, cancel_futures=True)
             self._wall_s = time.perf_counter() - wall0
             self._t_end = t
+            self._tr_end = tr
             self._ticks, self._late = k, late
             if not simulated:
                 # Whatever ended the loop (mission done, abort, shutdown, an error), a
@@ -320,20 +344,29 @@ class FlightRunner:
                     with contextlib.suppress(Exception):
                         hold()
 
-    def _replan_now(self, ref: MissionReference, t: float, clock_ratio: float | None):
-        """One replan, timed; ``t_opt`` is the last solve times, in flight seconds."""
-        self._replanner.t_opt_s = (
-            self._t_opt_est_s * (clock_ratio or 1.0) + self.config.t_opt_margin_s
-        )
+    def _replan_now(
+        self, ref: MissionReference, t: float, clock_ratio: float | None, generation: int
+    ):
+        """One replan, timed; ``t_opt`` is the recent solve time, in flight seconds.
+
+        ``clock_ratio`` is flight seconds per wall second (None: as fast as possible, where
+        a fixed nominal solve time keeps seeded flights repeatable). ``generation`` tells
+        which reference it started from: a result that comes back after a pause, a resume
+        or a held loiter replaced the reference is dropped.
+        """
+        if clock_ratio is None:
+            self._replanner.t_opt_s = self.config.t_opt_unpaced_s
+        else:
+            self._replanner.t_opt_s = self._t_opt_est_s * clock_ratio + self.config.t_opt_margin_s
         w0 = time.perf_counter()
         try:
             result = self._replanner.replan(ref, t)
         except Exception as exc:  # the replanner never raises; this is belt and braces
-            return None, f"error: {exc!r}", (time.perf_counter() - w0) * 1e3
-        return result, "", (time.perf_counter() - w0) * 1e3
+            return None, f"error: {exc!r}", (time.perf_counter() - w0) * 1e3, generation
+        return result, "", (time.perf_counter() - w0) * 1e3, generation
 
     def _apply_replan(self, outcome, t: float, replan_log: CsvLog | None) -> None:
-        result, error, wall_ms = outcome
+        result, error, wall_ms, generation = outcome
         self._t_opt_est_s = 0.8 * self._t_opt_est_s + 0.2 * wall_ms / 1e3
         if result is None:
             d = None
@@ -341,8 +374,10 @@ class FlightRunner:
             d = result.diagnostics
             late = d.t_switch_s < t
             with self._lock:
-                if self._paused_from is None and not self._aborted:
+                current = generation == self._generation
+                if current and self._paused_from is None and not self._aborted:
                     self._ref = result.reference
+                    self._generation += 1
                     if result.piece is not None:
                         taus = np.linspace(0.0, result.piece.duration_s, 200)
                         self._replans.append((d, result.piece.evaluate(taus)[0]))
@@ -365,13 +400,15 @@ class FlightRunner:
                     ]
                 )  # fmt: skip
 
-    def _tick_row(self, t, state: VehicleState, cmd: AttitudeCommand, sample, entry) -> list:
+    def _tick_row(
+        self, t, tr, state: VehicleState, cmd: AttitudeCommand, sample, v_ref, entry
+    ) -> list:
         kappa = float(horizontal_curvature(sample.v_enu_m_s, sample.a_enu_m_s2))
         kind = 2 if entry.info.leg < 0 else KIND_CODE.get(entry.info.kind, 0)
         p, v, w, om = state.p_enu_m, state.v_enu_m_s, state.wind_enu_m_s, state.omega_frd_rad_s
-        rp, rv = sample.p_enu_m, sample.v_enu_m_s
+        rp, rv = sample.p_enu_m, v_ref
         return [
-            t, entry.info.lap, entry.info.leg, kind,
+            t, tr, entry.info.lap, entry.info.leg, kind,
             float(rp[0]), float(rp[1]), float(rp[2]),
             float(rv[0]), float(rv[1]), float(rv[2]), kappa,
             float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2]),
@@ -397,9 +434,10 @@ class FlightRunner:
             aborted=self._aborted,
         )
 
-    def _should_stop(self, t: float, entry: Scheduled, status: FlightStatus) -> bool:
+    def _should_stop(self, t: float, tr: float, entry: Scheduled, status: FlightStatus) -> bool:
+        """Clock ``t`` for durations, reference time ``tr`` for mission progress."""
         cfg = self.config
-        if self._aborted and (self.vehicle.info.simulated or t > self._abort_t + 1.0):
+        if self._aborted and (self.vehicle.info.simulated or tr > self._abort_t + 1.0):
             return True
         if cfg.duration_s is not None:
             return t >= cfg.duration_s
@@ -410,7 +448,7 @@ class FlightRunner:
         # A mission without a loop: done one turn into its final loiter.
         if math.isinf(entry.duration_s) and isinstance(entry.piece, LoiterPiece):
             turn = 2 * math.pi / entry.piece.circle.rate_rad_s
-            return t >= entry.t0_s + turn and entry.info.leg >= 0
+            return tr >= entry.t0_s + turn and entry.info.leg >= 0
         return False
 
     def _hold_loiters(self, t: float) -> None:
@@ -426,6 +464,7 @@ class FlightRunner:
         longer = LoiterPiece(piece.circle, float(piece.angle_at(tau)), entry.t1_s - t + turn)
         with self._lock:
             self._ref = self._ref.spliced(t, longer)
+            self._generation += 1
 
     # ------------------------------------------------------------------ pause/resume/abort
     def _handle_requests(self, t: float, state: VehicleState) -> None:
@@ -435,6 +474,7 @@ class FlightRunner:
                 with self._lock:
                     self._paused_from = (self._ref, t)
                     self._ref = safe_loiter(self._ref, t, self.mission.settings.kappa_max, self._V)
+                    self._generation += 1
             elif request == "resume" and self._paused_from is not None and not self._aborted:
                 self._resume(t)
             elif request == "abort" and not self._aborted:
@@ -445,6 +485,7 @@ class FlightRunner:
                         self._ref = safe_loiter(
                             self._ref, t, self.mission.settings.kappa_max, self._V
                         )
+                        self._generation += 1
             elif request == "continue":
                 self._continue(t)
             self._emit("status", self._status(t))
@@ -459,6 +500,7 @@ class FlightRunner:
             shorter = LoiterPiece(piece.circle, float(piece.angle_at(t - entry.t0_s)), remaining)
             with self._lock:
                 self._ref = self._ref.spliced(t, shorter)
+                self._generation += 1
 
     def _resume(self, t: float) -> None:
         """Join the mission again: a leg from the pause loiter to the interrupted leg's rest."""
@@ -503,6 +545,7 @@ class FlightRunner:
         new = Scheduled(t, piece.duration_s, piece, last.info)
         with self._lock:
             self._ref = MissionReference((*keep, new, *tail), before.cycle, self._V)
+            self._generation += 1
             self._paused_from = None
 
     # ------------------------------------------------------------------ end
@@ -511,9 +554,10 @@ class FlightRunner:
             if log is not None:
                 log.close()
         t_end = getattr(self, "_t_end", 0.0)
+        tr_end = getattr(self, "_tr_end", t_end)
         wall = getattr(self, "_wall_s", 0.0)
-        status = self._status(t_end)
-        completed = not error and not self._aborted and self._completed(t_end, status)
+        status = self._status(tr_end)
+        completed = not error and not self._aborted and self._completed(t_end, tr_end, status)
         report = self.metrics.report(
             wall_s=wall,
             t_end_s=t_end,
@@ -535,11 +579,11 @@ class FlightRunner:
         self._done.set()
         self._emit("done", final)
 
-    def _completed(self, t: float, status: FlightStatus) -> bool:
+    def _completed(self, t: float, tr: float, status: FlightStatus) -> bool:
         cfg = self.config
         if cfg.duration_s is not None:
             return t >= cfg.duration_s - 1e-9
         if self.plan.cycle:
             return cfg.laps is None or status.laps_completed >= cfg.laps
-        entry = self._ref.entry_at(t)
+        entry = self._ref.entry_at(tr)
         return math.isinf(entry.duration_s)

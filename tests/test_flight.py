@@ -1,0 +1,195 @@
+"""The closed loop: mission -> replanner -> controller -> vehicle, on real physics models."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.flight import FlightConfig, FlightRunner, make_vehicle, parse_wind
+from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS
+from gcs.mission import load_mission
+from gcs.planner.legs import LegSolver
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+PAPER = EXAMPLES / "paper_mission.plan"
+REPORT_KEYS = (
+    "rmse_pos_m",
+    "rmse_vel_m_s",
+    "roll_min_rad",
+    "roll_max_rad",
+    "airspeed_min_m_s",
+    "max_abs_kappa_ref",
+    "t_opt_mean_ms",
+    "t_opt_p95_ms",
+    "realtime_factor",
+    "laps_completed",
+    "completed",
+)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_mission(PAPER)
+
+
+def test_pointmass_lap_with_logs(paper, tmp_path):
+    vehicle = make_vehicle("pointmass", paper.home, parse_wind("2@45"))
+    runner = FlightRunner(paper, vehicle, FlightConfig(laps=1), log_path=tmp_path / "f.csv")
+    result = runner.run()
+    r = result.report
+    for key in REPORT_KEYS:
+        assert key in r
+    assert r["completed"] and r["laps_completed"] == 1
+    assert r["rmse_pos_m"] < 1.0 and r["rmse_vel_m_s"] < 1.0
+    assert r["replans"].get("replanned", 0) > 100
+    ticks = np.genfromtxt(result.log_path, delimiter=",", names=True)
+    assert tuple(ticks.dtype.names) == TICK_COLUMNS
+    assert len(ticks) == r["ticks"] + 1
+    assert np.all(np.diff(ticks["t_s"]) > 0)
+    assert np.all(np.isfinite(ticks["roll_cmd_rad"]))
+    replans = np.genfromtxt(
+        result.replans_path, delimiter=",", names=True, dtype=None, encoding="utf-8"
+    )
+    assert tuple(replans.dtype.names) == REPLAN_COLUMNS
+    assert set(np.unique(replans["action"])) <= {"replanned", "skipped"}
+    plots = result.plots(tmp_path / "plots")
+    assert [p.name for p in plots] == ["tracking.png", "path.png", "curvature.png"]
+    assert all(p.stat().st_size > 10_000 for p in plots)
+
+
+class FlakySolver(LegSolver):
+    """Raises on some solves, as a planner bug would."""
+
+    calls = 0
+
+    def solve(self, *args, **kwargs):
+        FlakySolver.calls += 1
+        if FlakySolver.calls % 7 == 3:
+            raise RuntimeError("injected planner failure")
+        return super().solve(*args, **kwargs)
+
+
+def test_planner_exception_keeps_the_last_plan(paper, tmp_path):
+    from gcs.planner.replanner import Replanner
+
+    s = paper.settings
+    replanner = Replanner(FlakySolver(s.cruise_airspeed_m_s, s.kappa_max, s.degree))
+    vehicle = make_vehicle("pointmass", paper.home)
+    runner = FlightRunner(
+        paper, vehicle, FlightConfig(laps=1), log_path=tmp_path / "f.csv", replanner=replanner
+    )
+    result = runner.run()
+    assert result.report["completed"]
+    replans = np.genfromtxt(
+        result.replans_path, delimiter=",", names=True, dtype=None, encoding="utf-8"
+    )
+    kept = replans[replans["action"] == "kept"]
+    assert len(kept) > 10
+    assert all("injected planner failure" in reason for reason in kept["reason"])
+    assert result.report["rmse_pos_m"] < 1.0  # flew on, on the kept plans
+
+
+def test_pause_resume_and_abort_in_real_time(paper):
+    vehicle = make_vehicle("pointmass", paper.home)
+    runner = FlightRunner(paper, vehicle, FlightConfig(speed=20.0, laps=1))
+    runner.start()
+    try:
+        deadline = time.monotonic() + 20
+        while (
+            runner.snapshot() is None or runner.snapshot().t_s < 30.0
+        ) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert runner.snapshot().status.leg >= 0
+        runner.pause()
+        time.sleep(0.5)
+        snap = runner.snapshot()
+        assert snap.status.paused and snap.status.kind == "hold"
+        # Loitering where it was: the reference stays within a circle of 1/kappa_max.
+        p0 = snap.reference.p_enu_m
+        time.sleep(1.0)
+        assert (
+            np.linalg.norm(runner.snapshot().reference.p_enu_m - p0)
+            <= 2 / paper.settings.kappa_max + 1
+        )
+        runner.resume()
+        time.sleep(0.5)
+        snap = runner.snapshot()
+        assert not snap.status.paused and snap.status.leg >= 0
+        assert np.linalg.norm(snap.state.p_enu_m - snap.reference.p_enu_m) < 10.0
+        runner.abort()
+        assert runner.join(timeout=10)
+    finally:
+        runner.stop()
+        runner.join(timeout=10)
+    r = runner.result().report
+    assert r["aborted"] and not r["completed"]
+
+
+@pytest.mark.jsbsim
+@pytest.mark.slow
+def test_paper_mission_in_2_m_s_wind_from_the_north_east(paper):
+    vehicle = make_vehicle("jsbsim", paper.home, parse_wind("2@45"))
+    r = FlightRunner(paper, vehicle, FlightConfig(laps=1)).run().report
+    assert r["completed"] and r["laps_completed"] >= 1
+    assert r["rmse_pos_m"] <= 3.0
+    assert r["rmse_vel_m_s"] <= 1.5
+    bank_limit = math.radians(paper.settings.bank_limit_deg + 10.0)
+    assert -bank_limit <= r["roll_min_rad"] and r["roll_max_rad"] <= bank_limit
+    assert r["airspeed_min_m_s"] >= 8.5 + 2.0  # the JSBSim Bixler stalls at 8.5 m/s
+    assert r["max_abs_kappa_ref"] <= 1.05 * paper.settings.kappa_max
+
+
+@pytest.mark.jsbsim
+@pytest.mark.slow
+def test_paper_mission_in_3_4_m_s_wind_with_moderate_turbulence(paper):
+    vehicle = make_vehicle("jsbsim", paper.home, parse_wind("3.4@135"), "moderate", seed=1)
+    r = FlightRunner(paper, vehicle, FlightConfig(laps=1)).run().report
+    assert r["completed"]
+    assert r["rmse_pos_m"] <= 6.0
+
+
+def gcs(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "gcs", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_gcs_fly_report(tmp_path):
+    out = gcs(
+        "fly", str(PAPER), "--vehicle", "pointmass", "--duration", "30",
+        "--report", str(tmp_path / "r.json"), "--log", str(tmp_path / "f.csv"),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    for key in REPORT_KEYS:
+        assert key in report
+    assert report["flight_time_s"] == pytest.approx(30.0, abs=0.02)
+    assert "RMSE position" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["fly", str(PAPER), "--vehicle", "glider"],
+        ["fly", str(PAPER), "--wind", "strong"],
+        ["fly", str(PAPER), "--turbulence", "hurricane"],
+        ["fly", str(PAPER), "--laps", "0"],
+        ["fly", str(PAPER), "--laps", "2", "--duration", "10"],
+        ["fly", str(PAPER), "--speed", "-1"],
+        ["fly", "missing.plan"],
+        ["fly", str(PAPER), "--vehicle", "mavlink:nonsense"],
+        ["fly", str(PAPER), "--vehicle", "pointmass", "--turbulence", "light"],
+    ],
+)
+def test_gcs_fly_bad_input(args):
+    out = gcs(*args)
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
