@@ -1,0 +1,272 @@
+"""A simulator flight over the API, watched live: telemetry, the 3D scene, the result.
+
+One flight of the paper mission on the point-mass vehicle at 15x real time (about 9 s)
+is recorded once per module, from three sides at the same time: a telemetry websocket
+client, a viser-protocol client through the server's relay, and the server-side scene
+handles. The tests then check what each saw.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgspec
+import numpy as np
+import pytest
+import viser
+import websockets.sync.client
+import zstandard
+
+from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS
+
+from .test_server_support import LiveServer, test_config, wait_for
+
+pytestmark = pytest.mark.slow
+
+SPEED = 15.0
+FINAL_STATES = ("completed", "aborted", "failed", "interrupted")
+
+
+def decode_viser_frame(frame: bytes) -> list[dict[str, Any]]:
+    """Messages of one viser websocket frame (zstd-compressed msgpack, then raw buffers)."""
+    inner_len = int.from_bytes(frame[:8], "little")
+    compressed_len = int.from_bytes(frame[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(
+        frame[16 : 16 + compressed_len], max_output_size=inner_len
+    )
+    return list(msgspec.msgpack.decode(inner)["messages"])
+
+
+@dataclass
+class Recording:
+    flight_id: int = 0
+    telemetry: list[tuple[float, dict[str, Any]]] = field(default_factory=list)
+    viser: list[tuple[float, str, str]] = field(default_factory=list)  # (t, type, name)
+    handles: list[tuple[float, dict[str, np.ndarray]]] = field(default_factory=list)
+    started_wall: float = 0.0
+    ended_wall: float = 0.0
+    errors: list[str] = field(default_factory=list)
+
+
+def _record_telemetry(url: str, rec: Recording, stop: threading.Event) -> None:
+    try:
+        with websockets.sync.client.connect(url) as ws:
+            while not stop.is_set():
+                try:
+                    text = ws.recv(timeout=0.5)
+                except TimeoutError:
+                    continue
+                rec.telemetry.append((time.monotonic(), json.loads(text)))
+    except Exception as exc:
+        rec.errors.append(f"telemetry: {exc!r}")
+
+
+def _record_viser(url: str, rec: Recording, stop: threading.Event) -> None:
+    try:
+        with websockets.sync.client.connect(
+            url,
+            subprotocols=[f"viser-v{viser.__version__}"],
+            max_size=None,  # type: ignore[list-item]
+        ) as ws:
+            while not stop.is_set():
+                try:
+                    frame = ws.recv(timeout=0.5)
+                except TimeoutError:
+                    continue
+                now = time.monotonic()
+                for message in decode_viser_frame(frame):  # type: ignore[arg-type]
+                    rec.viser.append((now, message.get("type", ""), message.get("name", "")))
+    except Exception as exc:
+        rec.errors.append(f"viser: {exc!r}")
+
+
+def _sample_handles(server: LiveServer, rec: Recording, stop: threading.Event) -> None:
+    scene = server.services.scene
+    names = ("planned", "replanned/0", "flown")
+    while not stop.wait(0.25):
+        rec.handles.append(
+            (time.monotonic(), {n: np.array(scene.handles[n].points) for n in names})
+        )
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    config = test_config(tmp_path_factory.mktemp("flight"), viser=True, write_plots=True)
+    with LiveServer(config) as live:
+        yield live
+
+
+@pytest.fixture(scope="module")
+def flight(server: LiveServer) -> Recording:
+    rec = Recording()
+    stop = threading.Event()
+    threads = [
+        threading.Thread(
+            target=_record_telemetry, args=(server.ws_url + "/ws/telemetry", rec, stop)
+        ),
+        threading.Thread(target=_record_viser, args=(server.ws_url + "/viser", rec, stop)),
+        threading.Thread(target=_sample_handles, args=(server, rec, stop)),
+    ]
+    for t in threads:
+        t.start()
+    with server.client() as client:
+        time.sleep(2.2)  # status messages with nothing in the air
+        missions = client.get("/api/missions").json()
+        paper = next(m for m in missions if m["name"] == "paper_mission")
+        rec.started_wall = time.monotonic()
+        r = client.post("/api/flights", json={"mission_id": paper["id"], "speed": SPEED})
+        assert r.status_code == 201, r.text
+        rec.flight_id = r.json()["id"]
+        assert r.json()["state"] == "starting"
+        wait_for(
+            lambda: client.get(f"/api/flights/{rec.flight_id}").json()["state"] in FINAL_STATES,
+            timeout_s=120.0,
+            step_s=0.2,
+        )
+        rec.ended_wall = time.monotonic()
+    time.sleep(0.3)
+    stop.set()
+    for t in threads:
+        t.join(10.0)
+    return rec
+
+
+def test_simulator_flight_over_the_api_completes_a_lap(
+    server: LiveServer, flight: Recording
+) -> None:
+    assert not flight.errors
+    with server.client() as client:
+        record = client.get(f"/api/flights/{flight.flight_id}").json()
+    assert record["state"] == "completed", record
+    assert record["vehicle"] == "pointmass" and record["simulated"] and record["speed"] == SPEED
+    m = record["metrics"]
+    assert m["completed"] is True and m["laps_completed"] >= 1
+    assert m["rmse_pos_m"] < 2.0
+    assert m["realtime_factor"] == pytest.approx(SPEED, rel=0.2)
+    assert record["started_at"] and record["ended_at"] and record["live"] is None
+
+
+def test_telemetry_streams_state_at_20_hz_or_more(flight: Recording) -> None:
+    states = [(t, m) for t, m in flight.telemetry if m["type"] == "state"]
+    assert len(states) > 50
+    times = np.array([t for t, _ in states])
+    # Over the flight: 25 Hz nominal; at least 20 Hz in every 1 s window.
+    rate = (len(times) - 1) / (times[-1] - times[0])
+    assert rate >= 20.0, rate
+    windows = [
+        np.sum((times >= t0) & (times < t0 + 1.0))
+        for t0 in np.arange(times[0], times[-1] - 1.0, 0.5)
+    ]
+    assert min(windows) >= 20, windows
+    first = states[0][1]
+    assert first["flight_id"] == flight.flight_id
+    for key in ("p_enu_m", "v_enu_m_s", "reference", "command", "roll_rad", "airspeed_m_s"):
+        assert key in first
+    assert len(first["reference"]["p_enu_m"]) == 3 and first["command"] is not None
+    flight_time = [m["t_s"] for _, m in states]
+    assert flight_time == sorted(flight_time) and flight_time[-1] > 100.0  # a whole lap
+
+
+def test_telemetry_carries_replans_and_a_status_every_second(flight: Recording) -> None:
+    replans = [m for _, m in flight.telemetry if m["type"] == "replan"]
+    assert len(replans) > 20
+    assert all(r["flight_id"] == flight.flight_id and r["solve_ms"] >= 0 for r in replans)
+    assert [r["seq"] for r in replans] == sorted({r["seq"] for r in replans})
+    status_times = np.array([t for t, m in flight.telemetry if m["type"] == "status"])
+    # From connection to the end, idle and flying alike.
+    assert status_times[0] < flight.started_wall - 1.5
+    assert np.max(np.diff(status_times)) <= 1.25, np.diff(status_times)
+    idle = [m for t, m in flight.telemetry if m["type"] == "status" and t < flight.started_wall]
+    assert idle and idle[-1]["flight"] is None and idle[-1]["vehicle"]["spec"] == "pointmass"
+    flying = [m for _, m in flight.telemetry if m["type"] == "status" and m["flight"]]
+    assert flying and flying[-1]["flight"]["id"] == flight.flight_id
+    events = [m["event"] for _, m in flight.telemetry if m["type"] == "flight"]
+    assert events[0] == "started" and events[-1] == "done"
+
+
+def test_flight_is_listed_with_metrics_and_its_log_downloads(
+    server: LiveServer, flight: Recording
+) -> None:
+    with server.client() as client:
+        listed = {f["id"]: f for f in client.get("/api/flights").json()}
+        record = listed[flight.flight_id]
+        assert record["metrics"]["rmse_pos_m"] >= 0.0
+        kinds = {f["kind"] for f in record["files"]}
+        assert {"log", "replans", "plot"} <= kinds
+        log = client.get(f"/api/flights/{flight.flight_id}/log")
+        assert log.status_code == 200 and log.headers["content-type"].startswith("text/csv")
+        lines = log.text.splitlines()
+        assert lines[0].split(",") == list(TICK_COLUMNS)
+        assert abs((len(lines) - 1) - record["metrics"]["ticks"]) <= 1
+        replans = client.get(f"/api/flights/{flight.flight_id}/log", params={"kind": "replans"})
+        assert replans.text.splitlines()[0].split(",") == list(REPLAN_COLUMNS)
+        plots = client.get(f"/api/flights/{flight.flight_id}/plots").json()
+        assert plots
+        png = client.get(plots[0]["url"])
+        assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+        mission = client.get(f"/api/flights/{flight.flight_id}/mission").json()
+        assert mission["name"] == "paper_mission" and mission["revision"] == 1
+        assert client.get(f"/api/flights/{flight.flight_id}/plots/nope.png").status_code == 404
+
+
+def test_scene_paths_change_while_flying(flight: Recording) -> None:
+    during = [
+        h for t, h in flight.handles if flight.started_wall + 1.0 < t < flight.ended_wall - 0.5
+    ]
+    assert len(during) >= 10
+
+    def distinct(name: str) -> int:
+        return len({h[name].tobytes() for h in during})
+
+    assert distinct("planned") >= 3
+    assert distinct("replanned/0") >= 3
+    flown_sizes = [len(h["flown"]) for h in during]
+    assert flown_sizes == sorted(flown_sizes) and flown_sizes[-1] > flown_sizes[0] + 50
+
+
+def test_scene_seen_through_the_relay_by_a_viser_client(flight: Recording) -> None:
+    created = {name for _, kind, name in flight.viser if kind == "LineSegmentsMessage"}
+    assert {"/paths/planned", "/paths/flown", "/paths/replanned/0", "/mission/loiters"} <= created
+    assert "/ground" in {name for _, kind, name in flight.viser if "Grid" in kind}
+    updates = [
+        (t, name)
+        for t, kind, name in flight.viser
+        if kind in ("SceneNodeUpdateMessage", "SetPositionMessage", "SetOrientationMessage")
+        and flight.started_wall < t < flight.ended_wall
+    ]
+    for name in ("/paths/planned", "/paths/flown", "/paths/replanned/0", "/aircraft"):
+        times = [t for t, n in updates if n == name]
+        assert len(times) >= 5, (name, len(times))
+        # Changes keep coming through the flight, not in one burst.
+        assert times[-1] - times[0] > 0.5 * (flight.ended_wall - flight.started_wall), name
+
+
+def test_vehicle_status_between_flights(server: LiveServer, flight: Recording) -> None:
+    with server.client() as client:
+        status = client.get("/api/vehicle/status").json()
+        assert status["connected"] and not status["flying"] and status["spec"] == "pointmass"
+        assert client.get("/api/flights/current").json() is None
+        backends = {b["id"] for b in client.get("/api/vehicle/backends").json()}
+        assert backends == {"jsbsim", "pointmass", "mavlink"}
+
+
+def test_viser_page_is_relayed(server: LiveServer) -> None:
+    with server.client() as client:
+        page = client.get("/viser/")
+        assert page.status_code == 200 and '<div id="root">' in page.text
+        assert client.get("/viser", follow_redirects=False).status_code == 307
+
+
+def test_show_mission_draws_it(server: LiveServer, flight: Recording) -> None:
+    scene = server.services.scene
+    with server.client() as client:
+        simple = next(m for m in client.get("/api/missions").json() if m["name"] == "simple")
+        before = scene.updates.get("mission", 0)
+        assert client.post("/api/scene/show", json={"mission_id": simple["id"]}).status_code == 204
+        assert scene.updates["mission"] == before + 1
+        assert client.post("/api/scene/show", json={"mission_id": 9999}).status_code == 404

@@ -1,0 +1,260 @@
+"""Missions over real HTTP: CRUD, revisions, import/export round trips, 422s, preview."""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from gcs.mission import dumps_json, load_mission, loads_mission
+
+from .test_server_support import DATA, EXAMPLES, LiveServer, mission_body, test_config
+
+MISSION_FILES = sorted(
+    [p for p in EXAMPLES.iterdir() if p.suffix in (".plan", ".waypoints", ".json")]
+    + [p for p in DATA.iterdir() if p.suffix in (".plan", ".waypoints", ".json")]
+)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    with LiveServer(test_config(tmp_path_factory.mktemp("missions"))) as live:
+        yield live
+
+
+@pytest.fixture
+def client(server: LiveServer) -> Iterator[httpx.Client]:
+    with server.client() as c:
+        yield c
+
+
+def _stored_state(client: httpx.Client) -> list[tuple[int, int]]:
+    """(id, revision) of every mission: what a failed write must leave unchanged."""
+    return [(m["id"], m["revision"]) for m in client.get("/api/missions").json()]
+
+
+def test_examples_are_loaded_on_first_start(client: httpx.Client) -> None:
+    names = {m["name"] for m in client.get("/api/missions").json()}
+    assert {"paper_mission", "figure_eight", "simple", "survey_loop"} <= names
+    paper = next(m for m in client.get("/api/missions").json() if m["name"] == "paper_mission")
+    assert (paper["waypoints"], paper["loiters"], paper["loops"]) == (7, 2, True)
+    revisions = client.get(f"/api/missions/{paper['id']}/revisions").json()
+    assert revisions[0]["source"] == "example:paper_mission.plan"
+
+
+def test_crud_and_revision_history(client: httpx.Client) -> None:
+    body = mission_body(EXAMPLES / "paper_mission.plan")
+    body["name"] = "crud"
+    created = client.post("/api/missions", json=body)
+    assert created.status_code == 201, created.text
+    mission = created.json()
+    mid = mission["id"]
+    assert mission["revision"] == 1 and mission["mission"] == body
+
+    got = client.get(f"/api/missions/{mid}").json()
+    assert got["mission"] == body
+    assert any(m["id"] == mid for m in client.get("/api/missions").json())
+
+    changed = copy.deepcopy(body)
+    changed["name"] = "crud v2"
+    changed["settings"]["cruise_airspeed_m_s"] = 15.0
+    updated = client.put(f"/api/missions/{mid}", json=changed, params={"expected_revision": 1})
+    assert updated.status_code == 200, updated.text
+    assert updated.json()["revision"] == 2
+    assert client.get(f"/api/missions/{mid}").json()["mission"] == changed
+
+    stale = client.put(f"/api/missions/{mid}", json=body, params={"expected_revision": 1})
+    assert stale.status_code == 409 and "revision 2" in stale.json()["detail"]
+
+    history = client.get(f"/api/missions/{mid}/revisions").json()
+    assert [(r["revision"], r["name"]) for r in history] == [(1, "crud"), (2, "crud v2")]
+    assert client.get(f"/api/missions/{mid}/revisions/1").json()["mission"] == body
+
+    assert client.delete(f"/api/missions/{mid}").status_code == 204
+    assert client.get(f"/api/missions/{mid}").status_code == 404
+    assert client.delete(f"/api/missions/{mid}").status_code == 404
+    assert all(m["id"] != mid for m in client.get("/api/missions").json())
+
+
+@pytest.mark.parametrize("path", MISSION_FILES, ids=lambda p: p.name)
+def test_import_export_round_trips(client: httpx.Client, path: Path) -> None:
+    original = load_mission(path)
+    imported = client.post(
+        "/api/missions/import", params={"filename": path.name}, content=path.read_bytes()
+    )
+    assert imported.status_code == 201, imported.text
+    mid = imported.json()["id"]
+    assert imported.json()["name"] == original.name
+    assert client.get(f"/api/missions/{mid}/revisions").json()[0]["source"] == (
+        f"import:{path.name}"
+    )
+    # The project's JSON keeps everything: exported, it reads back as the same mission.
+    exported = client.get(f"/api/missions/{mid}/export", params={"format": "json"})
+    assert exported.status_code == 200
+    assert 'filename="' in exported.headers["content-disposition"]
+    assert loads_mission(exported.text, "m.json") == original
+    for fmt, suffix in (("plan", ".plan"), ("waypoints", ".waypoints")):
+        text = client.get(f"/api/missions/{mid}/export", params={"format": fmt}).text
+        again = client.post(
+            "/api/missions/import", params={"filename": f"again{suffix}"}, content=text
+        )
+        assert again.status_code == 201, (fmt, again.text)
+        # Written again in the same format, the text is the same: nothing drifts.
+        text2 = client.get(
+            f"/api/missions/{again.json()['id']}/export", params={"format": fmt}
+        ).text
+        assert text2 == text, fmt
+        assert loads_mission(text, f"m{suffix}").items.__len__() == len(original.items)
+
+
+def test_import_takes_a_name_and_reads_format_from_content(client: httpx.Client) -> None:
+    text = (EXAMPLES / "simple.waypoints").read_text()
+    r = client.post("/api/missions/import", params={"name": "field A"}, content=text)
+    assert r.status_code == 201, r.text
+    assert r.json()["name"] == "field A" and r.json()["loiters"] == 2
+
+
+def test_export_of_an_old_revision(client: httpx.Client) -> None:
+    body = mission_body(EXAMPLES / "figure_eight.json")
+    mid = client.post("/api/missions", json=body).json()["id"]
+    body2 = copy.deepcopy(body)
+    body2["items"][0]["radius_m"] = 60.0
+    assert client.put(f"/api/missions/{mid}", json=body2).status_code == 200
+    old = client.get(f"/api/missions/{mid}/export", params={"format": "json", "revision": 1})
+    assert loads_mission(old.text, "m.json").items[0].radius_m == 50.0
+    new = client.get(f"/api/missions/{mid}/export", params={"format": "json"})
+    assert loads_mission(new.text, "m.json").items[0].radius_m == 60.0
+
+
+def _bad_bodies() -> list[tuple[str, Any, int | None, str, str]]:
+    """(case, body, item, field, words in the reason) of missions that must be refused."""
+    good = mission_body(EXAMPLES / "paper_mission.plan")
+    cases = []
+    small = copy.deepcopy(good)
+    small["items"][0]["radius_m"] = 5.0
+    cases.append(("radius below the bank limit", small, 0, "radius_m", "radius"))
+    wrong_type = copy.deepcopy(good)
+    wrong_type["items"][3]["altitude_m"] = "high"
+    cases.append(("altitude not a number", wrong_type, 3, "altitude_m", "number"))
+    unknown = copy.deepcopy(good)
+    unknown["items"][2]["radius"] = 40.0
+    cases.append(("unknown key", unknown, 2, "radius", "not permitted"))
+    far = copy.deepcopy(good)
+    far["items"][4]["latitude_deg"] = 95.0
+    cases.append(("latitude out of range", far, 4, "latitude_deg", "90"))
+    bad_kind = copy.deepcopy(good)
+    bad_kind["items"][1]["kind"] = "spiral"
+    cases.append(("unknown kind", bad_kind, 1, "body", "tag"))
+    bad_loop = copy.deepcopy(good)
+    bad_loop["settings"]["loop_to"] = 42
+    cases.append(("loop to a missing item", bad_loop, None, "settings.loop_to", "loop"))
+    return cases
+
+
+@pytest.mark.parametrize(
+    ("case", "body", "item", "field", "words"), _bad_bodies(), ids=[c[0] for c in _bad_bodies()]
+)
+def test_bad_mission_is_422_naming_item_and_reason_and_nothing_is_saved(
+    client: httpx.Client, case: str, body: Any, item: int | None, field: str, words: str
+) -> None:
+    before = _stored_state(client)
+    some = before[0][0]
+    for response in (
+        client.post("/api/missions", json=body),
+        client.put(f"/api/missions/{some}", json=body),
+        client.post("/api/missions/preview", json=body),
+    ):
+        assert response.status_code == 422, (case, response.text)
+        answer = response.json()
+        assert isinstance(answer["detail"], str) and answer["detail"]
+        first = answer["problems"][0]
+        assert first["item"] == item, (case, answer)
+        assert first["field"] == field, (case, answer)
+        assert words.lower() in first["reason"].lower(), (case, answer)
+    assert _stored_state(client) == before
+
+
+def test_bad_import_is_422_and_nothing_is_saved(client: httpx.Client) -> None:
+    before = _stored_state(client)
+    plan = (EXAMPLES / "paper_mission.plan").read_text()
+    broken = plan.replace('"command": 16', '"command": 9999', 1)
+    r = client.post("/api/missions/import", params={"filename": "x.plan"}, content=broken)
+    assert r.status_code == 422
+    problem = r.json()["problems"][0]
+    assert problem["item"] is not None and "9999" in problem["reason"]
+    r = client.post("/api/missions/import", params={"filename": "x.plan"}, content=b"\xff\xfe{")
+    assert r.status_code == 422 and r.json()["problems"][0]["field"] == "file"
+    r = client.post("/api/missions/import", params={"filename": "x.kml"}, content="<kml/>")
+    assert r.status_code == 422 and "unknown mission format" in r.json()["detail"]
+    assert _stored_state(client) == before
+
+
+def test_preview_is_fast_complete_and_writes_nothing(
+    server: LiveServer, client: httpx.Client
+) -> None:
+    data_dir = server.config.data_dir
+    files_before = {p: p.stat().st_mtime_ns for p in data_dir.rglob("*") if p.is_file()}
+    body = mission_body(EXAMPLES / "paper_mission.plan")
+    client.post("/api/missions/preview", json=body)  # warm the solver's caches
+    elapsed = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        r = client.post("/api/missions/preview", json=body, params={"dt_s": 0.1})
+        elapsed.append(time.perf_counter() - t0)
+        assert r.status_code == 200, r.text
+    preview = r.json()
+    # On every edit: a fraction of a second including the samples' JSON (planning ~20 ms).
+    assert min(elapsed) < 0.5, elapsed
+    report = preview["report"]
+    assert report["mission"] == "paper_mission" and len(report["legs"]) == 4
+    assert {leg["kind"] for leg in report["legs"]} == {"loiter", "bernstein"}
+    assert preview["violations"] == report["violations"]
+    samples = preview["samples"]
+    n = len(samples["t"])
+    assert n > 100 and all(len(samples[k]) == n for k in ("p", "v", "a", "j", "kappa", "leg"))
+    assert len(samples["p"][0]) == 3
+    assert samples["t"][1] - samples["t"][0] == pytest.approx(0.1)
+    # A stored mission previews the same way, and without samples when asked.
+    paper = next(m for m in client.get("/api/missions").json() if m["name"] == "paper_mission")
+    lean = client.get(f"/api/missions/{paper['id']}/preview", params={"samples": False}).json()
+    assert lean["samples"] is None
+    assert [leg["length_m"] for leg in lean["report"]["legs"]] == [
+        leg["length_m"] for leg in report["legs"]
+    ]
+    files_after = {p: p.stat().st_mtime_ns for p in data_dir.rglob("*") if p.is_file()}
+    assert files_after == files_before
+
+
+def test_preview_reports_violations(client: httpx.Client) -> None:
+    body = mission_body(EXAMPLES / "paper_mission.plan")
+    body["settings"]["kappa_max"] = 0.002  # far tighter than the waypoints allow
+    r = client.post("/api/missions/preview", json=body, params={"samples": False})
+    assert r.status_code == 200, r.text
+    assert r.json()["violations"] == [{"leg": 1, "kind": "kappa"}, {"leg": 3, "kind": "kappa"}]
+
+
+def test_unknown_ids_are_404(client: httpx.Client) -> None:
+    for path in (
+        "/api/missions/99999",
+        "/api/missions/99999/revisions",
+        "/api/missions/99999/export",
+        "/api/missions/99999/preview",
+        "/api/missions/1/revisions/999",
+    ):
+        r = client.get(path)
+        assert r.status_code == 404, path
+        assert "no such" in r.json()["detail"]
+
+
+def test_mission_json_written_by_the_api_is_the_project_format(client: httpx.Client) -> None:
+    mission = load_mission(EXAMPLES / "survey_loop.plan")
+    r = client.post(
+        "/api/missions/import", params={"filename": "survey.json"}, content=dumps_json(mission)
+    )
+    text = client.get(f"/api/missions/{r.json()['id']}/export", params={"format": "json"}).text
+    assert text == dumps_json(mission)
