@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from gcs.planner.join import JOIN_LEG
 from gcs.planner.pieces import LegPiece, horizontal_curvature
 from gcs.planner.plan import MissionPlan
 from gcs.planner.reference import Scheduled
@@ -27,6 +28,7 @@ class FlightMetrics:
         self.sq_pos = 0.0
         self.sq_vel = 0.0
         self.sq_pos_clock = 0.0
+        self.join_s = 0.0
         self.roll_min = math.inf
         self.roll_max = -math.inf
         self.airspeed_min = math.inf
@@ -63,6 +65,9 @@ class FlightMetrics:
         ``x_r(s(t))`` moves with it at ``v_ref = x_s s_dot``; the timetable ``x_r(t)`` is
         reported beside.
         """
+        if entry.info.leg == JOIN_LEG:  # getting onto the mission is not tracking it
+            self.join_s = t
+            return
         e = state.p_enu_m - ref.p_enu_m
         ev = state.v_enu_m_s - v_ref_enu_m_s
         ec = state.p_enu_m - clock_ref.p_enu_m
@@ -131,6 +136,7 @@ class FlightMetrics:
             "t_opt_p95_ms": float(np.percentile(ms, 95)),
             "replans": dict(self.replan_actions),
             "flight_time_s": t_end,
+            "join_s": self.join_s,
             "wall_time_s": wall,
             "realtime_factor": t_end / wall if wall > 0 else 0.0,
             **extra,

@@ -29,6 +29,7 @@ import numpy as np
 
 from gcs.control import ControllerParams, FlatnessController, euler_from_R_world, flat_state
 from gcs.mission import Mission, validate
+from gcs.planner.join import JOIN_LEG, joined
 from gcs.planner.leg_qp import BoundaryState
 from gcs.planner.pieces import LegPiece, LoiterPiece, horizontal_curvature
 from gcs.planner.plan import MissionPlan, plan_mission, refine_leg
@@ -246,9 +247,17 @@ class FlightRunner:
         dt = 1.0 / cfg.control_rate_hz
         replan_dt = 1.0 / self.mission.settings.replan_rate_hz
         simulated = self.vehicle.info.simulated
-        speed = cfg.speed if simulated else 1.0
+        # A real vehicle flies in real time; behind a simulator on MAVLink (`gcs sitl
+        # --speed K`) the flight clock must run at the simulator's K.
+        speed = cfg.speed if simulated else (cfg.speed or 1.0)
         paced = speed is not None
-        state = self.vehicle.reset(self._initial_condition()) if simulated else self.vehicle.state()
+        if simulated:
+            state = self.vehicle.reset(self._initial_condition())
+        else:
+            state = self._take_control()
+            with self._lock:
+                self._ref = joined(self._ref, self.plan.solver, state.p_enu_m, state.v_enu_m_s)
+                self._generation += 1
         self._controller.reset(0.0, state, self._ref)
         tick_log = CsvLog(self.log_path, TICK_COLUMNS) if self.log_path else None
         replan_log = (
@@ -344,6 +353,23 @@ class FlightRunner:
                     with contextlib.suppress(Exception):
                         hold()
 
+    def _take_control(self) -> VehicleState:
+        """Stream a command that holds the current attitude, then switch to OFFBOARD."""
+        state = self.vehicle.state()
+        hold = AttitudeCommand(
+            t_s=0.0,
+            roll_rad=state.roll_rad,
+            pitch_rad=state.pitch_rad,
+            roll_rate_rad_s=0.0,
+            pitch_rate_rad_s=0.0,
+            thrust_n=self._controller.params.aircraft.mass_kg * 0.16 * 9.80665,
+        )
+        self.vehicle.send(hold)
+        start_offboard = getattr(self.vehicle, "start_offboard", None)
+        if callable(start_offboard):
+            start_offboard()
+        return self.vehicle.state()
+
     def _replan_now(
         self, ref: MissionReference, t: float, clock_ratio: float | None, generation: int
     ):
@@ -428,7 +454,7 @@ class FlightRunner:
             lap=lap,
             laps_completed=laps_completed,
             leg=entry.info.leg,
-            kind="hold" if entry.info.leg < 0 else entry.info.kind,
+            kind={-1: "hold", JOIN_LEG: "join"}.get(entry.info.leg, entry.info.kind),
             items=entry.info.items,
             paused=self._paused_from is not None,
             aborted=self._aborted,

@@ -32,6 +32,18 @@ def _wind(text: str) -> str:
     return text
 
 
+def _home(text: str):
+    from gcs.mission import Home
+
+    try:
+        lat, lon, alt = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"home {text!r}: expected LAT,LON,ALT") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180 and -500 <= alt <= 9000):
+        raise argparse.ArgumentTypeError(f"home {text!r} is out of range")
+    return Home(lat, lon, alt)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``gcs sitl`` (the ``gcs`` command line builds the sub-parser)."""
     parser.description = (
@@ -51,6 +63,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="steady wind, e.g. 5@270 for 5 m/s from the west",
     )
     parser.add_argument(
+        "--home",
+        type=_home,
+        default=None,
+        metavar="LAT,LON,ALT",
+        help="home (deg, deg, m AMSL) the aircraft starts above; e.g. a mission's home",
+    )
+    parser.add_argument(
         "--gcs-port",
         type=_port,
         default=None,
@@ -65,5 +84,11 @@ def run(args: argparse.Namespace) -> int:
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     gcs_address = ("127.0.0.1", args.gcs_port) if args.gcs_port else None
-    run_sitl(port=args.port, speed=args.speed, wind=args.wind, gcs_address=gcs_address)
+    run_sitl(
+        port=args.port,
+        speed=args.speed,
+        wind=args.wind,
+        gcs_address=gcs_address,
+        home=args.home,
+    )
     return 0

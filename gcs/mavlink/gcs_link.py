@@ -48,7 +48,7 @@ DEFAULT_TELEMETRY_HZ: Mapping[str, float] = {
     "ATTITUDE_QUATERNION": 50.0,
     "ATTITUDE": 10.0,
     "LOCAL_POSITION_NED": 50.0,
-    "GLOBAL_POSITION_INT": 10.0,
+    "GLOBAL_POSITION_INT": 50.0,  # the controller's position: as fast as attitude
     "VFR_HUD": 10.0,
     "WIND_COV": 2.0,
     "HOME_POSITION": 0.5,

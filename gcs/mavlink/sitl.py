@@ -670,11 +670,18 @@ def run_sitl(
     gcs_address: tuple[str, int] | None = None,
     vehicle: Vehicle | None = None,
     stop: threading.Event | None = None,
+    home: Home | None = None,
 ) -> None:
     """Serve a simulated PX4 on 127.0.0.1:``port`` until ``stop`` is set or Ctrl-C."""
     wind_enu = parse_wind(wind) if wind else None
+    params = SitlParams(home=home) if home is not None else None
     sitl = MavlinkSitl(
-        vehicle, port=port, speed=speed, wind_enu_m_s=wind_enu, gcs_address=gcs_address
+        vehicle,
+        port=port,
+        speed=speed,
+        wind_enu_m_s=wind_enu,
+        gcs_address=gcs_address,
+        params=params,
     )
     stop = stop or threading.Event()
     with sitl:

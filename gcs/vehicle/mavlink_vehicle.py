@@ -250,7 +250,13 @@ class MavlinkVehicle:
         report = link.report()
         attitude = self._attitude(link)
         t_s, roll, pitch, yaw, omega = attitude
-        p_enu, v_enu = self._position_velocity(link)
+        p_enu, v_enu, t_pos_s = self._position_velocity(link)
+        # Position and attitude come in separate messages at their own rates: carry the
+        # position forward to the attitude's time (the autopilot's clock, so this also
+        # holds behind a simulator running faster than real time). At 14 m/s, 50 ms of
+        # staleness is 0.7 m of tracking error.
+        if t_pos_s is not None and 0.0 < t_s - t_pos_s < 0.5:
+            p_enu = p_enu + v_enu * (t_s - t_pos_s)
         wind = link.latest_message("WIND_COV")
         wind_enu = (
             enu_from_ned(np.array([wind.wind_x, wind.wind_y, wind.wind_z]))
@@ -540,17 +546,21 @@ class MavlinkVehicle:
         omega = np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float)
         return m.time_boot_ms / 1000.0, roll, pitch, yaw, omega
 
-    def _position_velocity(self, link: GcsLink) -> tuple[np.ndarray, np.ndarray]:
+    def _position_velocity(self, link: GcsLink) -> tuple[np.ndarray, np.ndarray, float | None]:
+        """Position and velocity in ENU, and the autopilot time (s) of the position."""
         home = self.home
         local = link.latest("LOCAL_POSITION_NED")
         glob = link.latest("GLOBAL_POSITION_INT")
+        t_pos_s: float | None = None
         if home is not None and glob is not None:
             g = glob[0]
             east, north, up = enu_from_geodetic(home, g.lat / 1e7, g.lon / 1e7, g.alt / 1000.0)
             p_enu = np.array([float(east), float(north), float(up)])
+            t_pos_s = g.time_boot_ms / 1000.0
         elif local is not None:
             m = local[0]
             p_enu = enu_from_ned(np.array([m.x, m.y, m.z], dtype=float))
+            t_pos_s = m.time_boot_ms / 1000.0
         else:
             p_enu = np.zeros(3)
         # LOCAL_POSITION_NED carries velocity in m/s (GLOBAL_POSITION_INT in cm/s).
@@ -562,7 +572,7 @@ class MavlinkVehicle:
             v_enu = enu_from_ned(np.array([g.vx, g.vy, g.vz], dtype=float) / 100.0)
         else:
             v_enu = np.zeros(3)
-        return p_enu, v_enu
+        return p_enu, v_enu, t_pos_s
 
     @staticmethod
     def _battery(link: GcsLink) -> float | None:
