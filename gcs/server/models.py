@@ -11,11 +11,20 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
+from fastapi import Path, Query
 from pydantic import BaseModel, ConfigDict, Field
 
 from gcs.mission import MAX_ITEMS
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+#: Largest id or revision accepted (what JavaScript's numbers hold exactly).
+MAX_ID = 2**53 - 1
+RowId = Annotated[int, Field(ge=1, le=MAX_ID)]
+MissionIdPath = Annotated[int, Path(ge=1, le=MAX_ID, description="mission id")]
+FlightIdPath = Annotated[int, Path(ge=1, le=MAX_ID, description="flight id")]
+RevisionPath = Annotated[int, Path(ge=1, le=MAX_ID, description="revision number")]
+RevisionQuery = Annotated[int | None, Query(ge=1, le=MAX_ID)]
 
 Latitude = Annotated[float, Field(ge=-90.0, le=90.0, description="deg, WGS-84")]
 Longitude = Annotated[float, Field(ge=-180.0, le=180.0, description="deg, WGS-84")]
@@ -215,8 +224,8 @@ class FlightStart(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    mission_id: int
-    revision: int | None = Field(None, description="default: the latest")
+    mission_id: RowId
+    revision: RowId | None = Field(None, description="default: the latest")
     speed: Annotated[float | None, Field(gt=0.0, le=1000.0)] = 1.0
     laps: Annotated[int | None, Field(ge=1, le=1000)] = 1
     duration_s: Annotated[float | None, Field(gt=0.0, le=4 * 3600.0)] = None

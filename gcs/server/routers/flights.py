@@ -15,6 +15,7 @@ from ..models import (
     Confirm,
     ErrorResponse,
     FlightFileOut,
+    FlightIdPath,
     FlightOut,
     FlightStart,
     ProblemResponse,
@@ -115,14 +116,14 @@ def current_flight(store: StoreDep, flights: FlightsDep) -> dict[str, Any] | Non
 
 
 @router.get("/{flight_id}", response_model=FlightOut, summary="One flight")
-def get_flight(flight_id: int, store: StoreDep, flights: FlightsDep) -> dict[str, Any]:
+def get_flight(flight_id: FlightIdPath, store: StoreDep, flights: FlightsDep) -> dict[str, Any]:
     return flight_out(store.get_flight(flight_id), flights)
 
 
 @router.post(
     "/{flight_id}/pause", response_model=FlightOut, responses=_BUSY, summary="Loiter where it is"
 )
-def pause_flight(flight_id: int, flights: FlightsDep) -> dict[str, Any]:
+def pause_flight(flight_id: FlightIdPath, flights: FlightsDep) -> dict[str, Any]:
     return flight_out(flights.pause(flight_id), flights)
 
 
@@ -133,7 +134,7 @@ def pause_flight(flight_id: int, flights: FlightsDep) -> dict[str, Any]:
     summary="Rejoin the mission (a real vehicle needs confirm: true)",
 )
 def resume_flight(
-    flight_id: int, flights: FlightsDep, body: Annotated[Confirm | None, Body()] = None
+    flight_id: FlightIdPath, flights: FlightsDep, body: Annotated[Confirm | None, Body()] = None
 ) -> dict[str, Any]:
     return flight_out(flights.resume(flight_id, bool(body and body.confirm)), flights)
 
@@ -144,14 +145,14 @@ def resume_flight(
     responses=_BUSY,
     summary="Abort: loiter where it is, end the flight",
 )
-def abort_flight(flight_id: int, flights: FlightsDep) -> dict[str, Any]:
+def abort_flight(flight_id: FlightIdPath, flights: FlightsDep) -> dict[str, Any]:
     return flight_out(flights.abort(flight_id), flights)
 
 
 @router.get(
     "/{flight_id}/mission", response_model=RevisionDetail, summary="The mission as it was flown"
 )
-def flight_mission(flight_id: int, store: StoreDep) -> dict[str, Any]:
+def flight_mission(flight_id: FlightIdPath, store: StoreDep) -> dict[str, Any]:
     record = store.get_flight(flight_id)
     if record.mission_id is None or record.mission_revision is None:
         raise NotFoundError(f"mission of flight {flight_id}")
@@ -172,7 +173,7 @@ def flight_mission(flight_id: int, store: StoreDep) -> dict[str, Any]:
     summary="Download the flight log (CSV)",
 )
 def flight_log(
-    flight_id: int,
+    flight_id: FlightIdPath,
     store: StoreDep,
     kind: Annotated[Literal["ticks", "replans"], Query(description="100 Hz ticks or replans")] = (
         "ticks"
@@ -185,7 +186,7 @@ def flight_log(
 
 
 @router.get("/{flight_id}/plots", response_model=list[FlightFileOut], summary="Report plots")
-def flight_plots(flight_id: int, store: StoreDep) -> list[dict[str, Any]]:
+def flight_plots(flight_id: FlightIdPath, store: StoreDep) -> list[dict[str, Any]]:
     record = store.get_flight(flight_id)
     return [
         {"kind": f.kind, "name": f.name, "url": file_url(record, f.kind, f.name)}
@@ -200,7 +201,7 @@ def flight_plots(flight_id: int, store: StoreDep) -> list[dict[str, Any]]:
     responses={200: {"content": {"image/png": {}}, "description": "A PNG figure"}},
     summary="One report plot (PNG)",
 )
-def flight_plot(flight_id: int, name: str, store: StoreDep) -> FileResponse:
+def flight_plot(flight_id: FlightIdPath, name: str, store: StoreDep) -> FileResponse:
     entry = store.get_flight(flight_id).file("plot", name)
     return _file(store, entry, f"plot {name!r} of flight {flight_id}", "image/png")
 

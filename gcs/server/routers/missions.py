@@ -19,14 +19,18 @@ from gcs.planner.report import plan_report, samples_document
 from ..dependencies import StoreDep
 from ..errors import REFUSALS
 from ..models import (
+    MAX_ID,
     ErrorResponse,
     MissionBody,
+    MissionIdPath,
     MissionOut,
     MissionSummary,
     PreviewOut,
     ProblemResponse,
     RevisionDetail,
     RevisionOut,
+    RevisionPath,
+    RevisionQuery,
 )
 from ..storage import MissionRecord, finite_json
 
@@ -45,7 +49,15 @@ _422 = {422: {"model": ProblemResponse, "description": "The item and the reason"
 def mission_from_body(body: MissionBody) -> Mission:
     """A validated mission from the request (raises MissionError naming the item)."""
     data = body.model_dump(mode="json")
-    return loads_json(json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **data}))
+    text = json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **data})
+    with quiet_numbers():
+        return loads_json(text)
+
+
+def quiet_numbers() -> Any:
+    """Absurd input (an altitude of 1e308 m) overflows in the geodesy before validation
+    names it: the operator needs the validator's reason, not numpy's warning."""
+    return np.errstate(all="ignore")
 
 
 def body_of(document: str) -> dict[str, Any]:
@@ -122,7 +134,8 @@ async def import_mission(
     except UnicodeDecodeError as err:
         raise MissionError.single(None, "file", f"is not UTF-8 text (byte {err.start})") from None
     hint = Path(filename).name if filename else ""
-    mission = loads_mission(text, hint)
+    with quiet_numbers():
+        mission = loads_mission(text, hint)
     if name:
         mission = Mission(name, mission.home, mission.items, mission.settings)
     return mission_out(store.create_mission(mission, source=f"import:{hint or 'upload'}"))
@@ -139,7 +152,7 @@ def preview_draft(
 
 
 @router.get("/{mission_id}", response_model=MissionOut, summary="Get a mission")
-def get_mission(mission_id: int, store: StoreDep) -> dict[str, Any]:
+def get_mission(mission_id: MissionIdPath, store: StoreDep) -> dict[str, Any]:
     return mission_out(store.get_mission(mission_id))
 
 
@@ -150,11 +163,12 @@ def get_mission(mission_id: int, store: StoreDep) -> dict[str, Any]:
     summary="Replace a mission (a new revision)",
 )
 def update_mission(
-    mission_id: int,
+    mission_id: MissionIdPath,
     body: MissionBody,
     store: StoreDep,
     expected_revision: Annotated[
-        int | None, Query(ge=1, description="refuse (409) unless this is the latest revision")
+        int | None,
+        Query(ge=1, le=MAX_ID, description="refuse (409) unless this is the latest revision"),
     ] = None,
 ) -> dict[str, Any]:
     mission = mission_from_body(body)
@@ -164,14 +178,14 @@ def update_mission(
 
 
 @router.delete("/{mission_id}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a mission")
-def delete_mission(mission_id: int, store: StoreDep) -> Response:
+def delete_mission(mission_id: MissionIdPath, store: StoreDep) -> Response:
     """Hidden from the list; its revisions stay for the flights that flew it."""
     store.delete_mission(mission_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
 @router.get("/{mission_id}/revisions", response_model=list[RevisionOut], summary="Revision history")
-def list_revisions(mission_id: int, store: StoreDep) -> list[dict[str, Any]]:
+def list_revisions(mission_id: MissionIdPath, store: StoreDep) -> list[dict[str, Any]]:
     return [
         {"revision": r.revision, "created_at": r.created_at, "source": r.source, "name": r.name}
         for r in store.revisions(mission_id)
@@ -181,7 +195,9 @@ def list_revisions(mission_id: int, store: StoreDep) -> list[dict[str, Any]]:
 @router.get(
     "/{mission_id}/revisions/{revision}", response_model=RevisionDetail, summary="One revision"
 )
-def get_revision(mission_id: int, revision: int, store: StoreDep) -> dict[str, Any]:
+def get_revision(
+    mission_id: MissionIdPath, revision: RevisionPath, store: StoreDep
+) -> dict[str, Any]:
     r = store.get_revision(mission_id, revision)
     return {
         "revision": r.revision,
@@ -198,10 +214,10 @@ def get_revision(mission_id: int, revision: int, store: StoreDep) -> dict[str, A
     responses={200: {"content": {"application/json": {}, "text/plain": {}}}},
 )
 def export_mission(
-    mission_id: int,
+    mission_id: MissionIdPath,
     store: StoreDep,
     format: Literal["plan", "waypoints", "json"] = "plan",
-    revision: Annotated[int | None, Query(ge=1)] = None,
+    revision: RevisionQuery = None,
 ) -> Response:
     """QGroundControl ``.plan``, ``QGC WPL 110`` ``.waypoints`` or the project's JSON."""
     record = store.get_mission(mission_id)
@@ -223,7 +239,7 @@ def export_mission(
     "/{mission_id}/preview", response_model=PreviewOut, responses=_422, summary="Plan a mission"
 )
 def preview_mission(
-    mission_id: int,
+    mission_id: MissionIdPath,
     store: StoreDep,
     dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
     samples: bool = True,
@@ -234,9 +250,10 @@ def preview_mission(
 def preview_response(mission: Mission, dt_s: float, samples: bool) -> Response:
     """The planned mission as JSON, encoded once (the samples are large)."""
     t0 = time.perf_counter()
-    plan = plan_mission(mission)
-    report = plan_report(plan)
-    doc = _compact(samples_document(plan, dt_s=dt_s)) if samples else None
+    with quiet_numbers():
+        plan = plan_mission(mission)
+        report = plan_report(plan)
+        doc = _compact(samples_document(plan, dt_s=dt_s)) if samples else None
     body = {
         "report": report,
         "samples": doc,

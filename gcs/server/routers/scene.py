@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict
 from gcs.planner.plan import plan_mission
 
 from ..dependencies import ServicesDep, StoreDep
-from ..models import ErrorResponse
+from ..models import ErrorResponse, RowId
 
 router = APIRouter(tags=["scene"])
 _log = logging.getLogger(__name__)
@@ -32,7 +32,7 @@ _MAX_MESSAGE_BYTES = 50 * 1024 * 1024  # viser's own limit
 
 class ShowMission(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    mission_id: int
+    mission_id: RowId
 
 
 @router.post(
