@@ -221,3 +221,40 @@ def test_store_uses_wal_and_marks_cut_flights(tmp_path: Path) -> None:
     flight = again.get_flight(record.id)
     assert flight.state == "interrupted" and flight.metrics == {"x": None}
     again.close()
+
+
+@pytest.mark.slow
+def test_pause_resume_abort_on_the_flight_runner(tmp_path: Path) -> None:
+    with LiveServer(test_config(tmp_path)) as live, live.client() as client:
+        mid = _mission_id(client, "paper_mission")
+        fid = client.post("/api/flights", json={"mission_id": mid, "speed": 10.0}).json()["id"]
+
+        def live_info() -> dict:
+            return client.get(f"/api/flights/{fid}").json()["live"] or {}
+
+        wait_for(lambda: live_info().get("t_s", 0.0) > 5.0)
+        assert client.post(f"/api/flights/{fid}/pause").json()["state"] == "paused"
+        wait_for(lambda: live_info().get("paused") is True)  # the runner loiters
+        assert client.post(f"/api/flights/{fid}/resume").json()["state"] == "flying"
+        wait_for(lambda: live_info().get("paused") is False)
+        client.post(f"/api/flights/{fid}/abort")
+        final = _wait_final(client, fid)
+        assert final["state"] == "aborted" and final["metrics"]["aborted"] is True
+
+
+@pytest.mark.slow
+@pytest.mark.jsbsim
+def test_a_jsbsim_flight_over_the_api(tmp_path: Path) -> None:
+    with LiveServer(test_config(tmp_path, vehicle="jsbsim")) as live, live.client() as client:
+        mid = _mission_id(client, "paper_mission")
+        r = client.post(
+            "/api/flights",
+            json={"mission_id": mid, "speed": None, "duration_s": 30.0, "wind": {
+                "speed_m_s": 3.0, "from_deg": 270.0}},
+        )  # fmt: skip
+        assert r.status_code == 201 and r.json()["vehicle"] == "jsbsim"
+        final = _wait_final(client, r.json()["id"], timeout_s=120.0)
+        assert final["state"] == "completed", final
+        assert final["metrics"]["flight_time_s"] == pytest.approx(30.0, abs=0.05)
+        log = client.get(f"/api/flights/{final['id']}/log").text.splitlines()
+        assert len(log) > 2000

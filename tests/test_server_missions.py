@@ -23,7 +23,8 @@ MISSION_FILES = sorted(
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    with LiveServer(test_config(tmp_path_factory.mktemp("missions"))) as live:
+    config = test_config(tmp_path_factory.mktemp("missions"), preview_workers=1)
+    with LiveServer(config) as live:
         yield live
 
 

@@ -345,6 +345,7 @@ def test_config(data_dir: Path, **changes: Any) -> ServerConfig:
         "examples_dir": EXAMPLES,
         "web_dir": None,
         "write_plots": False,
+        "preview_workers": 0,  # in a thread: no process to spawn for tests that never plan
     }
     options.update(changes)
     return ServerConfig(**options)

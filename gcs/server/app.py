@@ -20,6 +20,7 @@ from fastapi.staticfiles import StaticFiles
 from . import errors
 from .config import ServerConfig
 from .dependencies import Services
+from .preview import PreviewPool
 from .routers import flights, missions, scene, server, telemetry, vehicle
 from .security import SecurityMiddleware
 from .storage import Store
@@ -64,13 +65,18 @@ def create_app(
             scene_3d = Scene3D(flight_manager, port=config.viser_port, rate_hz=config.scene_hz)
             scene_3d.start()
         hub = TelemetryHub(flight_manager, vehicles, rate_hz=config.telemetry_hz)
-        app.state.services = Services(config, store, vehicles, flight_manager, hub, scene_3d)
+        previews = PreviewPool(config.preview_workers)
+        previews.start()
+        app.state.services = Services(
+            config, store, vehicles, flight_manager, hub, scene_3d, previews
+        )
         app.state.relay_client = httpx.AsyncClient(timeout=10.0)
         hub.start()
         try:
             yield
         finally:
             await hub.stop()
+            previews.close()
             await app.state.relay_client.aclose()
             flight_manager.shutdown()
             vehicles.close()

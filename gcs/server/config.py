@@ -58,6 +58,9 @@ class ServerConfig:
     telemetry_hz: float = 25.0
     scene_hz: float = 10.0
     write_plots: bool = True
+    #: Processes that compute plan previews (0: a thread of the server, tests only: a
+    #: preview then holds the interpreter lock the control loop needs).
+    preview_workers: int = 1
 
     @property
     def token_required(self) -> bool:

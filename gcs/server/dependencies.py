@@ -19,6 +19,7 @@ from .storage import Store
 from .workers import FlightManager, VehicleManager
 
 if TYPE_CHECKING:
+    from .preview import PreviewPool
     from .scene import Scene3D
     from .telemetry import TelemetryHub
 
@@ -33,6 +34,7 @@ class Services:
     flights: FlightManager
     telemetry: TelemetryHub
     scene: Scene3D | None
+    previews: PreviewPool
 
 
 def get_services(connection: HTTPConnection) -> Services:

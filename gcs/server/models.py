@@ -259,9 +259,7 @@ class FlightOut(BaseModel):
     speed: float | None
     laps: int | None
     duration_s: float | None
-    state: Literal[
-        "starting", "flying", "paused", "completed", "aborted", "failed", "interrupted", "stopped"
-    ]
+    state: Literal["starting", "flying", "paused", "completed", "aborted", "failed", "interrupted"]
     error: str
     created_at: str
     started_at: str | None

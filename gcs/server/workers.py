@@ -417,9 +417,8 @@ class FlightManager:
             replans_path = log_path.with_suffix(".replans.csv")
             self.store.add_flight_file(active.id, "replans", replans_path.name, replans_path)
             run.start()
+            # A real aircraft: the runner streams a holding command and enters OFFBOARD.
             self._set_state(active, "flying", started_at=utc_now())
-            if not active.simulated:
-                self._enter_offboard(active, vehicle)
             while not run.join(0.5):
                 pass
             self._file_result(active, run)
@@ -429,23 +428,6 @@ class FlightManager:
                     vehicle.close()
                 except Exception:
                     _log.exception("closing the simulator")
-
-    def _enter_offboard(self, active: ActiveFlight, vehicle: Vehicle) -> None:
-        """A real aircraft follows our commands only in OFFBOARD, entered once they flow."""
-        start_offboard = getattr(vehicle, "start_offboard", None)
-        if not callable(start_offboard):
-            return
-        deadline = time.monotonic() + 2.0
-        while active.run is not None and active.run.snapshot() is None:
-            if time.monotonic() > deadline:
-                break
-            time.sleep(0.02)
-        try:
-            start_offboard()
-        except Exception:
-            if active.run is not None:
-                active.run.abort()
-            raise
 
     def _on_event(self, active: ActiveFlight, event: Any) -> None:
         # Runs in the runner's thread: keep it short.

@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
-import time
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import APIRouter, Query, Request, Response, status
-from fastapi.responses import JSONResponse
 
 from gcs.mission import Mission, MissionError, dumps_mission, loads_json, loads_mission
 from gcs.mission.formats.native import FORMAT_NAME, FORMAT_VERSION
-from gcs.planner.plan import plan_mission
-from gcs.planner.report import plan_report, samples_document
 
-from ..dependencies import StoreDep
+from ..dependencies import Services, ServicesDep, StoreDep
 from ..errors import REFUSALS
 from ..models import (
     MAX_ID,
@@ -32,7 +29,7 @@ from ..models import (
     RevisionPath,
     RevisionQuery,
 )
-from ..storage import MissionRecord, finite_json
+from ..storage import MissionRecord
 
 router = APIRouter(prefix="/api/missions", tags=["missions"], responses=REFUSALS)
 
@@ -142,13 +139,16 @@ async def import_mission(
 
 
 @router.post("/preview", response_model=PreviewOut, responses=_422, summary="Plan a draft")
-def preview_draft(
+async def preview_draft(
     body: MissionBody,
+    services: ServicesDep,
     dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
     samples: bool = True,
 ) -> Response:
     """Plan an unsaved mission: per-leg report, samples, violations. Writes nothing."""
-    return preview_response(mission_from_body(body), dt_s, samples)
+    data = body.model_dump(mode="json")
+    text = json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **data})
+    return await preview_response(services, text, dt_s, samples)
 
 
 @router.get("/{mission_id}", response_model=MissionOut, summary="Get a mission")
@@ -238,38 +238,22 @@ def export_mission(
 @router.get(
     "/{mission_id}/preview", response_model=PreviewOut, responses=_422, summary="Plan a mission"
 )
-def preview_mission(
+async def preview_mission(
     mission_id: MissionIdPath,
-    store: StoreDep,
+    services: ServicesDep,
     dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
     samples: bool = True,
 ) -> Response:
-    return preview_response(store.get_mission(mission_id).mission, dt_s, samples)
+    document = (await asyncio.to_thread(services.store.get_mission, mission_id)).document
+    return await preview_response(services, document, dt_s, samples)
 
 
-def preview_response(mission: Mission, dt_s: float, samples: bool) -> Response:
-    """The planned mission as JSON, encoded once (the samples are large)."""
-    t0 = time.perf_counter()
-    with quiet_numbers():
-        plan = plan_mission(mission)
-        report = plan_report(plan)
-        doc = _compact(samples_document(plan, dt_s=dt_s)) if samples else None
-    body = {
-        "report": report,
-        "samples": doc,
-        "violations": report["violations"],
-        "plan_ms": round((time.perf_counter() - t0) * 1e3, 3),
-    }
-    return JSONResponse(finite_json(body))
-
-
-def _compact(doc: dict[str, Any]) -> dict[str, Any]:
-    """Round the sample arrays (mm, mm/s, ...): a third of the bytes, nothing lost on screen."""
-    out = dict(doc)
-    for key, digits in (("t", 3), ("p", 3), ("v", 3), ("a", 4), ("j", 4), ("kappa", 6)):
-        if key in out:
-            out[key] = np.round(np.asarray(out[key], dtype=float), digits).tolist()
-    return out
+async def preview_response(
+    services: Services, mission_json: str, dt_s: float, samples: bool
+) -> Response:
+    """The planned mission as JSON, computed in the preview worker (the samples are large)."""
+    content = await services.previews.compute(mission_json, dt_s, samples)
+    return Response(content, media_type="application/json")
 
 
 def _safe_filename(name: str) -> str:
