@@ -64,6 +64,9 @@ class FlightConfig:
     # As fast as possible, the switch time assumes this solve time instead of the one
     # measured, so that a seeded flight is the same on every run and every machine.
     t_opt_unpaced_s: float = 0.01
+    # A simulated aircraft starts on the mission; given this, it starts here instead and
+    # joins the mission as a real one does (to compare with a flight over MAVLink).
+    start_from: InitialCondition | None = None
     max_duration_s: float = 4 * 3600.0
 
 
@@ -251,8 +254,13 @@ class FlightRunner:
         # --speed K`) the flight clock must run at the simulator's K.
         speed = cfg.speed if simulated else (cfg.speed or 1.0)
         paced = speed is not None
-        if simulated:
+        if simulated and cfg.start_from is None:
             state = self.vehicle.reset(self._initial_condition())
+        elif simulated:
+            state = self.vehicle.reset(cfg.start_from)
+            with self._lock:
+                self._ref = joined(self._ref, self.plan.solver, state.p_enu_m, state.v_enu_m_s)
+                self._generation += 1
         else:
             state = self._take_control()
             with self._lock:

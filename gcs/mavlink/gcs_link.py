@@ -45,10 +45,10 @@ _log = logging.getLogger(__name__)
 
 #: Telemetry the ground station asks for, in Hz (DESIGN 6; PX4 message names).
 DEFAULT_TELEMETRY_HZ: Mapping[str, float] = {
-    "ATTITUDE_QUATERNION": 50.0,
+    "ATTITUDE_QUATERNION": 100.0,
     "ATTITUDE": 10.0,
-    "LOCAL_POSITION_NED": 50.0,
-    "GLOBAL_POSITION_INT": 50.0,  # the controller's position: as fast as attitude
+    "LOCAL_POSITION_NED": 100.0,
+    "GLOBAL_POSITION_INT": 100.0,  # the controller's position: as fast as attitude
     "VFR_HUD": 10.0,
     "WIND_COV": 2.0,
     "HOME_POSITION": 0.5,

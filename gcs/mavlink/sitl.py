@@ -95,7 +95,7 @@ class SitlParams:
     offboard_min_rate_hz: float = 2.0  # PX4 wants the setpoint stream above 2 Hz
     nav_loiter_rad_m: float = 80.0  # NAV_LOITER_RAD
     rtl_return_alt_m: float = 60.0  # RTL_RETURN_ALT (above home)
-    tick_hz: float = 50.0  # wall-clock rate of the simulation loop
+    tick_hz: float = 100.0  # wall-clock rate of the simulation loop (a GCS controls at 100 Hz)
     max_step_s: float = 1.0 / 120.0  # largest simulated step handed to the vehicle
     battery_capacity_mah: float = 2200.0
     loiter_gains: LoiterGains = field(default_factory=LoiterGains)

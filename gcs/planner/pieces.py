@@ -9,6 +9,7 @@ commanded speed stays at cruise).
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from math import comb, sqrt
@@ -124,6 +125,22 @@ class LoiterPiece:
     def evaluate(self, tau_s: np.ndarray):
         st = self.circle.state(self.angle_at(tau_s))
         return st.p_enu_m, st.v_enu_m_s, st.a_enu_m_s2, st.j_enu_m_s3
+
+    def evaluate_one(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` at one time, in plain floats (the controller's 100 Hz path)."""
+        c = self.circle
+        theta = self.theta0_rad + c.sign * c.rate_rad_s * tau_s
+        ct, st = math.cos(theta), math.sin(theta)
+        r, V, sg = c.radius_m, c.speed_m_s, c.sign
+        cx, cy, cz = c.centre_enu_m
+        a = V * V / r
+        jm = V**3 / (r * r)
+        return (
+            np.array([cx + r * ct, cy + r * st, cz]),
+            np.array([-sg * V * st, sg * V * ct, 0.0]),
+            np.array([-a * ct, -a * st, 0.0]),
+            np.array([sg * jm * st, -sg * jm * ct, 0.0]),
+        )
 
 
 # --------------------------------------------------------------------------- legs

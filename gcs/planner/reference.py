@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .pieces import LegPiece, LoiterPiece, Piece, horizontal_curvature
+from .pieces import LoiterPiece, Piece, horizontal_curvature
 from .sample import ReferenceSample
 
 
@@ -67,6 +67,7 @@ class MissionReference:
         self._t0 = [e.t0_s for e in self.entries]
         self._cycle_durations = [p.duration_s for p, _ in self.cycle]
         self._cycle_s = float(sum(self._cycle_durations))
+        self._last_sample: ReferenceSample | None = None
         self._cycle_starts = [0.0]
         for d in self._cycle_durations[:-1]:
             self._cycle_starts.append(self._cycle_starts[-1] + d)
@@ -104,14 +105,21 @@ class MissionReference:
 
     def sample(self, t_s: float | np.ndarray) -> ReferenceSample:
         """Flat output at ``t_s``: arrays (3,) for a scalar time, (N, 3) for N times."""
-        if np.ndim(t_s) == 0:
-            e = self.entry_at(float(t_s))
-            tau = max(float(t_s), 0.0) - e.t0_s
-            if isinstance(e.piece, LegPiece):
-                p, v, a, j = e.piece.evaluate_one(tau)
+        if isinstance(t_s, float | int) or np.ndim(t_s) == 0:
+            t = float(t_s)
+            cached = self._last_sample
+            if cached is not None and cached.t_s == t:  # the controller and the log ask twice
+                return cached
+            e = self.entry_at(t)
+            tau = max(t, 0.0) - e.t0_s
+            one = getattr(e.piece, "evaluate_one", None)
+            if one is not None:
+                p, v, a, j = one(tau)
             else:
                 p, v, a, j = (x[0] for x in e.piece.evaluate(np.array([tau])))
-            return ReferenceSample(float(t_s), p, v, a, j)
+            sample = ReferenceSample(t, p, v, a, j)
+            self._last_sample = sample
+            return sample
         t = np.asarray(t_s, dtype=float)
         out = np.empty((4, t.size, 3))
         groups: dict[tuple[int, float], list[int]] = {}

@@ -55,6 +55,7 @@ def create_app(
         store = Store(config.data_dir)
         store.seed_examples(config.examples_dir)
         vehicles = VehicleManager(config.vehicle)
+        vehicles.start()
         flight_manager = FlightManager(
             store, vehicles, runner_factory=runner_factory, write_plots=config.write_plots
         )

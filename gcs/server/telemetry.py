@@ -149,7 +149,7 @@ class TelemetryHub:
             "vehicle": {
                 "spec": self.vehicles.spec,
                 "simulated": self.vehicles.simulated,
-                "connected": self.vehicles.spec is not None,
+                "connected": self.vehicles.connected,
                 "error": self.vehicles.error,
             },
             "flight": None if active is None else {"id": active.id, **active.live()},

@@ -18,7 +18,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -158,7 +158,7 @@ class VehicleManager:
 
     A simulator is "connected" at once; a fresh aircraft is built for each flight at the
     mission's home. A MAVLink vehicle keeps its link between flights so that its
-    status shows; a flight reconnects it with the mission's home as world origin.
+    status shows; a flight reopens it with the mission's home as world origin.
     """
 
     def __init__(self, spec: str | None) -> None:
@@ -177,9 +177,37 @@ class VehicleManager:
         return not self.spec.startswith("mavlink:")
 
     @property
+    def connected(self) -> bool:
+        """A simulator is always there; a MAVLink vehicle once its link is open."""
+        return self.spec is not None and (bool(self.simulated) or self._link is not None)
+
+    @property
     def link(self) -> Vehicle | None:
         """The open MAVLink vehicle, if any."""
         return self._link
+
+    def start(self) -> None:
+        """Open the MAVLink link chosen at start, in the background: the server must not
+        wait for an aircraft to answer before it serves the operator."""
+        if self.spec is not None and not self.simulated:
+            spec = self.spec
+            threading.Thread(
+                target=self._open_quietly, args=(spec,), name="vehicle-connect", daemon=True
+            ).start()
+
+    def _open_quietly(self, spec: str) -> None:
+        # Not under the lock: an aircraft that never answers must not block a switch.
+        try:
+            link = _open_mavlink(spec)
+        except Exception as exc:
+            if self.spec == spec:
+                self.error = f"cannot connect: {exc}"
+            return
+        with self._lock:
+            if self.spec == spec and self._link is None:
+                self._link = link
+                return
+        link.close()  # switched meanwhile
 
     def connect(self, spec: str) -> None:
         """Switch vehicle; a MAVLink link is opened here (blocks up to its timeout)."""
@@ -187,16 +215,11 @@ class VehicleManager:
             self._close_link()
             self.spec, self.error = spec, ""
             if spec.startswith("mavlink:"):
-                from gcs.vehicle.mavlink_vehicle import MavlinkVehicle
-
-                vehicle = MavlinkVehicle(spec.removeprefix("mavlink:"))
                 try:
-                    vehicle.connect()
+                    self._link = _open_mavlink(spec)
                 except Exception as exc:
                     self.spec, self.error = None, f"cannot connect: {exc}"
-                    vehicle.close()
                     raise ConnectionError(self.error) from exc
-                self._link = vehicle
 
     def disconnect(self) -> None:
         with self._lock:
@@ -208,13 +231,19 @@ class VehicleManager:
         with self._lock:
             if self.spec is None:
                 raise FlightBusyError("no vehicle is connected")
-            if self._link is not None:
-                # Reconnect with the mission's home as the world origin: the plan is in
-                # the mission's frame, the link's first frame was the vehicle's home.
-                self._close_link()
+            if self.simulated:
+                return build(self.spec, request)
+            # Reopen with the mission's home as the world origin: the plan is in the
+            # mission's frame, the status link's was the vehicle's own home. The link
+            # stays open after the flight, for the status.
+            self._close_link()
+            try:
                 self._link = build(self.spec, request)
-                return self._link
-            return build(self.spec, request)
+            except Exception as exc:
+                self.error = f"cannot connect: {exc}"
+                raise
+            self.error = ""
+            return self._link
 
     def _close_link(self) -> None:
         if self._link is not None:
@@ -227,6 +256,18 @@ class VehicleManager:
     def close(self) -> None:
         with self._lock:
             self._close_link()
+
+
+def _open_mavlink(spec: str) -> Vehicle:
+    from gcs.vehicle.mavlink_vehicle import MavlinkVehicle
+
+    vehicle = MavlinkVehicle(spec.removeprefix("mavlink:"))
+    try:
+        vehicle.connect()
+    except BaseException:
+        vehicle.close()
+        raise
+    return vehicle
 
 
 @dataclass
@@ -306,7 +347,11 @@ class FlightManager:
             simulated = bool(self.vehicles.simulated)
             if not simulated and not confirm:
                 raise PermissionError("flying a real vehicle needs confirm: true")
-            speed = request.speed if simulated else 1.0
+            if not simulated:
+                # An aircraft flies in real time, whatever the request says (the runner
+                # would pace a MAVLink vehicle at any speed it is given, for SITL).
+                request = replace(request, speed=1.0)
+            speed = request.speed
             record = self.store.create_flight(
                 mission_id=request.mission_id,
                 mission_revision=request.mission_revision,

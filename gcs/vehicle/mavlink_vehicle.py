@@ -103,6 +103,7 @@ class MavlinkVehicle:
         on_event: Callable[[VehicleEvent], None] | None = None,
     ) -> None:
         self.connection = connection
+        self._last_setpoint_sent = -math.inf
         self._given_home = home
         self.thrust_map: ThrustMap = thrust_map or LinearThrustMap()
         self.setpoint_rate_hz = setpoint_rate_hz
@@ -239,6 +240,11 @@ class MavlinkVehicle:
         with self._lock:
             self._command = command
             self._command_time = time.monotonic()
+            streaming = self._streaming
+        if streaming:
+            # Out at once, not at the stream's next tick: the controller's rate and no
+            # added latency (the worker only keeps the stream alive between commands).
+            self._send_setpoint()
 
     def step(self, dt_s: float) -> VehicleState:
         """The latest estimate; never blocks (the runner paces real time)."""
@@ -428,7 +434,8 @@ class MavlinkVehicle:
         while not self._stop.is_set():
             try:
                 self._watch(self.link.report())
-                self._send_setpoint()
+                if time.monotonic() - self._last_setpoint_sent >= 0.9 * period:
+                    self._send_setpoint()
             except Exception:  # the stream must outlive a bad message or a bug in a callback
                 _log.exception("setpoint worker")
             next_tick += period
@@ -524,6 +531,7 @@ class MavlinkVehicle:
             self.thrust_map.throttle_from_thrust(command.thrust_n),
         )
         link.send(msg)
+        self._last_setpoint_sent = time.monotonic()
 
     # -- decoding ----------------------------------------------------------------------
 

@@ -101,7 +101,7 @@ def status_of(vehicles: VehicleManager, flights: FlightManager) -> dict[str, Any
         "spec": vehicles.spec,
         "backend": vehicles.spec.split(":", 1)[0] if vehicles.spec else None,
         "simulated": vehicles.simulated,
-        "connected": vehicles.spec is not None,
+        "connected": vehicles.connected,
         "flying": active is not None,
         "error": error,
         "link": None,
