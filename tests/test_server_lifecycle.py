@@ -152,6 +152,7 @@ def test_a_real_vehicle_needs_confirm_and_nothing_is_recorded_without(tmp_path: 
     with LiveServer(config, runner_factory=fake_runner()) as live, live.client() as client:
         status = client.get("/api/vehicle/status").json()
         assert status["simulated"] is False and status["backend"] == "mavlink"
+        assert status["connected"] is False  # nobody answers on that port
         mid = _mission_id(client, "paper_mission")
         r = client.post("/api/flights", json={"mission_id": mid})
         assert r.status_code == 422
@@ -254,7 +255,52 @@ def test_a_jsbsim_flight_over_the_api(tmp_path: Path) -> None:
         )  # fmt: skip
         assert r.status_code == 201 and r.json()["vehicle"] == "jsbsim"
         final = _wait_final(client, r.json()["id"], timeout_s=120.0)
-        assert final["state"] == "completed", final
+        assert final["state"] == "completed", (final["error"], final["metrics"])
+        assert final["metrics"]["wall_time_s"] >= 6.0 * 0.95, final["metrics"]  # real time
         assert final["metrics"]["flight_time_s"] == pytest.approx(30.0, abs=0.05)
         log = client.get(f"/api/flights/{final['id']}/log").text.splitlines()
         assert len(log) > 2000
+
+
+@pytest.mark.slow
+def test_a_mavlink_vehicle_flies_over_the_api_only_with_confirm(tmp_path: Path) -> None:
+    from gcs.mavlink.sitl import MavlinkSitl, SitlParams
+    from gcs.mission import load_mission
+    from gcs.vehicle.pointmass import PointMassVehicle
+
+    home = load_mission(EXAMPLES / "paper_mission.plan").home
+    with (
+        MavlinkSitl(PointMassVehicle(), port=0, params=SitlParams(home=home)) as sim,
+        LiveServer(test_config(tmp_path)) as live,
+        live.client() as client,
+    ):
+        r = client.post(
+            "/api/vehicle/connect",
+            json={"backend": "mavlink", "connection": sim.connection_string},
+        )
+        assert r.status_code == 200, r.text
+        status = r.json()
+        assert status["connected"] and status["simulated"] is False
+        assert status["state"]["latitude_deg"] == pytest.approx(home.latitude_deg, abs=0.01)
+        assert status["link"]["connected"] is True
+        mid = _mission_id(client, "paper_mission")
+        flight = {"mission_id": mid, "duration_s": 6.0, "speed": 50.0}
+        refused = client.post("/api/flights", json=flight)
+        assert refused.status_code == 422 and client.get("/api/flights").json() == []
+        started = client.post("/api/flights", json={**flight, "confirm": True})
+        assert started.status_code == 201, started.text
+        assert started.json()["speed"] == 1.0  # a real vehicle flies in real time
+        fid = started.json()["id"]
+        wait_for(lambda: (client.get(f"/api/flights/{fid}").json()["live"] or {}).get("t_s", 0) > 1)
+        flying = client.get("/api/vehicle/status").json()
+        assert flying["flying"] and flying["state"]["mode"]
+        assert client.post(f"/api/flights/{fid}/pause").status_code == 200
+        wait_for(lambda: client.get(f"/api/flights/{fid}").json()["live"]["paused"])
+        resume = client.post(f"/api/flights/{fid}/resume")
+        assert resume.status_code == 422 and resume.json()["problems"][0]["field"] == "confirm"
+        assert client.post(f"/api/flights/{fid}/resume", json={"confirm": True}).is_success
+        final = _wait_final(client, fid, timeout_s=60.0)
+        assert final["state"] == "completed", (final["error"], final["metrics"])
+        assert final["metrics"]["wall_time_s"] >= 6.0 * 0.95, final["metrics"]  # real time
+        after = client.get("/api/vehicle/status").json()
+        assert after["connected"] and not after["flying"] and after["state"] is not None
