@@ -193,8 +193,20 @@ def test_radio_cut_for_3_s(sitl: MavlinkSitl) -> None:
                 assert detect <= 1.5
                 sitl_left = wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 2.5)
                 assert sitl_left <= 1.5  # COM_OF_LOSS_T (simulated time) plus ticks
-                kinds = [e.kind for e in vehicle.events()]
+                # The worker raises the events at its next check (every 20 ms), which can
+                # come just after state() has already seen the silence.
+                events = []
+                wait_until(
+                    lambda: (
+                        events.extend(vehicle.events())
+                        or {"link_lost", "offboard_lost"} <= {e.kind for e in events}
+                    ),
+                    0.5,
+                )
+                kinds = [e.kind for e in events]
                 assert "link_lost" in kinds and "offboard_lost" in kinds
+                lost_at = next(e.t_s for e in events if e.kind == "link_lost")
+                assert lost_at - cut <= 1.5
                 assert not vehicle.offboard_active and not vehicle.streaming
                 # Hold circles around where the aircraft was when PX4 gave up.
                 target = sitl.loiter_target
