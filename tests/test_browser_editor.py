@@ -1,0 +1,403 @@
+"""The mission editor in real headless Chromium against `gcs serve`.
+
+The paper's racetrack is built by mouse clicks and keys, its flyable path appears, it is
+saved, survives a reload, and goes out as `.plan` and back in unchanged. A malformed
+file gives a readable error and changes nothing. Editing (drag, insert, delete, loiter
+and back, radius, direction, undo/redo, unsaved-changes guard) and the preview's
+latency and violation colouring are measured in the page. Every request of the page is
+checked to go to the server only. Screenshots go to ``test-artifacts/``.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gcs.geodesy import enu_from_geodetic
+from gcs.mission import Home, load_mission
+from tests.test_browser_support import (
+    EXAMPLES_DIR,
+    HostGuard,
+    PageErrors,
+    Server,
+    artifact,
+    chromium,
+    draft_of,
+    drop_file,
+    gcs_serve,
+    map_point,
+    mission_equal,
+    write_json,
+)
+
+pytest.importorskip("playwright")
+from playwright.sync_api import Page, sync_playwright
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
+
+PAPER = load_mission(EXAMPLES_DIR / "paper_mission.plan")
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[Server]:
+    with gcs_serve("--vehicle", "pointmass", "--no-3d") as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def context(server: Server) -> Iterator[tuple[Any, HostGuard]]:
+    with sync_playwright() as pw, chromium(pw) as ctx:
+        guard = HostGuard(server.url)
+        guard.install(ctx)
+        yield ctx, guard
+        guard.assert_clean()
+
+
+@pytest.fixture
+def page(context: tuple[Any, HostGuard], server: Server) -> Iterator[Page]:
+    ctx, guard = context
+    page = ctx.new_page()
+    guard.watch(page)
+    errors = PageErrors(page)
+    page.goto(server.url + "/#plan")
+    page.wait_for_selector("body.ready", timeout=20_000)
+    yield page
+    page.close()
+    guard.assert_clean()
+    errors.assert_clean()
+
+
+def wait_preview(page: Page, after_seq: int = 0, timeout_ms: int = 10_000) -> dict[str, Any]:
+    """Wait until the preview has drawn an edit newer than ``after_seq``; its verdict."""
+    page.wait_for_function(
+        "(seq) => gcs.preview.drawnSeq > seq && !gcs.preview.inflight"
+        " && gcs.preview.drawnSeq === gcs.preview.seq",
+        arg=after_seq,
+        timeout=timeout_ms,
+    )
+    return page.evaluate(
+        "() => ({seq: gcs.preview.drawnSeq, error: gcs.preview.error && gcs.preview.error.message,"
+        " report: gcs.preview.result && gcs.preview.result.report,"
+        " violations: gcs.preview.result && gcs.preview.result.violations})"
+    )
+
+
+def preview_seq(page: Page) -> int:
+    return page.evaluate("() => gcs.preview.seq")
+
+
+def open_example(page: Page, name: str) -> None:
+    page.locator(f".mission-row[data-name='{name}']").click()
+    page.wait_for_function("(n) => gcs.draft.mission.name === n", arg=name)
+    wait_preview(page)
+
+
+def enu_of(home: Home, item: dict[str, Any]) -> tuple[float, float]:
+    e, n, _ = enu_from_geodetic(home, item["latitude_deg"], item["longitude_deg"], 0.0)
+    return float(e), float(n)
+
+
+def set_field(page: Page, selector: str, value: str) -> None:
+    field = page.locator(selector)
+    field.fill(value)
+    field.press("Tab")  # commits the edit ("change"), as leaving the field does
+
+
+# ----------------------------------------------------------------------------- tests
+def test_paper_mission_built_by_clicks_saved_reloaded_exported_and_imported(
+    page: Page, server: Server, tmp_path: Path
+) -> None:
+    home = PAPER.home
+    page.locator("#btn-new").click()
+    page.wait_for_function("() => gcs.draft.items.length === 0 && gcs.draft.id === null")
+    set_field(page, "input[name=name]", "racetrack by clicks")
+    page.locator("details.advanced summary").click()
+    set_field(page, "input[name=home_latitude_deg]", str(home.latitude_deg))
+    set_field(page, "input[name=home_longitude_deg]", str(home.longitude_deg))
+    set_field(page, "input[name=home_altitude_amsl_m]", str(home.altitude_amsl_m))
+    page.locator("details.advanced summary").click()
+    # Look at where the racetrack goes (the operator would pan there).
+    page.evaluate(
+        "([lat, lon]) => gcs.map.setView([lat, lon], 17, {animate: false})", [40.5931, -73.9990]
+    )
+
+    for index, item in enumerate(PAPER.items):
+        x, y = map_point(page, item.latitude_deg, item.longitude_deg)
+        page.mouse.click(x, y)
+        page.wait_for_function("(n) => gcs.draft.items.length === n", arg=index + 1)
+        if item.kind == "loiter":
+            page.keyboard.press("l")
+            page.wait_for_function("(i) => gcs.draft.items[i].kind === 'loiter'", arg=index)
+            set_field(page, "#inspector input[name=radius_m]", f"{item.radius_m:g}")
+            assert item.clockwise, "the paper's loiters are clockwise"
+            assert (
+                page.locator("#inspector [aria-label=clockwise] .active")
+                .inner_text()
+                .endswith("Clockwise")
+            )
+    page.locator("#loop-select").select_option("0")
+    verdict = wait_preview(page, 0)
+
+    drawn = draft_of(page)["mission"]
+    assert [it["kind"] for it in drawn["items"]] == [it.kind for it in PAPER.items]
+    for ours, theirs in zip(drawn["items"], PAPER.items, strict=True):
+        e0, n0 = enu_of(home, ours)
+        e1, n1 = enu_of(
+            home, {"latitude_deg": theirs.latitude_deg, "longitude_deg": theirs.longitude_deg}
+        )
+        assert abs(e0 - e1) < 2.0 and abs(n0 - n1) < 2.0, "a click lands within a pixel or two"
+        assert ours["altitude_m"] == 50
+        if theirs.kind == "loiter":
+            assert ours["radius_m"] == 45 and ours["clockwise"] is True
+    assert drawn["settings"]["loop_to"] == 0
+
+    # The flyable path: drawn, flyable, about the paper mission's length.
+    assert verdict["error"] is None and verdict["violations"] == []
+    expected = server.client.get("/api/missions/2/preview?samples=false").json()["report"]
+    assert verdict["report"]["length_m"] == pytest.approx(expected["length_m"], rel=0.02)
+    assert page.locator("#feasibility [data-verdict=ok]").is_visible()
+    assert page.locator("path.path-ok").count() >= 1
+    assert page.locator("#feasibility table.legs tbody tr").count() == 4
+    page.screenshot(path=artifact("editor.png"))
+
+    # Saved, reloaded: still there.
+    page.locator("#btn-save").click()
+    page.wait_for_function("() => gcs.draft.id !== null && !gcs.draft.dirty")
+    saved = draft_of(page)
+    stored = server.get(f"/api/missions/{saved['id']}")
+    assert not mission_equal(stored["mission"], saved["mission"])
+    page.reload()
+    page.wait_for_selector("body.ready")
+    wait_preview(page)
+    again = draft_of(page)
+    assert again["id"] == saved["id"] and not again["dirty"]
+    assert not mission_equal(again["mission"], saved["mission"])
+
+    # Exported as .plan, imported back: unchanged.
+    with page.expect_download() as download:
+        page.locator("#btn-export").click()
+        page.locator("#export-menu button[data-format=plan]").click()
+    plan_path = tmp_path / download.value.suggested_filename
+    download.value.save_as(plan_path)
+    assert plan_path.suffix == ".plan"
+    plan = json.loads(plan_path.read_text())
+    assert plan["fileType"] == "Plan" and len(plan["mission"]["items"]) == 10  # + DO_JUMP
+    page.locator("#import-input").set_input_files(str(plan_path))
+    page.wait_for_function("(id) => gcs.draft.id !== null && gcs.draft.id !== id", arg=saved["id"])
+    imported = draft_of(page)
+    assert not imported["dirty"]
+    assert mission_equal(imported["mission"], saved["mission"]) == []
+    page.locator(f".mission-row.current[data-id='{imported['id']}']").wait_for()
+
+
+def test_malformed_plan_gives_a_readable_error_and_changes_nothing(
+    page: Page, server: Server
+) -> None:
+    open_example(page, "paper_mission")
+    before_list = server.get("/api/missions")
+    before = draft_of(page)
+    plan = json.loads((EXAMPLES_DIR / "paper_mission.plan").read_text())
+    plan["mission"]["items"][2]["params"][4] = 200.0  # a latitude of 200 degrees
+    page.locator("#import-input").set_input_files(
+        files=[
+            {
+                "name": "broken.plan",
+                "mimeType": "application/json",
+                "buffer": json.dumps(plan).encode(),
+            }
+        ]
+    )
+    error = page.locator("#library-error")
+    error.wait_for(state="visible")
+    text = error.inner_text()
+    assert "Could not import broken.plan" in text
+    assert "item 2 (waypoint)" in text and "latitude_deg 200" in text and "[-90, 90]" in text
+    page.screenshot(path=artifact("import-error.png"))
+
+    # Not JSON at all, dropped on the page: the same kind of message.
+    drop_file(page, "#map", "truncated.plan", '{"fileType": "Plan", "mission": {"items": [')
+    page.wait_for_function(
+        "() => document.querySelector('#library-error').innerText.includes('not valid JSON')"
+    )
+    assert server.get("/api/missions") == before_list
+    after = draft_of(page)
+    assert after == before
+
+
+def test_dropped_waypoints_file_is_imported_and_opened(page: Page, server: Server) -> None:
+    text = (EXAMPLES_DIR / "simple.waypoints").read_text()
+    count = len(server.get("/api/missions"))
+    drop_file(page, "#map", "dropped.waypoints", text)
+    page.wait_for_function("() => gcs.draft.mission.name === 'dropped'")
+    assert len(server.get("/api/missions")) == count + 1
+    kinds = [it["kind"] for it in draft_of(page)["mission"]["items"]]
+    assert kinds == ["loiter", "waypoint", "waypoint", "waypoint", "loiter"]
+    wait_preview(page)
+
+
+def test_editing_by_mouse_and_keyboard_with_undo_and_unsaved_guard(
+    page: Page, server: Server
+) -> None:
+    open_example(page, "paper_mission")
+    original = draft_of(page)["mission"]
+    n = len(original["items"])
+
+    # Drag waypoint 2 by 40 px: it moves, the path is replanned.
+    seq = preview_seq(page)
+    wp = original["items"][2]
+    x, y = map_point(page, wp["latitude_deg"], wp["longitude_deg"])
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, 9):
+        page.mouse.move(x + 5 * k, y - 2 * k)
+    page.mouse.up()
+    wait_preview(page, seq)
+    moved = draft_of(page)["mission"]["items"][2]
+    assert (
+        moved["longitude_deg"] > wp["longitude_deg"] and moved["latitude_deg"] > wp["latitude_deg"]
+    )
+
+    # Insert between 3 and 4 with the "+" handle; delete it again with the Delete key.
+    page.locator(".gcs-icon.insert[title='Insert a waypoint between 3 and 4']").click()
+    page.wait_for_function("(n) => gcs.draft.items.length === n + 1", arg=n)
+    assert draft_of(page)["selected"] == 4
+    page.keyboard.press("Delete")
+    page.wait_for_function("(n) => gcs.draft.items.length === n", arg=n)
+
+    # Waypoint 1 into a loiter and back.
+    page.locator("#item-list li[data-index='1']").click()
+    page.keyboard.press("l")
+    page.wait_for_function("() => gcs.draft.items[1].kind === 'loiter'")
+    page.locator("#inspector button[data-value=waypoint]").click()
+    page.wait_for_function("() => gcs.draft.items[1].kind === 'waypoint'")
+
+    # Loiter 0: drag its radius handle outwards, reverse it with its arrow.
+    loiter = original["items"][0]
+    page.locator("#item-list li[data-index='0']").click()
+    handle = page.locator(".gcs-icon.radius-handle").first
+    box = handle.bounding_box()
+    hx, hy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(hx, hy)
+    page.mouse.down()
+    for k in range(1, 6):
+        page.mouse.move(hx + 4 * k, hy)
+    page.mouse.up()
+    radius = draft_of(page)["mission"]["items"][0]["radius_m"]
+    assert radius > loiter["radius_m"] + 10
+    page.locator(".gcs-icon.loiter-arrow").first.click()
+    page.wait_for_function("() => gcs.draft.items[0].clockwise === false")
+    seq = preview_seq(page)
+    verdict = wait_preview(page, seq - 1)
+    assert verdict["report"]["legs"][0]["clockwise"] is False
+
+    # Altitude of one item from the inspector.
+    page.locator("#item-list li[data-index='3']").click()
+    set_field(page, "#inspector input[name=altitude_m]", "70")
+    page.wait_for_function("() => gcs.draft.items[3].altitude_m === 70")
+
+    # Undo everything, step by step; redo one step.
+    steps = page.evaluate("() => gcs.draft.undoStack.length")
+    assert steps >= 8
+    for _ in range(steps):
+        page.keyboard.press("Control+z")
+    assert mission_equal(draft_of(page)["mission"], original) == []
+    assert not draft_of(page)["dirty"]
+    page.keyboard.press("Control+Shift+z")
+    assert draft_of(page)["mission"]["items"][2] == moved
+
+    # Unsaved changes: opening another mission asks; cancel keeps everything.
+    page.locator(".mission-row[data-name='simple']").click()
+    dialog = page.locator(".dialog")
+    dialog.wait_for()
+    assert "not saved" in dialog.inner_text()
+    dialog.locator("button[data-value=cancel]").click()
+    assert draft_of(page)["mission"]["name"] == "paper_mission" and draft_of(page)["dirty"]
+    # Leaving the page asks the browser's own question.
+    with page.expect_event("dialog") as asked:
+        page.close(run_before_unload=True)
+    assert asked.value.type == "beforeunload"
+    asked.value.dismiss()  # stay on the page
+    assert server.get("/api/missions/2")["revision"] == 1, "nothing was saved"
+
+
+def test_preview_latency_and_violations_in_red(page: Page, server: Server) -> None:
+    open_example(page, "paper_mission")
+    # Discrete edits (altitude of one waypoint): edit -> path drawn, measured in the page.
+    page.locator("#item-list li[data-index='2']").click()
+    page.evaluate("() => { gcs.preview.latencies.length = 0; }")
+    for k in range(12):
+        seq = preview_seq(page)
+        set_field(page, "#inspector input[name=altitude_m]", str(51 + k % 3))
+        wait_preview(page, seq)
+        page.wait_for_timeout(30)
+    lat = page.evaluate("() => gcs.preview.latencies.filter(x => !x.live)")
+    edits = [x["ms"] for x in lat]
+    assert len(edits) >= 8
+    median = statistics.median(edits)
+    figures = {
+        "edits": len(edits),
+        "median_ms": round(median, 1),
+        "max_ms": round(max(edits), 1),
+        "median_plan_ms": round(statistics.median(x["plan_ms"] for x in lat), 1),
+        "median_request_ms": round(statistics.median(x["request_ms"] for x in lat), 1),
+        "median_draw_ms": round(statistics.median(x["draw_ms"] for x in lat), 1),
+        "median_page_ms": round(statistics.median(x["ms"] - x["request_ms"] for x in lat), 1),
+    }
+
+    # A drag: many edits while the mouse moves, throttled to one plan in flight.
+    page.evaluate("() => { gcs.preview.latencies.length = 0; }")
+    wp = draft_of(page)["mission"]["items"][3]
+    x, y = map_point(page, wp["latitude_deg"], wp["longitude_deg"])
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, 31):
+        page.mouse.move(x + k, y + 2 * k)
+        page.wait_for_timeout(16)
+    page.mouse.up()
+    wait_preview(page)
+    drag = page.evaluate("() => gcs.preview.latencies.map(x => x.ms)")
+    figures["drag_moves"] = 30
+    figures["drag_paths_drawn"] = len(drag)
+    write_json("preview-latency.json", figures)
+    # Edit -> path on screen is the debounce, the request (the server plans, most of it)
+    # and the drawing. The page's own share must stay small; the whole is recorded above
+    # and held to a bound a loaded 2-core machine meets (the goal is 200 ms).
+    assert figures["median_page_ms"] < 80, figures
+    assert median < 400, f"preview after an edit took {median:.0f} ms (median): {figures}"
+
+    # A sharp zigzag: waypoint 2 pulled across the leg makes a turn no Bixler can fly.
+    page.keyboard.press("Control+z")
+    wait_preview(page)
+    items = draft_of(page)["mission"]["items"]
+    a, b = items[1], items[3]
+    x1, y1 = map_point(page, a["latitude_deg"], a["longitude_deg"])
+    x3, y3 = map_point(page, b["latitude_deg"], b["longitude_deg"])
+    x2, y2 = map_point(page, items[2]["latitude_deg"], items[2]["longitude_deg"])
+    page.mouse.move(x2, y2)
+    page.mouse.down()
+    page.mouse.move((x1 + x3) / 2 + 20, (y1 + y3) / 2 + 60, steps=6)
+    page.mouse.up()
+    verdict = wait_preview(page)
+    assert verdict["violations"], verdict
+    bad_legs = {v["leg"] for v in verdict["violations"]}
+    assert page.locator("#feasibility [data-verdict=bad]").is_visible()
+    assert page.locator("path.path-over").count() >= 1
+    assert page.locator(".gcs-icon.violation-mark").count() == len(bad_legs)
+    rows = page.locator("#feasibility table.legs tr.bad-detail")
+    assert rows.count() == len(bad_legs)
+    assert "κ" in rows.first.inner_text() or "bank" in rows.first.inner_text()
+    page.screenshot(path=artifact("editor-violation.png"))
+
+    # An item the validator refuses: a loiter radius below the bank limit's minimum.
+    page.locator("#item-list li[data-index='0']").click()
+    set_field(page, "#inspector input[name=radius_m]", "10")
+    verdict = wait_preview(page)
+    assert verdict["error"] and "radius_m 10" in verdict["error"]
+    problems = page.locator("#feasibility .problems li")
+    assert "item 0 (loiter)" in problems.first.inner_text()
+    assert page.locator("#item-list li.bad[data-index='0']").count() == 1

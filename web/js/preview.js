@@ -1,0 +1,381 @@
+// Live flyable-path preview: plan the draft on every edit, draw the path, fill the
+// feasibility panel.
+//
+// Scheduling: an edit schedules a request after DEBOUNCE_MS (a burst of edits is
+// one request). A discrete edit aborts the request in flight (its answer would be
+// stale) and sends at once; while dragging, requests are throttled instead (one in
+// flight, the newest draft sent when it returns) so that the two cores are not
+// flooded with plans nobody will see. Answers older than the one drawn are dropped.
+
+import { api, problemText } from "./api.js";
+import { bankDeg, kappaOfBank, tangentPlane } from "./geo.js";
+import { add, fill, fmt, fmtDuration, fmtLength, h } from "./ui.js";
+
+const L = window.L;
+const DEBOUNCE_MS = 15;
+const SAMPLE_DT_S = 0.25; // 3.5 m between samples at 14 m/s; heading changes catch cusps
+const NEAR_RATIO = 0.9; // "near the limit" above 90 % of it
+const CHEVRON_EVERY_M = 90;
+export const PATH_COLOURS = { ok: "#2563eb", near: "#f59e0b", over: "#dc2626" };
+
+/**
+ * Per-interval class of a sampled path: "ok", "near" or "over" its limit.
+ *
+ * Curvature of an interval is the largest of |kappa| at its ends and its heading
+ * change over its length, so that a cusp shorter than the sample step still shows.
+ * The limit is kappa_max on Bernstein legs and the bank limit everywhere (loiters
+ * are bounded by bank only). An interval is "over" where the server also reports the
+ * leg in violation (it applies the planner's tolerance); past the limit without that,
+ * it is "near".
+ */
+export function classifyPath(samples, violations, settings) {
+  const V = settings.cruise_airspeed_m_s;
+  const kmax = settings.kappa_max;
+  const bankLimit = settings.bank_limit_deg;
+  const flagged = new Map();
+  for (const v of violations || []) {
+    if (!flagged.has(v.leg)) flagged.set(v.leg, new Set());
+    flagged.get(v.leg).add(v.kind);
+  }
+  const { p, v, kappa, leg, kind } = samples;
+  const n = p.length;
+  const out = [];
+  const heading = (i) => Math.atan2(v[i][1], v[i][0]);
+  for (let i = 0; i + 1 < n; i += 1) {
+    const ds = Math.hypot(p[i + 1][0] - p[i][0], p[i + 1][1] - p[i][1]);
+    let dpsi = heading(i + 1) - heading(i);
+    dpsi = Math.atan2(Math.sin(dpsi), Math.cos(dpsi));
+    const k = Math.max(Math.abs(kappa[i]), Math.abs(kappa[i + 1]), ds > 1e-3 ? Math.abs(dpsi) / ds : 0);
+    const bank = bankDeg(k, V);
+    const bernstein = kind[i] === "bernstein";
+    const ratio = Math.max(bank / bankLimit, bernstein ? k / kmax : 0);
+    const flags = flagged.get(leg[i]);
+    const overBank = bank > bankLimit + 1e-6;
+    const overKappa = bernstein && k > kmax * (1 + 1e-6);
+    let cls = ratio >= NEAR_RATIO ? "near" : "ok";
+    if (flags && ((overBank && flags.has("bank")) || (overKappa && flags.has("kappa")))) cls = "over";
+    out.push({ cls, ratio, k, bank, leg: leg[i] });
+  }
+  // A leg the server flags but whose samples never pass the limit: all of it is suspect.
+  for (const legIndex of flagged.keys()) {
+    const mine = out.filter((x) => x.leg === legIndex);
+    if (mine.length && !mine.some((x) => x.cls === "over")) for (const x of mine) x.cls = "over";
+  }
+  return out;
+}
+
+/** Draw a planned path into `group`: casing, coloured runs, chevrons, worst points. */
+export function drawPath(group, result, settings, { faded = false } = {}) {
+  group.clearLayers();
+  const s = result.samples;
+  if (!s || !s.p || s.p.length < 2) return { intervals: [] };
+  const plane = tangentPlane(s.home);
+  const pts = s.p.map(([e, n]) => plane.toLatLng(e, n));
+  const intervals = classifyPath(s, result.violations, settings);
+  const pane = "pathPane";
+  // Legs in violation get a red halo along all of their length: the leg as planned
+  // cannot be flown, even where its own curvature is fine.
+  const flagged = new Set((result.violations || []).map((v) => v.leg));
+  let runStart = null;
+  for (let i = 0; i <= intervals.length; i += 1) {
+    const inLeg = i < intervals.length && flagged.has(intervals[i].leg);
+    if (inLeg && runStart === null) runStart = i;
+    if (!inLeg && runStart !== null) {
+      L.polyline(pts.slice(runStart, i + 1), { pane, className: "path-halo", weight: 16, interactive: false }).addTo(group);
+      runStart = null;
+    }
+  }
+  L.polyline(pts, { pane, className: "path-casing", weight: faded ? 5 : 8, interactive: false }).addTo(group);
+  let start = 0;
+  const flush = (end) => {
+    const cls = intervals[start].cls;
+    L.polyline(pts.slice(start, end + 1), {
+      pane,
+      className: `path path-${cls}${faded ? " faded" : ""}`,
+      color: PATH_COLOURS[cls],
+      weight: cls === "over" ? 6 : 4,
+      interactive: false, // a click on the path is a click on the map: it adds a waypoint
+    }).addTo(group);
+  };
+  for (let i = 1; i < intervals.length; i += 1) {
+    if (intervals[i].cls !== intervals[start].cls) {
+      flush(i);
+      start = i;
+    }
+  }
+  flush(intervals.length);
+  // Chevrons show which way the aircraft flies.
+  let run = CHEVRON_EVERY_M / 2;
+  for (let i = 0; i + 1 < s.p.length; i += 1) {
+    const de = s.p[i + 1][0] - s.p[i][0];
+    const dn = s.p[i + 1][1] - s.p[i][1];
+    run += Math.hypot(de, dn);
+    if (run < CHEVRON_EVERY_M) continue;
+    run = 0;
+    const deg = (Math.atan2(de, dn) * 180) / Math.PI;
+    L.marker(pts[i], {
+      pane: "chevronPane",
+      interactive: false,
+      keyboard: false,
+      icon: L.divIcon({
+        className: "gcs-icon chevron",
+        html: `<span style="transform: rotate(${deg - 90}deg)">›</span>`,
+        iconSize: [14, 14],
+        iconAnchor: [7, 7],
+      }),
+    }).addTo(group);
+  }
+  // The worst point of each leg in violation.
+  const worst = new Map();
+  intervals.forEach((x, i) => {
+    if (x.cls !== "over") return;
+    if (!worst.has(x.leg) || x.ratio > intervals[worst.get(x.leg)].ratio) worst.set(x.leg, i);
+  });
+  for (const [legIndex, i] of worst) {
+    const x = intervals[i];
+    L.marker(pts[i], {
+      pane: "chevronPane",
+      keyboard: false,
+      icon: L.divIcon({ className: "gcs-icon violation-mark", html: "<span>!</span>", iconSize: [22, 22], iconAnchor: [11, 11] }),
+    })
+      .bindTooltip(
+        `Leg ${legIndex}: radius ${fmt(1 / x.k, 1, "m")} (κ ${x.k.toFixed(3)} 1/m), bank ${fmt(x.bank, 0, "°")}`,
+        { direction: "top", offset: [0, -10] },
+      )
+      .addTo(group);
+  }
+  return { intervals, latlngs: pts };
+}
+
+function legLabel(leg) {
+  const items = leg.items || [];
+  if (leg.kind === "loiter") return `loiter ${items[0]}`;
+  if (!items.length) return "join";
+  return items.length === 1 ? `waypoint ${items[0]}` : `waypoints ${items[0]}–${items[items.length - 1]}`;
+}
+
+export class Preview extends EventTarget {
+  constructor(mapView, draft, panel) {
+    super();
+    this.mapView = mapView;
+    this.map = mapView.map;
+    this.draft = draft;
+    this.panel = panel;
+    this.map.createPane("pathPane").style.zIndex = 420;
+    this.map.createPane("chevronPane").style.zIndex = 640;
+    this.group = L.layerGroup().addTo(this.map);
+    this.seq = 0;
+    this.latest = null; // newest edit: {seq, t}
+    this.drawnSeq = 0;
+    this.inflight = null;
+    this.pending = false;
+    this.timer = null;
+    this.result = null;
+    this.error = null;
+    this.latencies = []; // edit -> path drawn (ms), newest last; read by the tests too
+    this.legLatLngs = new Map();
+    this.enabled = true;
+    draft.addEventListener("change", (e) => {
+      if (e.detail.saved) return; // the document did not change
+      this.schedule(Boolean(e.detail.live));
+    });
+    this.renderPanel();
+  }
+
+  setVisible(visible) {
+    if (visible) this.group.addTo(this.map);
+    else this.group.remove();
+  }
+
+  schedule(live = false) {
+    this.latest = { seq: ++this.seq, t: performance.now(), live };
+    clearTimeout(this.timer);
+    this.timer = setTimeout(() => this.send(live), DEBOUNCE_MS);
+  }
+
+  /** Why this draft cannot be planned yet (no request is sent), or null. */
+  notPlannable(m) {
+    if (!m.items.length) return "Click on the map to add a waypoint; the flyable path appears as you go.";
+    if (m.items.length < 2 && m.items[0].kind !== "loiter")
+      return "Add a second point, or make this one a loiter (L), to see the path.";
+    return null;
+  }
+
+  async send(live) {
+    if (this.inflight) {
+      if (live) {
+        this.pending = true;
+        return;
+      }
+      this.inflight.controller.abort();
+      this.inflight = null;
+    }
+    const edit = this.latest;
+    if (!edit) return;
+    const body = this.draft.body();
+    const reason = this.notPlannable(body);
+    if (reason) {
+      this.group.clearLayers();
+      this.result = null;
+      this.error = null;
+      this.hint = reason;
+      this.drawnSeq = edit.seq;
+      this.renderPanel();
+      this.dispatchEvent(new CustomEvent("problems", { detail: [] }));
+      return;
+    }
+    this.hint = null;
+    const controller = new AbortController();
+    const flight = { controller, edit, t0: performance.now() };
+    this.inflight = flight;
+    this.panel.classList.add("busy");
+    try {
+      const result = await api.post(`/api/missions/preview?dt_s=${SAMPLE_DT_S}`, body, { signal: controller.signal });
+      if (edit.seq < this.drawnSeq) return;
+      this.drawnSeq = edit.seq;
+      this.result = result;
+      this.error = null;
+      this.settings = body.settings;
+      const tDraw = performance.now();
+      const tResponse = tDraw;
+      const drawn = drawPath(this.group, result, body.settings);
+      this.indexLegs(result, drawn.latlngs);
+      this.renderPanel();
+      const drawMs = performance.now() - tDraw;
+      this.dispatchEvent(new CustomEvent("problems", { detail: [] }));
+      requestAnimationFrame(() => {
+        const ms = performance.now() - edit.t;
+        this.latencies.push({
+          ms, // edit -> path on screen
+          live: edit.live,
+          plan_ms: result.plan_ms, // the server's planning
+          request_ms: tResponse - flight.t0, // request sent -> answer parsed
+          draw_ms: drawMs, // path and panel
+        });
+        if (this.latencies.length > 500) this.latencies.shift();
+        this.lastLatency = ms;
+        const el = this.panel.querySelector("[data-fig=latency]");
+        if (el) el.textContent = `${ms.toFixed(0)} ms`;
+        this.dispatchEvent(new CustomEvent("drawn", { detail: { seq: edit.seq, ms } }));
+      });
+    } catch (err) {
+      if (err.name === "AbortError") return;
+      if (edit.seq < this.drawnSeq) return;
+      this.drawnSeq = edit.seq;
+      this.error = err;
+      this.result = null;
+      this.group.eachLayer((layer) => layer.getElement && layer.getElement()?.classList.add("stale"));
+      this.renderPanel();
+      const items = (err.problems || []).map((p) => p.item).filter((i) => i !== null && i !== undefined);
+      this.dispatchEvent(new CustomEvent("problems", { detail: items }));
+      this.dispatchEvent(new CustomEvent("drawn", { detail: { seq: edit.seq, error: err.message } }));
+    } finally {
+      if (this.inflight === flight) this.inflight = null;
+      if (!this.inflight) this.panel.classList.remove("busy");
+      if (this.pending && !this.inflight) {
+        this.pending = false;
+        this.send(true);
+      }
+    }
+  }
+
+  indexLegs(result, latlngs) {
+    this.legLatLngs = new Map();
+    const s = result.samples;
+    if (!s || !latlngs) return;
+    s.leg.forEach((legIndex, i) => {
+      if (!this.legLatLngs.has(legIndex)) this.legLatLngs.set(legIndex, []);
+      this.legLatLngs.get(legIndex).push(latlngs[i]);
+    });
+  }
+
+  focusLeg(legIndex) {
+    const pts = this.legLatLngs.get(legIndex);
+    if (pts && pts.length) this.map.fitBounds(L.latLngBounds(pts), { padding: [80, 80], maxZoom: 19 });
+    for (const row of this.panel.querySelectorAll("tr[data-leg]")) row.classList.toggle("focus", Number(row.dataset.leg) === legIndex);
+  }
+
+  renderPanel() {
+    const p = this.panel;
+    fill(p);
+    add(p, h("h2", { class: "panel-title" }, "Flyable path", h("span", { class: "spinner", "aria-hidden": "true" })));
+    if (this.hint) {
+      add(p, h("div", { class: "verdict verdict-idle" }, this.hint));
+      return;
+    }
+    if (this.error) {
+      const problems = this.error.problems || [];
+      add(p,
+        h("div", { class: "verdict verdict-error", "data-verdict": "error" }, h("strong", {}, "Cannot plan this mission"),
+          h("div", {}, problems.length ? `${problems.length} problem${problems.length > 1 ? "s" : ""}:` : this.error.message)),
+        problems.length
+          ? h("ul", { class: "problems" }, problems.map((pr) =>
+              h("li", { onclick: () => pr.item !== null && this.draft.select(pr.item), class: pr.item !== null ? "clickable" : "" }, problemText(pr))))
+          : null,
+      );
+      return;
+    }
+    const r = this.result;
+    if (!r) {
+      add(p, h("div", { class: "verdict verdict-idle" }, "Planning…"));
+      return;
+    }
+    const rep = r.report;
+    const s = this.settings || this.draft.mission.settings;
+    const kappaBank = kappaOfBank(s.bank_limit_deg, s.cruise_airspeed_m_s);
+    const violations = r.violations || [];
+    const badLegs = [...new Set(violations.map((v) => v.leg))];
+    add(p,
+      violations.length
+        ? h("div", { class: "verdict verdict-bad", "data-verdict": "bad" },
+            h("strong", {}, `Not flyable as planned: ${violations.length} violation${violations.length > 1 ? "s" : ""}`),
+            h("div", {}, `on leg${badLegs.length > 1 ? "s" : ""} ${badLegs.join(", ")} (red on the map)`))
+        : h("div", { class: "verdict verdict-ok", "data-verdict": "ok" }, h("strong", {}, "Flyable"),
+            h("div", {}, `within ${s.bank_limit_deg}° bank and κ ≤ ${s.kappa_max} 1/m`)),
+    );
+    const minRadius = rep.max_abs_kappa > 0 ? 1 / rep.max_abs_kappa : Infinity;
+    const fig = (label, value, key, extra = "") =>
+      h("div", { class: `figure ${extra}` }, h("div", { class: "figure-label" }, label), h("div", { class: "figure-value", dataset: { fig: key } }, value));
+    add(p,
+      h("div", { class: "figures" },
+        fig("Length (one lap)", fmtLength(rep.length_m), "length"),
+        fig("Duration", fmtDuration(rep.duration_s), "duration"),
+        fig("Max bank", `${fmt(rep.max_bank_deg, 1)}° / ${s.bank_limit_deg}°`, "bank", rep.max_bank_deg > s.bank_limit_deg ? "bad" : ""),
+        fig("Min radius", Number.isFinite(minRadius) ? `${minRadius.toFixed(1)} m` : "straight", "radius", rep.max_abs_kappa > kappaBank ? "bad" : ""),
+        fig("Solve time", `${fmt(rep.solve_ms, 1)} ms`, "solve"),
+        fig("Preview", this.lastLatency ? `${this.lastLatency.toFixed(0)} ms` : "—", "latency"),
+      ),
+    );
+    const rows = rep.legs.flatMap((leg) => {
+      const bad = violations.filter((v) => v.leg === leg.index);
+      const reasons = bad.map((v) =>
+        v.kind === "kappa"
+          ? `κ up to ${fmt(leg.max_abs_kappa, 3)} 1/m > κ max ${s.kappa_max} (radius ${fmt(1 / leg.max_abs_kappa, 1)} m < ${fmt(1 / s.kappa_max, 0)} m)`
+          : `bank up to ${fmt(leg.max_bank_deg, 0)}° > ${s.bank_limit_deg}°`,
+      );
+      const row = h(
+        "tr",
+        { class: bad.length ? "bad" : "", dataset: { leg: String(leg.index) }, onclick: () => this.focusLeg(leg.index), title: "Show this leg" },
+        h("td", { class: "num" }, leg.index),
+        h("td", {}, legLabel(leg)),
+        h("td", { class: "num" }, fmtLength(leg.length_m)),
+        h("td", { class: "num" }, `${fmt(leg.max_bank_deg, 0)}°`),
+        h("td", { class: "num" }, leg.max_abs_kappa > 0 ? `${fmt(1 / leg.max_abs_kappa, 0)} m` : "∞"),
+        h("td", { class: "leg-status" }, bad.length ? "✗" : leg.status && leg.status !== "solved" ? leg.status : "✓"),
+      );
+      if (!bad.length) return [row];
+      return [row, h("tr", { class: "bad-detail", dataset: { leg: String(leg.index) }, onclick: () => this.focusLeg(leg.index) },
+        h("td", {}), h("td", { colspan: 5 }, reasons.join(" · ")))];
+    });
+    add(p,
+      h("table", { class: "legs" },
+        h("thead", {}, h("tr", {}, ["#", "leg", "length", "bank", "r min", ""].map((t) => h("th", {}, t)))),
+        h("tbody", {}, rows)),
+      h("div", { class: "legend" },
+        h("span", {}, h("span", { class: "swatch", style: `background:${PATH_COLOURS.ok}` }), "within limits"),
+        h("span", {}, h("span", { class: "swatch", style: `background:${PATH_COLOURS.near}` }), `≥ ${NEAR_RATIO * 100} % of a limit`),
+        h("span", {}, h("span", { class: "swatch", style: `background:${PATH_COLOURS.over}` }), "over a limit"),
+        h("span", {}, h("span", { class: "swatch halo" }), "leg in violation")),
+    );
+  }
+}
