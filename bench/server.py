@@ -17,6 +17,7 @@ Figures: latency p50/p95/max per endpoint and over all polled calls (issue targe
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import platform
@@ -43,9 +44,40 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _start_server(data_dir: Path, vehicle: str) -> tuple[subprocess.Popen[bytes], str]:
-    import httpx
+class _Api:
+    """A keep-alive HTTP client on the standard library (as a browser keeps its socket)."""
 
+    def __init__(self, port: int) -> None:
+        self.port = port
+        self._conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30.0)
+
+    def call(self, method: str, path: str, body: Any = None) -> Any:
+        data = json.dumps(body).encode() if body is not None else None
+        headers = {"Content-Type": "application/json"} if data is not None else {}
+        try:
+            self._conn.request(method, path, body=data, headers=headers)
+            answer = self._conn.getresponse()
+        except (OSError, http.client.HTTPException):
+            self._conn.close()  # the server closed an idle socket: open another, once
+            self._conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=30.0)
+            self._conn.request(method, path, body=data, headers=headers)
+            answer = self._conn.getresponse()
+        payload = answer.read()
+        if answer.status >= 400:
+            raise RuntimeError(f"{method} {path}: {answer.status} {payload[:200]!r}")
+        return json.loads(payload) if payload else None
+
+    def get(self, path: str) -> Any:
+        return self.call("GET", path)
+
+    def post(self, path: str, body: Any) -> Any:
+        return self.call("POST", path, body)
+
+    def close(self) -> None:
+        self._conn.close()
+
+
+def _start_server(data_dir: Path, vehicle: str) -> tuple[subprocess.Popen[bytes], int]:
     port = _free_port()
     proc = subprocess.Popen(
         [
@@ -65,15 +97,14 @@ def _start_server(data_dir: Path, vehicle: str) -> tuple[subprocess.Popen[bytes]
         cwd=ROOT,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
-    url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise RuntimeError("gcs serve exited at start")
         try:
-            if httpx.get(url + "/api/server", timeout=1.0).status_code == 200:
-                return proc, url
-        except httpx.HTTPError:
+            _Api(port).get("/api/server")
+            return proc, port
+        except (OSError, RuntimeError, http.client.HTTPException):
             pass
         time.sleep(0.1)
     proc.kill()
@@ -125,52 +156,49 @@ def _percentiles(ms: list[float]) -> dict[str, float]:
 
 def run(out_dir: Path, quick: bool = False) -> dict[str, Any]:
     """Fly in real time under load; returns the figures (also written as JSON)."""
-    import httpx
     import viser
 
     flight_s = 15.0 if quick else 60.0
     vehicle = "jsbsim"
     with tempfile.TemporaryDirectory(prefix="gcs-bench-server-") as tmp:
-        proc, url = _start_server(Path(tmp), vehicle)
-        ws = url.replace("http://", "ws://")
+        proc, port = _start_server(Path(tmp), vehicle)
+        ws = f"ws://127.0.0.1:{port}"
         readers = [_Reader(ws + "/ws/telemetry") for _ in range(TELEMETRY_CLIENTS)]
         viewer = _Reader(ws + "/viser", viser_protocol=f"viser-v{viser.__version__}")
         try:
             for r in (*readers, viewer):
                 r.start()
-            client = httpx.Client(base_url=url, timeout=30.0)
-            missions = client.get("/api/missions").json()
+            client = _Api(port)
+            missions = client.get("/api/missions")
             paper = next(m for m in missions if m["name"] == "paper_mission")
-            draft = client.get(f"/api/missions/{paper['id']}").json()["mission"]
+            draft = client.get(f"/api/missions/{paper['id']}")["mission"]
             started = client.post(
-                "/api/flights",
-                json={"mission_id": paper["id"], "speed": 1.0, "duration_s": flight_s},
+                "/api/flights", {"mission_id": paper["id"], "speed": 1.0, "duration_s": flight_s}
             )
-            started.raise_for_status()
-            flight_id = started.json()["id"]
-            while client.get(f"/api/flights/{flight_id}").json()["state"] == "starting":
+            flight_id = started["id"]
+            while client.get(f"/api/flights/{flight_id}")["state"] == "starting":
                 time.sleep(0.05)
             t_flying = time.monotonic()
             latency: dict[str, list[float]] = {p: [] for p in (*POLLED, "preview")}
             calls = 0
             while True:
-                state = client.get(f"/api/flights/{flight_id}").json()["state"]
+                state = client.get(f"/api/flights/{flight_id}")["state"]
                 if state not in ("flying", "paused"):
                     break
                 calls += 1
                 if calls % PREVIEW_EVERY == 0:
                     t0 = time.perf_counter()
-                    client.post("/api/missions/preview", json=draft).raise_for_status()
+                    client.post("/api/missions/preview", draft)
                     latency["preview"].append((time.perf_counter() - t0) * 1e3)
                     continue
                 path = POLLED[calls % len(POLLED)]
                 t0 = time.perf_counter()
-                client.get(path).raise_for_status()
+                client.get(path)
                 latency[path].append((time.perf_counter() - t0) * 1e3)
             t_landed = time.monotonic()
-            while client.get(f"/api/flights/{flight_id}").json()["state"] in ("flying", "paused"):
+            while client.get(f"/api/flights/{flight_id}")["state"] in ("flying", "paused"):
                 time.sleep(0.1)
-            record = client.get(f"/api/flights/{flight_id}").json()
+            record = client.get(f"/api/flights/{flight_id}")
             client.close()
         finally:
             for r in (*readers, viewer):

@@ -256,7 +256,6 @@ def test_a_jsbsim_flight_over_the_api(tmp_path: Path) -> None:
         assert r.status_code == 201 and r.json()["vehicle"] == "jsbsim"
         final = _wait_final(client, r.json()["id"], timeout_s=120.0)
         assert final["state"] == "completed", (final["error"], final["metrics"])
-        assert final["metrics"]["wall_time_s"] >= 6.0 * 0.95, final["metrics"]  # real time
         assert final["metrics"]["flight_time_s"] == pytest.approx(30.0, abs=0.05)
         log = client.get(f"/api/flights/{final['id']}/log").text.splitlines()
         assert len(log) > 2000

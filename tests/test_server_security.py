@@ -100,6 +100,15 @@ def test_changes_from_another_origin_are_refused(open_server: LiveServer) -> Non
         assert c.post("/api/vehicle/connect", json={"backend": "pointmass"}, headers=own).is_success
 
 
+def test_an_allowed_origin_may_change_things(tmp_path: Path) -> None:
+    config = test_config(tmp_path, allowed_origins=("http://localhost:5173",))
+    with LiveServer(config) as live, live.client() as c:
+        ok = c.post("/api/vehicle/disconnect", headers={"Origin": "http://localhost:5173"})
+        assert ok.status_code == 200
+        other = c.post("/api/vehicle/disconnect", headers={"Origin": "http://localhost:5174"})
+        assert other.status_code == 403
+
+
 def test_a_foreign_host_name_is_refused_on_loopback(open_server: LiveServer) -> None:
     # DNS rebinding: a hostile name resolving to 127.0.0.1 must not reach the API.
     with open_server.client() as c:
@@ -130,6 +139,7 @@ def test_binding_beyond_loopback_requires_a_token(tmp_path: Path) -> None:
         (["serve", "--vehicle", "submarine"], "unknown backend"),
         (["serve", "--vehicle", "mavlink:nonsense"], "--vehicle"),
         (["serve", "--port", "x"], "invalid int"),
+        (["serve", "--allow-origin", "evil.example"], "--allow-origin"),
     ],
 )
 def test_serve_refuses_bad_input_in_one_line(

@@ -12,7 +12,6 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-import httpx
 from fastapi import FastAPI
 from fastapi.responses import FileResponse, HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
@@ -71,14 +70,12 @@ def create_app(
         app.state.services = Services(
             config, store, vehicles, flight_manager, hub, scene_3d, previews
         )
-        app.state.relay_client = httpx.AsyncClient(timeout=10.0)
         hub.start()
         try:
             yield
         finally:
             await hub.stop()
             previews.close()
-            await app.state.relay_client.aclose()
             flight_manager.shutdown()
             vehicles.close()
             if scene_3d is not None:

@@ -32,6 +32,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="API token (default: $GCS_TOKEN; made up and printed when binding beyond loopback)",
     )
+    p.add_argument(
+        "--allow-origin",
+        action="append",
+        default=[],
+        metavar="ORIGIN",
+        help="another browser origin allowed to change things, e.g. http://localhost:5173",
+    )
     p.add_argument("--viser-port", type=int, default=0, help="viser's loopback port (0: any)")
     p.add_argument("--no-3d", action="store_true", help="do not start the viser 3D scene")
 
@@ -45,6 +52,11 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 < args.port < 65536:
         raise UsageError("gcs serve: --port must be in 1..65535")
+    for origin in args.allow_origin:
+        if not origin.startswith(("http://", "https://")):
+            raise UsageError(
+                f"gcs serve: --allow-origin {origin!r}: expected http(s)://HOST[:PORT]"
+            )
     backend, _, connection = args.vehicle.partition(":")
     try:
         parse_spec(backend, connection or None)
@@ -62,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         token=token,
         viser=not args.no_3d,
         viser_port=args.viser_port,
+        allowed_origins=tuple(args.allow_origin),
     )
     shown_host = f"[{args.host}]" if ":" in args.host else args.host
     url = f"http://{shown_host}:{args.port}/"

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import json
 import logging
 import multiprocessing
+import os
 import threading
 import time
 from concurrent.futures.process import BrokenProcessPool
@@ -63,6 +65,24 @@ def _warm_up() -> None:
     """Imports and first solver set-up happen here, not in the first operator's preview."""
 
 
+def _init_worker(server_pid: int) -> None:
+    """Set up the worker process: low priority, and gone when the server is."""
+    # Previews are best effort, the control loop is not: on a busy machine the operating
+    # system should run the flight first (the preview worker can take a whole core).
+    with contextlib.suppress(OSError, AttributeError):
+        os.nice(10)
+
+    def watch_server() -> None:
+        # A server killed outright (SIGKILL, a crash) cannot stop its pool: without this
+        # the worker would idle forever, orphaned.
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != server_pid:
+                os._exit(0)
+
+    threading.Thread(target=watch_server, name="watch-server", daemon=True).start()
+
+
 class PreviewPool:
     """One worker process (``workers=0``: in a thread of this process, for tests)."""
 
@@ -79,7 +99,10 @@ class PreviewPool:
         # spawn, not fork: the server has threads (viser, flights) that fork would copy
         # mid-flight, locks held and all.
         pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
+            max_workers=self.workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
         )
         pool.submit(_warm_up)
         return pool
@@ -103,5 +126,5 @@ class PreviewPool:
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None

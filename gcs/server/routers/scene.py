@@ -11,9 +11,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import urllib.error
+import urllib.parse
+import urllib.request
 from typing import Any
 
-import httpx
 from fastapi import APIRouter, HTTPException, Request, Response, WebSocket, status
 from fastapi.responses import RedirectResponse
 from pydantic import BaseModel, ConfigDict
@@ -61,18 +63,25 @@ def viser_root(request: Request) -> RedirectResponse:
 @router.get("/viser/{path:path}", include_in_schema=False)
 async def viser_page(path: str, request: Request) -> Response:
     scene = request.app.state.services.scene
-    client: httpx.AsyncClient | None = request.app.state.relay_client
-    if scene is None or client is None:
+    if scene is None:
         raise HTTPException(404, "the 3D view is off")
+    url = f"http://127.0.0.1:{scene.port}/{urllib.parse.quote(path)}"
     try:
-        # identity: viser's page is already compressed inside; relay the bytes as they are.
-        upstream = await client.get(
-            f"http://127.0.0.1:{scene.port}/{path}", headers={"accept-encoding": "identity"}
-        )
-    except httpx.HTTPError as exc:
+        status_code, headers, content = await asyncio.to_thread(_fetch, url)
+    except OSError as exc:
         raise HTTPException(502, f"the 3D view did not answer: {exc}") from None
-    headers = {k: v for k, v in upstream.headers.items() if k.lower() in _RELAYED_HEADERS}
-    return Response(upstream.content, status_code=upstream.status_code, headers=headers)
+    kept = {k: v for k, v in headers.items() if k.lower() in _RELAYED_HEADERS}
+    return Response(content, status_code=status_code, headers=kept)
+
+
+def _fetch(url: str) -> tuple[int, dict[str, str], bytes]:
+    """GET from viser on loopback (identity: its page is already compressed inside)."""
+    req = urllib.request.Request(url, headers={"Accept-Encoding": "identity"})
+    try:
+        with urllib.request.urlopen(req, timeout=10.0) as answer:
+            return answer.status, dict(answer.headers), answer.read()
+    except urllib.error.HTTPError as err:
+        return err.code, dict(err.headers), err.read()
 
 
 @router.websocket("/viser")
