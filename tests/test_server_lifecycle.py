@@ -176,6 +176,13 @@ def test_vehicle_connect_and_disconnect(tmp_path: Path) -> None:
         mid = _mission_id(client, "simple")
         r = client.post("/api/flights", json={"mission_id": mid})
         assert r.status_code == 409 and "no vehicle" in r.json()["detail"]
+        # Telemetry still says how things are, every second, with no vehicle at all.
+        with websockets.sync.client.connect(live.ws_url + "/ws/telemetry") as ws:
+            t0 = time.monotonic()
+            statuses = [json.loads(ws.recv(timeout=2.0)) for _ in range(3)]
+            elapsed = time.monotonic() - t0
+        assert all(m["type"] == "status" and m["vehicle"]["connected"] is False for m in statuses)
+        assert elapsed < 2.5  # the first at once, then one a second
 
 
 def test_migrations_bring_a_database_up_to_date_and_refuse_a_newer_one(tmp_path: Path) -> None:
@@ -303,3 +310,16 @@ def test_a_mavlink_vehicle_flies_over_the_api_only_with_confirm(tmp_path: Path) 
         assert final["metrics"]["wall_time_s"] >= 6.0 * 0.95, final["metrics"]  # real time
         after = client.get("/api/vehicle/status").json()
         assert after["connected"] and not after["flying"] and after["state"] is not None
+
+
+def test_pages_at_the_root_with_a_placeholder_until_they_exist(tmp_path: Path) -> None:
+    web = tmp_path / "web"
+    web.mkdir()
+    with LiveServer(test_config(tmp_path / "a", web_dir=web)) as live, live.client() as c:
+        assert "REST API" in c.get("/").text  # no index.html yet: the placeholder
+        (web / "index.html").write_text("<title>editor</title>")
+        (web / "app.js").write_text("// app")
+        assert c.get("/").text == "<title>editor</title>"
+        assert c.get("/app.js").text == "// app"
+        assert c.get("/vendor/leaflet/leaflet.css").status_code == 200
+        assert c.get("/missing.js").status_code == 404
