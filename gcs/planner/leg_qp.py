@@ -31,6 +31,7 @@ from math import factorial
 import numpy as np
 import osqp
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from . import bernstein
 
@@ -40,7 +41,7 @@ OSQP_INFINITY = 1e30
 #: jerk alone lets the curve carry a loiter's turn for hundreds of metres.
 ACCEL_WEIGHT_S2 = 0.01
 
-_OK_STATUS = {"solved", "solved inaccurate"}
+_OK_STATUS = {"solved", "solved inaccurate", "solved (direct)"}
 
 
 class _Solver:
@@ -158,8 +159,12 @@ class LegQP:
         self._c = np.array([factorial(degree) / factorial(degree - k) for k in range(4)])
         self._build_parameterisation()
         self._build_value_maps()
-        self._build_cost()
         self._build_curvature_rows()
+        if self.nz_axis == 0:
+            # Degree 7 on a single segment: both ends' states fix every control point.
+            self._solver = None
+            return
+        self._build_cost()
         self._setup_solver()
 
     # ------------------------------------------------------------------ structure
@@ -442,6 +447,15 @@ class LegQP:
         a = (self._b2[None, :, :] @ ctrl[:, :, :2]) / (T * T)
         return v.reshape(-1, 2), a.reshape(-1, 2)
 
+    def _unconstrained(self, Px: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+        upper = sp.csc_matrix((Px, self._P.indices, self._P.indptr), shape=self._P.shape)
+        full = (upper + sp.triu(upper, k=1).T).tocsc()
+        try:
+            x = spla.spsolve(full, -q)
+        except Exception:
+            return None
+        return x if np.all(np.isfinite(x)) else None
+
     # ------------------------------------------------------------------ solve
     def solve(
         self,
@@ -455,6 +469,10 @@ class LegQP:
         P = np.asarray(points_enu_m, dtype=float)
         T = np.asarray(durations_s, dtype=float)
         L = self._L_values(T)
+        if self._solver is None:
+            ctrl = self._K_values(P, start, end, T)
+            ok = bool(np.all(np.isfinite(ctrl)))
+            return QPResult(ctrl, "determined", 0, 0.0, ok)
         # Constants, plus the unknowns' chord reference (they are offsets from it).
         K = self._K_values(P, start, end, T) + L @ (self._F_pad @ P)[self._D]
         Q = self._segment_costs(T)
@@ -494,6 +512,12 @@ class LegQP:
         self._solver.update(**update)
         x, status, iterations, run_time_s = self._solver.solve()
         ok = status in _OK_STATUS
+        if not ok and linearisation is None:
+            # Without curvature rows the QP is unconstrained: its solution is one sparse
+            # linear solve, which cannot run out of iterations.
+            x = self._unconstrained(update["Px"], update["q"])
+            status = "solved (direct)" if x is not None else status
+            ok = x is not None
         if x is None or not np.all(np.isfinite(x)):
             ok = False
             x = np.zeros(self.nz)

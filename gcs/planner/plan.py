@@ -179,6 +179,14 @@ def plan_mission(
         legs.append(current)
         sequence.append(("leg", len(legs) - 1))
 
+    if len(legs) == 1 and not visits and len(legs[0].items) == 1:
+        # A lone waypoint: circle it, as an autopilot does at a mission's last waypoint.
+        circle = Circle(enu[0].copy(), 1.0 / s.kappa_max, ccw=False, speed_m_s=V)
+        only = PlannedPiece(
+            LoiterPiece(circle, math.pi / 2, math.inf), PieceInfo("loiter", 0, (0,))
+        )
+        return MissionPlan(mission, (only,), (), enu, solver)
+
     planned_legs = [_plan_leg(mission, enu, spec, solver, refine_iterations) for spec in legs]
 
     # Loiter visits: entry from the leg before, exit towards the leg after.

@@ -1,0 +1,101 @@
+"""The leg QP on its own: constraints hold by construction, OSQP agrees with a direct solve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs.planner import bernstein
+from gcs.planner.leg_qp import BoundaryState, LegQP, Linearisation
+from gcs.planner.legs import chord_durations
+from gcs.planner.plan import plan_mission
+
+V = 14.0
+
+
+def zigzag(n: int, spacing_m: float = 70.0, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = spacing_m * np.arange(n + 1)
+    y = rng.uniform(-15, 15, n + 1)
+    z = 50.0 + rng.uniform(-5, 5, n + 1)
+    return np.column_stack([x, y, z])
+
+
+def states(points: np.ndarray) -> tuple[BoundaryState, BoundaryState]:
+    # A loiter's exit and entry: centripetal acceleration and its jerk at both ends.
+    a, j = V * V / 60.0, V**3 / 60.0**2
+    start = BoundaryState(points[0], np.array([V, 0, 0]), np.array([0, a, 0]), np.array([-j, 0, 0]))
+    end = BoundaryState(points[-1], np.array([V, 0, 0]), np.array([0, -a, 0]), np.array([-j, 0, 0]))
+    return start, end
+
+
+@pytest.mark.parametrize("n_segments, degree", [(1, 7), (1, 9), (5, 9), (40, 9), (12, 12)])
+def test_waypoints_ends_and_c3_hold_to_rounding(n_segments, degree):
+    points = zigzag(n_segments)
+    start, end = states(points)
+    T = chord_durations(points, V) * np.random.default_rng(1).uniform(0.9, 1.2, n_segments)
+    res = LegQP(n_segments, degree, 16).solve(points, start, end, T, None)
+    assert res.ok
+    c = res.ctrl
+    for j in range(n_segments):
+        assert np.allclose(bernstein.evaluate(c[j], [0.0])[0], points[j], atol=1e-9)
+        assert np.allclose(bernstein.evaluate(c[j], [1.0])[0], points[j + 1], atol=1e-9)
+    for r, want in ((1, start.v_enu_m_s), (2, start.a_enu_m_s2), (3, start.j_enu_m_s3)):
+        assert np.allclose(bernstein.evaluate(c[0], [0.0], r, T[0])[0], want, atol=1e-8)
+    for r, want in ((1, end.v_enu_m_s), (2, end.a_enu_m_s2), (3, end.j_enu_m_s3)):
+        assert np.allclose(bernstein.evaluate(c[-1], [1.0], r, T[-1])[0], want, atol=1e-8)
+    for j in range(n_segments - 1):
+        for r in (1, 2, 3):
+            left = bernstein.evaluate(c[j], [1.0], r, T[j])[0]
+            right = bernstein.evaluate(c[j + 1], [0.0], r, T[j + 1])[0]
+            assert np.linalg.norm(left - right) < 1e-8 * (1 + np.linalg.norm(left))
+
+
+def test_osqp_agrees_with_a_direct_solve_without_curvature_rows():
+    points = zigzag(8)
+    start, end = states(points)
+    T = chord_durations(points, V)
+    qp = LegQP(8, 9, 16)
+    res = qp.solve(points, start, end, T, None)
+    # The same cost, solved as one linear system.
+    L = qp._L_values(T)
+    Px = qp._P_csc(L, T)
+    K = qp._K_values(points, start, end, T) + L @ (qp._F_pad @ points)[qp._D]
+    qloc = 2.0 * (L.transpose(0, 2, 1) @ (qp._segment_costs(T) @ K))
+    q = np.bincount(
+        qp._q_index, weights=qloc.transpose(2, 0, 1).ravel(), minlength=3 * (qp.nz_axis + 1)
+    )
+    x = qp._unconstrained(Px, q.reshape(3, -1)[:, :-1].ravel())
+    z = np.concatenate([x.reshape(3, qp.nz_axis), np.zeros((3, 1))], axis=1)
+    direct = L @ z[:, qp._D].transpose(1, 2, 0) + K
+    assert np.max(np.abs(direct - res.ctrl)) < 1e-3
+
+
+def test_curvature_rows_bound_the_samples():
+    points = zigzag(6, spacing_m=45.0, seed=3)
+    start, end = states(points)
+    T = chord_durations(points, V)
+    qp = LegQP(6, 9, 16)
+    ctrl = qp.solve(points, start, end, T, None).ctrl
+    kmax = 0.02
+    worst = []
+    for _ in range(6):
+        v, a = qp.velocity_acceleration_xy(ctrl, T)
+        lin = Linearisation(v, a, np.full(len(v), -kmax), np.full(len(v), kmax))
+        res = qp.solve(points, start, end, T, lin)
+        assert res.ok
+        ctrl = res.ctrl
+        v, a = qp.velocity_acceleration_xy(ctrl, T)
+        kappa = (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / np.hypot(v[:, 0], v[:, 1]) ** 3
+        worst.append(np.max(np.abs(kappa)))
+    assert worst[-1] <= kmax * 1.01
+
+
+def test_a_lone_waypoint_is_circled(make_mission):
+    plan = plan_mission(make_mission([("wp", 100, 50, 60)]))
+    ref = plan.reference()
+    s = ref.sample(np.linspace(0, 100, 200))
+    centre = plan.items_enu_m[0]
+    radius = np.linalg.norm(s.p_enu_m[:, :2] - centre[:2], axis=1)
+    assert np.allclose(radius, 1 / plan.kappa_max)
+    assert np.allclose(np.linalg.norm(s.v_enu_m_s, axis=1), V)
