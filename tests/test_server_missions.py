@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -192,6 +193,13 @@ def test_bad_import_is_422_and_nothing_is_saved(client: httpx.Client) -> None:
     assert r.status_code == 422 and r.json()["problems"][0]["field"] == "file"
     r = client.post("/api/missions/import", params={"filename": "x.kml"}, content="<kml/>")
     assert r.status_code == 422 and "unknown mission format" in r.json()["detail"]
+    # A file passes the same edge bounds as a JSON body (1e16 m is not an altitude).
+    absurd = mission_body(EXAMPLES / "paper_mission.plan")
+    absurd["items"][3]["altitude_m"] = -2.2e16
+    text = json.dumps({"format": "gcs-mission", "version": 1, **absurd})
+    r = client.post("/api/missions/import", params={"filename": "x.json"}, content=text)
+    assert r.status_code == 422, r.text
+    assert (r.json()["problems"][0]["item"], r.json()["problems"][0]["field"]) == (3, "altitude_m")
     assert _stored_state(client) == before
 
 

@@ -29,6 +29,11 @@ RevisionQuery = Annotated[int | None, Query(ge=1, le=MAX_ID)]
 Latitude = Annotated[float, Field(ge=-90.0, le=90.0, description="deg, WGS-84")]
 Longitude = Annotated[float, Field(ge=-180.0, le=180.0, description="deg, WGS-84")]
 AltitudeFrameName = Literal["relative", "amsl"]
+# Edge bounds: absurd beyond doubt (the validator gives the real limits and reasons);
+# without them a 1e16 m altitude reached the planner, which then tried to sample it.
+AltitudeM = Annotated[float, Field(ge=-1.0e5, le=1.0e5, description="m")]
+DistanceM = Annotated[float, Field(ge=-1.0e6, le=1.0e6, description="m")]
+DurationS = Annotated[float, Field(ge=-1.0e7, le=1.0e7, description="s")]
 
 
 class HomeModel(BaseModel):
@@ -37,7 +42,7 @@ class HomeModel(BaseModel):
     model_config = _STRICT
     latitude_deg: Latitude
     longitude_deg: Longitude
-    altitude_amsl_m: float
+    altitude_amsl_m: AltitudeM
 
 
 class WaypointModel(BaseModel):
@@ -47,10 +52,10 @@ class WaypointModel(BaseModel):
     kind: Literal["waypoint"]
     latitude_deg: Latitude
     longitude_deg: Longitude
-    altitude_m: float
+    altitude_m: AltitudeM
     altitude_frame: AltitudeFrameName = "relative"
-    hold_s: float = 0.0
-    acceptance_radius_m: float = 0.0
+    hold_s: DurationS = 0.0
+    acceptance_radius_m: DistanceM = 0.0
 
 
 class LoiterModel(BaseModel):
@@ -60,12 +65,12 @@ class LoiterModel(BaseModel):
     kind: Literal["loiter"]
     latitude_deg: Latitude
     longitude_deg: Longitude
-    altitude_m: float
-    radius_m: float
+    altitude_m: AltitudeM
+    radius_m: DistanceM
     clockwise: bool = True
     exit: Literal["turns", "time", "unlimited", "altitude"] = "turns"
-    turns: float = 1.0
-    time_s: float = 0.0
+    turns: Annotated[float, Field(ge=-1.0e6, le=1.0e6)] = 1.0
+    time_s: DurationS = 0.0
     altitude_frame: AltitudeFrameName = "relative"
     heading_required: bool = False
 

@@ -19,13 +19,14 @@ import multiprocessing
 import os
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 import numpy as np
 
-from gcs.mission import loads_json
-from gcs.planner.plan import plan_mission
+from gcs.mission import Mission, MissionError, loads_json
+from gcs.planner.plan import MissionPlan, PlanningError, plan_mission
 from gcs.planner.report import plan_report, samples_document
 
 from .storage import finite_json
@@ -40,9 +41,10 @@ def preview_document(mission_json: str, dt_s: float, samples: bool) -> bytes:
     # names it: the operator needs the validator's reason, not numpy's warning.
     with np.errstate(all="ignore"):
         mission = loads_json(mission_json)
-        plan = plan_mission(mission)
-        report = plan_report(plan)
-        doc = _compact(samples_document(plan, dt_s=dt_s)) if samples else None
+        with planning_errors():
+            plan = plan_mission(mission)
+            report = plan_report(plan)
+            doc = _compact(samples_document(plan, dt_s=dt_s)) if samples else None
     body = {
         "report": report,
         "samples": doc,
@@ -50,6 +52,27 @@ def preview_document(mission_json: str, dt_s: float, samples: bool) -> bytes:
         "plan_ms": round((time.perf_counter() - t0) * 1e3, 3),
     }
     return json.dumps(finite_json(body), allow_nan=False).encode()
+
+
+@contextlib.contextmanager
+def planning_errors() -> Iterator[None]:
+    """Any failure to plan a mission is a PlanningError (a 422 naming the reason).
+
+    A mission the validator lets through but the planner cannot handle (an altitude of
+    1e16 m imported from a file) is the operator's input, not a server error.
+    """
+    try:
+        yield
+    except (PlanningError, MissionError):
+        raise
+    except (ValueError, ArithmeticError, MemoryError) as exc:
+        raise PlanningError(f"{type(exc).__name__}: {exc}") from exc
+
+
+def plan_checked(mission: Mission) -> MissionPlan:
+    """:func:`plan_mission`, its failures as PlanningError."""
+    with np.errstate(all="ignore"), planning_errors():
+        return plan_mission(mission)
 
 
 def _compact(doc: dict[str, Any]) -> dict[str, Any]:

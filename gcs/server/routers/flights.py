@@ -21,6 +21,7 @@ from ..models import (
     ProblemResponse,
     RevisionDetail,
 )
+from ..preview import plan_checked
 from ..storage import FlightRecord, NotFoundError, Store
 from ..workers import FlightManager, FlightRequest
 from .missions import body_of
@@ -84,10 +85,8 @@ def start_flight(body: FlightStart, store: StoreDep, flights: FlightsDep) -> dic
         else store.get_revision(body.mission_id, revision).document
     )
     mission = loads_json(document)
-    from gcs.planner.plan import plan_mission
-
     # Plan here (about 20 ms) so an unflyable mission is a 422 now, not a failed flight.
-    plan_mission(mission)
+    plan_checked(mission)
     request = FlightRequest(
         mission=mission,
         mission_id=body.mission_id,

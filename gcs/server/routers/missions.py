@@ -9,12 +9,20 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import APIRouter, Query, Request, Response, status
+from pydantic import ValidationError
 
-from gcs.mission import Mission, MissionError, dumps_mission, loads_json, loads_mission
+from gcs.mission import (
+    Mission,
+    MissionError,
+    dumps_json,
+    dumps_mission,
+    loads_json,
+    loads_mission,
+)
 from gcs.mission.formats.native import FORMAT_NAME, FORMAT_VERSION
 
 from ..dependencies import Services, ServicesDep, StoreDep
-from ..errors import REFUSALS
+from ..errors import REFUSALS, problem_response, validation_problems
 from ..models import (
     MAX_ID,
     ErrorResponse,
@@ -135,6 +143,12 @@ async def import_mission(
         mission = loads_mission(text, hint)
     if name:
         mission = Mission(name, mission.home, mission.items, mission.settings)
+    try:
+        # The same edge bounds as a mission sent as JSON: a file must not store what the
+        # API would refuse (and then fail to serve back).
+        MissionBody.model_validate(body_of(dumps_json(mission)))
+    except ValidationError as err:
+        return problem_response(validation_problems(err.errors()))  # type: ignore[return-value]
     return mission_out(store.create_mission(mission, source=f"import:{hint or 'upload'}"))
 
 

@@ -20,10 +20,9 @@ from fastapi import APIRouter, HTTPException, Request, Response, WebSocket, stat
 from fastapi.responses import RedirectResponse
 from pydantic import BaseModel, ConfigDict
 
-from gcs.planner.plan import plan_mission
-
 from ..dependencies import ServicesDep, StoreDep
 from ..models import ErrorResponse, RowId
+from ..preview import plan_checked
 
 router = APIRouter(tags=["scene"])
 _log = logging.getLogger(__name__)
@@ -50,7 +49,7 @@ def show_mission(body: ShowMission, store: StoreDep, services: ServicesDep) -> R
     if services.flights.active is not None:
         raise HTTPException(409, "a flight is in the air: the 3D view follows it")
     mission = store.get_mission(body.mission_id).mission
-    services.scene.show_mission(mission, plan_mission(mission).reference())
+    services.scene.show_mission(mission, plan_checked(mission).reference())
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
 
