@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import statistics
+import struct
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -36,7 +38,7 @@ from tests.test_browser_support import (
 )
 
 pytest.importorskip("playwright")
-from playwright.sync_api import Page, sync_playwright
+from playwright.sync_api import Page, Route, sync_playwright
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
@@ -401,3 +403,52 @@ def test_preview_latency_and_violations_in_red(page: Page, server: Server) -> No
     problems = page.locator("#feasibility .problems li")
     assert "item 0 (loiter)" in problems.first.inner_text()
     assert page.locator("#item-list li.bad[data-index='0']").count() == 1
+
+
+def png(width: int, height: int, rgb: tuple[int, int, int]) -> bytes:
+    """A plain-colour PNG (a stand-in map tile)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+
+    row = b"\x00" + bytes(rgb) * width
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(row * height))
+        + chunk(b"IEND", b"")
+    )
+
+
+def test_map_tiles_are_optional_and_a_missing_tile_is_no_error(page: Page) -> None:
+    # A tile source on the server's origin (as a caching proxy would be), half of whose
+    # tiles are missing: those are left blank, the grid shows through, nothing fails.
+    tile = png(256, 256, (214, 226, 205))
+    served: list[str] = []
+    missing: list[str] = []
+
+    def tiles(route: Route) -> None:
+        x = int(route.request.url.rsplit("/", 2)[-2])
+        if x % 2:
+            missing.append(route.request.url)
+            route.fulfill(status=404, body="no such tile")
+        else:
+            served.append(route.request.url)
+            route.fulfill(status=200, body=tile, content_type="image/png")
+
+    page.route("**/api/test-tiles/**", tiles)
+    assert page.locator("#map.has-tiles").count() == 0, "no tiles unless configured"
+    assert page.locator("#map .leaflet-tile-container img").count() == 0
+    page.locator("#btn-tiles").click()
+    page.locator(".dialog input").first.fill("/api/test-tiles/{z}/{x}/{y}.png")
+    page.locator(".dialog button[data-value=save]").click()
+    page.wait_for_function("() => gcs.mapView.tileErrors > 0")
+    page.wait_for_function(
+        "() => document.querySelectorAll('#map img.leaflet-tile-loaded').length > 2"
+    )
+    assert served and missing
+    assert page.locator("#map canvas.leaflet-tile").count() > 0, "the grid is still drawn"
+    page.locator("#btn-tiles").click()
+    page.locator(".dialog button[data-value=none]").click()
+    assert page.locator("#map.has-tiles").count() == 0

@@ -47,6 +47,13 @@ export class Editor {
     draft.addEventListener("select", () => this.sync({}));
   }
 
+  setVisible(visible) {
+    for (const layer of [this.layer, this.routeLayer]) {
+      if (visible) layer.addTo(this.map);
+      else layer.remove();
+    }
+  }
+
   setEditable(editable) {
     this.editable = editable;
     this.mapView.element.classList.toggle("editing", editable);

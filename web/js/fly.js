@@ -57,7 +57,12 @@ export class FlyView {
   }
 
   bind() {
-    $("#backend-select").addEventListener("change", () => this.showConnectionField());
+    // The operator's choice stands until connected: the status polls must not undo it.
+    $("#backend-select").addEventListener("change", () => {
+      this.choosing = true;
+      this.showConnectionField();
+    });
+    $("#connection-input").addEventListener("input", () => (this.choosing = true));
     $("#btn-connect").addEventListener("click", () => this.connect());
     $("#btn-start").addEventListener("click", () => this.start());
     $("#btn-pause").addEventListener("click", () => this.command("pause"));
@@ -73,13 +78,12 @@ export class FlyView {
       else if (!visible) layer.remove();
     }
     if (visible) {
-      const frame = $("#scene-frame");
-      if (this.serverInfo.scene_url) {
-        if (!frame.getAttribute("src")) frame.src = this.serverInfo.scene_url;
-      } else {
-        frame.hidden = true;
+      if (!this.serverInfo.scene_url) {
+        $("#scene-frame").hidden = true;
         $("#scene-off").hidden = false;
       }
+      this.fitPending = true;
+      this.drawnKey = null; // draw (and fit) again: the map is narrower in this view
       this.pollVehicle();
       this.refreshFlight();
       this.renderMission();
@@ -105,10 +109,9 @@ export class FlyView {
   syncBackendSelect() {
     const v = this.vehicle;
     if (!v || !v.backend || !this.backends.length) return;
-    const select = $("#backend-select");
-    if (document.activeElement !== select) select.value = v.backend;
-    if (v.backend === "mavlink" && v.spec && document.activeElement !== $("#connection-input")) {
-      $("#connection-input").value = v.spec.slice("mavlink:".length);
+    if (!this.choosing) {
+      $("#backend-select").value = v.backend;
+      if (v.backend === "mavlink" && v.spec) $("#connection-input").value = v.spec.slice("mavlink:".length);
     }
     this.showConnectionField();
   }
@@ -130,6 +133,7 @@ export class FlyView {
     this.hideError("#vehicle-error");
     try {
       this.vehicle = await api.post("/api/vehicle/connect", body);
+      this.choosing = false;
       toast(`Vehicle: ${this.vehicle.spec}`, "ok");
     } catch (err) {
       this.showError("#vehicle-error", err.message);
@@ -207,9 +211,30 @@ export class FlyView {
     this.drawnKey = key;
     this.group.clearLayers();
     if (!mission || !mission.items.length) return;
-    for (const it of mission.items) {
-      if (it.kind === "loiter") L.circle([it.latitude_deg, it.longitude_deg], { radius: it.radius_m, className: "loiter-circle ro", weight: 1.5, dashArray: "5 5", fillOpacity: 0.03, interactive: false }).addTo(this.group);
-      L.circleMarker([it.latitude_deg, it.longitude_deg], { radius: 4, className: "item-dot", interactive: false }).addTo(this.group);
+    const bounds = L.latLngBounds([[mission.home.latitude_deg, mission.home.longitude_deg]]);
+    mission.items.forEach((it, i) => {
+      const at = [it.latitude_deg, it.longitude_deg];
+      if (it.kind === "loiter") {
+        const circle = L.circle(at, { radius: it.radius_m, className: "loiter-circle ro", weight: 1.5, dashArray: "5 5", fillOpacity: 0.04, interactive: false }).addTo(this.group);
+        bounds.extend(circle.getBounds());
+      } else bounds.extend(at);
+      L.marker(at, {
+        interactive: false,
+        keyboard: false,
+        icon: L.divIcon({ className: `gcs-icon ro ${it.kind === "loiter" ? "loiter" : "wp"}`, html: `<span>${i}</span>`, iconSize: [22, 22], iconAnchor: [11, 11] }),
+      }).addTo(this.group);
+    });
+    L.marker([mission.home.latitude_deg, mission.home.longitude_deg], {
+      interactive: false,
+      keyboard: false,
+      icon: L.divIcon({ className: "gcs-icon ro home", html: "<span>H</span>", iconSize: [20, 20], iconAnchor: [10, 10] }),
+    }).addTo(this.group);
+    this.missionBounds = bounds;
+    this.setSceneCamera(mission);
+    if (this.fitPending) {
+      this.fitPending = false;
+      this.map.invalidateSize({ pan: false }); // the fly view's map is narrower than the plan view's
+      this.map.fitBounds(bounds, { padding: [40, 40], maxZoom: 18 });
     }
     try {
       const result = await api.post("/api/missions/preview?dt_s=0.25", mission);
@@ -219,6 +244,36 @@ export class FlyView {
     } catch {
       // an unflyable draft shows in the plan view; here the items are enough
     }
+  }
+
+  /**
+   * Point the 3D view's camera at the mission (viser reads its initial camera from the
+   * page's address): from the south-west, above, at the middle of the items.
+   */
+  setSceneCamera(mission) {
+    const frame = $("#scene-frame");
+    if (!this.serverInfo.scene_url || !mission.items.length) return;
+    const key = `${mission.home.latitude_deg},${mission.home.longitude_deg}`;
+    if (frame.getAttribute("src") && this.cameraKey === key) return;
+    const plane = tangentPlane(mission.home);
+    const enu = mission.items.map((it) => [...plane.toEnu(it.latitude_deg, it.longitude_deg), it.altitude_m]);
+    const lo = [0, 1, 2].map((k) => Math.min(...enu.map((p) => p[k])));
+    const hi = [0, 1, 2].map((k) => Math.max(...enu.map((p) => p[k])));
+    const mid = [0, 1, 2].map((k) => (lo[k] + hi[k]) / 2);
+    const size = Math.max(hi[0] - lo[0], hi[1] - lo[1], 100);
+    // The look-at point sits east of the middle so that the mission stays clear of
+    // viser's control panel on the right.
+    mid[0] += 0.18 * size;
+    const eye = [mid[0] - 0.35 * size, mid[1] - 0.95 * size, mid[2] + 0.6 * size];
+    const vec = (v) => v.map((x) => x.toFixed(1)).join(",");
+    const params = new URLSearchParams({
+      initialCameraPosition: vec(eye),
+      initialCameraLookAt: vec([mid[0], mid[1], mid[2] * 0.5]),
+      initialCameraUp: "0,0,1",
+      hideViserLogo: "",
+    });
+    this.cameraKey = key;
+    frame.src = `${this.serverInfo.scene_url}?${params}`;
   }
 
   async showMissionIn3d() {
@@ -450,7 +505,7 @@ export class FlyView {
     const link = v && v.link;
     const battery = v && v.state ? v.state.battery_fraction : null;
     const rows = [
-      ["Link", link ? `${link.connected ? "up" : "DOWN"} · ${fmt(link.messages_per_s, 0)} msg/s · ${fmt((link.loss_fraction ?? NaN) * 100, 0)} % loss` : v && v.simulated ? "simulator" : "—", "link"],
+      ["Link", v && v.simulated ? "simulated (no radio link)" : link ? `${link.connected ? "up" : "DOWN"} · ${fmt(link.messages_per_s, 0)} msg/s · ${fmt((link.loss_fraction ?? NaN) * 100, 0)} % loss` : "—", "link"],
       ["Mode", state ? state.mode : "—", "mode"],
       ["Armed", state ? (state.armed ? "ARMED" : "disarmed") : "—", "armed"],
       ["Airspeed", state ? fmt(state.airspeed_m_s, 1, "m/s") : "—", "airspeed"],

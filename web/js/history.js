@@ -3,6 +3,13 @@
 import { api } from "./api.js";
 import { $, fill, fmt, fmtDuration, fmtTime, h, toast } from "./ui.js";
 
+function shortTime(iso) {
+  if (!iso) return "—";
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  return d.toLocaleString(undefined, { month: "short", day: "numeric", hour: "2-digit", minute: "2-digit" });
+}
+
 const DEG = 180 / Math.PI;
 
 function rollRange(m) {
@@ -44,7 +51,7 @@ export class HistoryView {
   }
 
   renderTable() {
-    const head = ["#", "mission", "vehicle", "state", "started", "time", "RMSE pos", "RMSE vel", "roll", "solve (mean)"];
+    const head = ["#", "mission", "vehicle", "state", "started", "flown", "RMSE pos", "RMSE vel", "roll", "solve"];
     const rows = this.flights.map((f) => {
       const m = f.metrics || {};
       return h(
@@ -62,7 +69,7 @@ export class HistoryView {
         h("td", {}, f.mission_name, h("span", { class: "muted" }, ` r${f.mission_revision ?? "?"}`)),
         h("td", {}, f.vehicle, f.simulated ? "" : h("span", { class: "badge badge-real" }, "real")),
         h("td", {}, h("span", { class: `state state-${f.state}` }, f.state)),
-        h("td", {}, fmtTime(f.started_at || f.created_at)),
+        h("td", { title: fmtTime(f.started_at || f.created_at) }, shortTime(f.started_at || f.created_at)),
         h("td", { class: "num" }, fmtDuration(m.flight_time_s)),
         h("td", { class: "num" }, fmt(m.rmse_pos_m, 3, "m")),
         h("td", { class: "num" }, fmt(m.rmse_vel_m_s, 3, "m/s")),

@@ -48,6 +48,7 @@ async function boot() {
     document.body.dataset.view = view;
     for (const tab of $$("[data-tab]")) tab.classList.toggle("active", tab.dataset.tab === view);
     editor.setEditable(view === "plan");
+    editor.setVisible(view === "plan");
     preview.setVisible(view === "plan");
     fly.show(view === "fly");
     if (view === "history") historyView.refresh();
@@ -142,7 +143,7 @@ function bindPlanPanel(draft, library, editor, mapView, preview) {
     );
     const loop = $("#loop-select");
     const options = [h("option", { value: "" }, "stop (final loiter)")];
-    m.items.forEach((it, i) => options.push(h("option", { value: String(i) }, `loop to item ${i} (${it.kind})`)));
+    m.items.forEach((it, i) => options.push(h("option", { value: String(i) }, `loop to ${i} · ${it.kind}`)));
     fill(loop, ...options);
     loop.value = s.loop_to === null || s.loop_to === undefined ? "" : String(s.loop_to);
     $("#repeat-field").hidden = s.loop_to === null || s.loop_to === undefined;

@@ -196,8 +196,6 @@ export class Preview extends EventTarget {
   /** Why this draft cannot be planned yet (no request is sent), or null. */
   notPlannable(m) {
     if (!m.items.length) return "Click on the map to add a waypoint; the flyable path appears as you go.";
-    if (m.items.length < 2 && m.items[0].kind !== "loiter")
-      return "Add a second point, or make this one a loiter (L), to see the path.";
     return null;
   }
 

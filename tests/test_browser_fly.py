@@ -1,0 +1,286 @@
+"""The fly and history views in real headless Chromium against `gcs serve`.
+
+A point-mass flight of the paper mission is started from the page at 10 times real time:
+the aircraft moves on the map and in the 3D view (viser, relayed by the server), pause,
+resume and abort work, telemetry that stops shows as stale and then lost rather than
+frozen, and the flight lands in the history with its metrics, plots and log. Every
+request of the page is checked to go to the server only. Screenshots go to
+``test-artifacts/``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.test_browser_support import (
+    HostGuard,
+    PageErrors,
+    Server,
+    artifact,
+    chromium,
+    gcs_serve,
+    wait_until,
+)
+
+pytest.importorskip("playwright")
+from playwright.sync_api import Page, WebSocketRoute, sync_playwright
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[Server]:
+    with gcs_serve("--vehicle", "jsbsim") as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def context(server: Server) -> Iterator[tuple[Any, HostGuard]]:
+    with sync_playwright() as pw, chromium(pw) as ctx:
+        guard = HostGuard(server.url)
+        guard.install(ctx)
+        yield ctx, guard
+        guard.assert_clean()
+
+
+class TelemetryTap:
+    """Sits between the page and /ws/telemetry; ``hold`` stops what the server sends."""
+
+    def __init__(self) -> None:
+        self.hold = False
+        self.forwarded = 0
+
+    def __call__(self, ws: WebSocketRoute) -> None:
+        server = ws.connect_to_server()
+
+        def down(message: str | bytes) -> None:
+            if not self.hold:
+                self.forwarded += 1
+                ws.send(message)
+
+        server.on_message(down)
+        ws.on_message(lambda message: server.send(message))
+
+
+class FrameCounter:
+    """Counts the messages viser sends to the 3D view (through the server's relay)."""
+
+    def __init__(self, page: Page) -> None:
+        self.frames = 0
+        self.urls: list[str] = []
+        page.on("websocket", self._socket)
+
+    def _socket(self, ws: Any) -> None:
+        self.urls.append(ws.url)
+        if "/viser" in ws.url:
+            ws.on("framereceived", self._frame)
+
+    def _frame(self, _: Any) -> None:
+        self.frames += 1
+
+
+def aircraft_xy(page: Page) -> tuple[float, float] | None:
+    """Where the aircraft is drawn on the map (page pixels), or None."""
+    return page.evaluate(
+        """() => {
+            const el = document.querySelector('.gcs-icon.aircraft');
+            if (!el) return null;
+            const r = el.getBoundingClientRect();
+            return [r.x + r.width / 2, r.y + r.height / 2];
+        }"""
+    )
+
+
+def flight_state(page: Page) -> str:
+    return page.locator("#flight-pill").get_attribute("data-state") or ""
+
+
+@pytest.mark.slow
+def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
+    context: tuple[Any, HostGuard], server: Server, tmp_path: Path
+) -> None:
+    ctx, guard = context
+    page = ctx.new_page()
+    guard.watch(page)
+    errors = PageErrors(page)
+    frames = FrameCounter(page)
+    tap = TelemetryTap()
+    page.route_web_socket("**/ws/telemetry", tap)
+    page.goto(server.url + "/#plan")
+    page.wait_for_selector("body.ready", timeout=20_000)
+    page.locator(".mission-row[data-name='paper_mission']").click()
+    page.wait_for_function("() => gcs.draft.mission.name === 'paper_mission'")
+
+    # The fly view: the 3D view loads, the point-mass simulator is chosen and connected.
+    page.locator("a[data-tab=fly]").click()
+    page.wait_for_function("() => document.body.dataset.view === 'fly'")
+    page.locator("#backend-select").select_option("pointmass")
+    page.locator("#btn-connect").click()
+    page.wait_for_function(
+        "() => document.querySelector('#vehicle-spec').textContent.includes('pointmass')"
+    )
+    scene = page.frame_locator("#scene-frame")
+    scene.locator("canvas").first.wait_for(timeout=30_000)
+    page.locator("#speed-select").select_option("10")
+    page.locator("#laps-input").fill("20")
+
+    # Start: the flight flies, the aircraft moves on the map and the 3D view gets updates.
+    page.locator("#btn-start").click()
+    page.wait_for_function(
+        "() => document.querySelector('#flight-pill').dataset.state === 'flying'", timeout=30_000
+    )
+    page.locator(".gcs-icon.aircraft").wait_for(timeout=15_000)
+    first = aircraft_xy(page)
+    frames_before = frames.frames
+    scene_before = page.locator("#scene-frame").screenshot()
+    page.wait_for_timeout(1500)
+    second = aircraft_xy(page)
+    assert first is not None and second is not None
+    assert abs(second[0] - first[0]) + abs(second[1] - first[1]) > 5, "the aircraft moves"
+    trail_points = page.evaluate("() => gcs.fly.trail.length")
+    assert trail_points > 10
+    assert frames.frames > frames_before + 10, "viser streams the flight to the 3D view"
+    assert page.locator("#scene-frame").screenshot() != scene_before, "the 3D view changes"
+    assert page.locator("#link-pill").get_attribute("data-state") == "live"
+    airspeed = page.locator("#status-grid dd[data-field=airspeed]").inner_text()
+    assert airspeed.endswith("m/s") and float(airspeed.split()[0]) > 10
+    page.screenshot(path=artifact("fly.png"))
+
+    # Telemetry that stops is shown as stale, then lost; it comes back as live.
+    tap.hold = True
+    page.wait_for_function(
+        "() => document.querySelector('#link-pill').dataset.state === 'stale'", timeout=5_000
+    )
+    assert page.locator("#telemetry-banner").inner_text().startswith("Telemetry stale")
+    assert page.locator(".gcs-icon.aircraft.stale").count() == 1
+    page.wait_for_function(
+        "() => document.querySelector('#link-pill').dataset.state === 'lost'", timeout=8_000
+    )
+    assert "LOST" in page.locator("#telemetry-banner").inner_text()
+    page.screenshot(path=artifact("fly-telemetry-lost.png"))
+    tap.hold = False
+    page.wait_for_function(
+        "() => document.querySelector('#link-pill').dataset.state === 'live'", timeout=5_000
+    )
+
+    # Pause: the flight loiters where it is; resume; abort.
+    flight_id = page.evaluate("() => gcs.fly.flight.id")
+    page.locator("#btn-pause").click()
+    page.wait_for_function(
+        "() => document.querySelector('#flight-pill').dataset.state === 'paused'", timeout=10_000
+    )
+    assert server.get(f"/api/flights/{flight_id}")["state"] == "paused"
+    assert page.locator("#btn-resume").is_enabled() and page.locator("#btn-pause").is_disabled()
+    page.locator("#btn-resume").click()
+    page.wait_for_function(
+        "() => document.querySelector('#flight-pill').dataset.state === 'flying'", timeout=10_000
+    )
+    assert server.get(f"/api/flights/{flight_id}")["state"] == "flying"
+    page.locator("#btn-abort").click()
+    page.wait_for_function(
+        "() => document.querySelector('#flight-pill').dataset.state === 'aborted'", timeout=20_000
+    )
+    done = wait_until(
+        lambda: (f := server.get(f"/api/flights/{flight_id}"))["metrics"] and f, 20.0, "metrics"
+    )
+    assert done["state"] == "aborted"
+    assert page.locator("#btn-start").is_enabled()
+
+    # History: the flight with its metrics, plots and log.
+    page.locator("a[data-tab=history]").click()
+    row = page.locator(f"#flights-table tr[data-id='{flight_id}']")
+    row.wait_for()
+    row.click()
+    detail = page.locator("#flight-detail")
+    detail.locator("dl.metrics").wait_for()
+    text = detail.inner_text()
+    rmse = f"{done['metrics']['rmse_pos_m']:.3f} m"
+    assert "RMSE position" in text and rmse in text and "Roll range" in text
+    assert "Solve time mean" in text
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('#flight-detail .plots img')]"
+        ".some(img => img.complete && img.naturalWidth > 100)",
+        timeout=20_000,
+    )
+    with page.expect_download() as download:
+        detail.locator(".downloads a").first.click()
+    log = tmp_path / download.value.suggested_filename
+    download.value.save_as(log)
+    rows = list(csv.reader(io.StringIO(log.read_text())))
+    assert len(rows) > 100, "the 100 Hz flight log"
+    page.screenshot(path=artifact("history.png"))
+
+    assert not [u for u in frames.urls if not u.startswith(server.url.replace("http", "ws"))]
+    page.close()
+    guard.assert_clean()
+    errors.assert_clean()
+
+
+def test_a_real_vehicle_needs_a_confirmation_to_start(
+    context: tuple[Any, HostGuard], server: Server
+) -> None:
+    """The page as it is with a MAVLink vehicle connected (its status answered here)."""
+    ctx, guard = context
+    page = ctx.new_page()
+    guard.watch(page)
+    real = {
+        "spec": "mavlink:udpin:0.0.0.0:14540",
+        "backend": "mavlink",
+        "simulated": False,
+        "connected": True,
+        "flying": False,
+        "error": "",
+        "link": {
+            "connected": True,
+            "last_heartbeat_age_s": 0.4,
+            "messages_per_s": 212.0,
+            "loss_fraction": 0.01,
+        },
+        "state": None,
+    }
+    page.route(
+        "**/api/vehicle/status",
+        lambda route: route.fulfill(json=real),
+    )
+    starts: list[dict[str, Any]] = []
+
+    def start(route: Any) -> None:
+        if route.request.method != "POST":
+            route.continue_()
+            return
+        starts.append(route.request.post_data_json)
+        route.fulfill(status=409, json={"detail": "test: no flight started"})
+
+    page.route("**/api/flights", start)
+    page.goto(server.url + "/#fly&mission=2")
+    page.wait_for_selector("body.ready", timeout=20_000)
+    page.wait_for_function(
+        "() => document.querySelector('#btn-start').textContent.includes('real')"
+    )
+    assert page.locator("#speed-select").is_disabled()
+    assert "212 msg/s" in page.locator("#status-grid dd[data-field=link]").inner_text()
+
+    page.locator("#btn-start").click()
+    dialog = page.locator(".dialog")
+    dialog.wait_for()
+    assert "real aircraft" in dialog.inner_text()
+    fly = dialog.locator("button[data-value=true]")
+    assert fly.is_disabled(), "not before the operator ticks the box"
+    dialog.locator("button[data-value=false]").click()
+    assert not starts, "cancel sends nothing"
+
+    page.locator("#btn-start").click()
+    dialog.locator("input[type=checkbox]").check()
+    dialog.locator("button[data-value=true]").click()
+    page.locator("#flight-error").wait_for(state="visible")
+    assert starts == [
+        {"mission_id": 2, "revision": 1, "speed": 1.0, "laps": 1, "wind": None, "confirm": True}
+    ]
+    assert "test: no flight started" in page.locator("#flight-error").inner_text()
+    page.close()
