@@ -86,6 +86,11 @@ BAD_MISSIONS = {
         ["item 2", "1 m"],
     ),
     "leg without waypoint": ([LOITER, LOITER_FAR], {}, ["waypoint"]),
+    "altitude beyond any ceiling": (
+        [LOITER, ("wp", 300, 0, 2.0e7), LOITER_FAR],
+        {},
+        ["item 1", "altitude_m"],
+    ),
     "kappa_max above the bank limit": (
         [LOITER, ("wp", 300, 0, 50), LOITER_FAR],
         {"kappa_max": 0.08},

@@ -122,7 +122,14 @@ def test_pause_resume_and_abort_in_real_time(paper):
         time.sleep(0.5)
         snap = runner.snapshot()
         assert not snap.status.paused and snap.status.leg >= 0
-        assert np.linalg.norm(snap.state.p_enu_m - snap.reference.p_enu_m) < 10.0
+        # Back on the mission: the rejoining leg takes the aircraft to the reference.
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            snap = runner.snapshot()
+            if np.linalg.norm(snap.state.p_enu_m - snap.reference.p_enu_m) < 5.0:
+                break
+            time.sleep(0.05)
+        assert np.linalg.norm(snap.state.p_enu_m - snap.reference.p_enu_m) < 5.0
         runner.abort()
         assert runner.join(timeout=10)
     finally:

@@ -116,9 +116,9 @@ def tight_mission(make_mission):
     return make_mission(
         [
             ("loiter", 0, 0, 50, 60, True, 1),
-            ("wp", 220, 90, 50),
-            ("wp", 380, -30, 55),
-            ("wp", 540, 70, 50),
+            ("wp", 220, 110, 50),
+            ("wp", 380, -44, 55),
+            ("wp", 540, 88, 50),
             ("loiter", 760, 0, 50, 60, True, 1),
         ]
     )

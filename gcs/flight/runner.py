@@ -574,8 +574,9 @@ class FlightRunner:
         )
         head = self._ref.extended(t + 1.0)
         keep = tuple(e for e in head.entries if e.t0_s < t)
-        cut = keep[-1]
-        keep = (*keep[:-1], replace(cut, duration_s=t - cut.t0_s))
+        if keep:  # nothing flown yet when paused and resumed at the first tick
+            cut = keep[-1]
+            keep = (*keep[:-1], replace(cut, duration_s=t - cut.t0_s))
         new = Scheduled(t, piece.duration_s, piece, last.info)
         with self._lock:
             self._ref = MissionReference((*keep, new, *tail), before.cycle, self._V)

@@ -94,6 +94,10 @@ def _bare(field: str) -> str:
     return field.rsplit(".", 1)[-1]
 
 
+#: Largest item altitude accepted (m, relative or AMSL).
+MAX_ALTITUDE_M = 10_000.0
+
+
 def _number(
     value: object,
     item: int | None,
@@ -238,7 +242,18 @@ def _check_home(home: Home, problems: list[Problem]) -> bool:
         problems.append(Problem(None, "home", "home must be a Home"))
         return False
     ok = _check_lat_lon(home.latitude_deg, home.longitude_deg, None, problems, prefix="home.")
-    ok &= _number(home.altitude_amsl_m, None, "home.altitude_amsl_m", problems)
+    if _number(home.altitude_amsl_m, None, "home.altitude_amsl_m", problems):
+        ok &= _range(
+            float(home.altitude_amsl_m),
+            lambda a: -500.0 <= a <= 9000.0,
+            "[-500, 9000] m",
+            None,
+            "home.altitude_amsl_m",
+            problems,
+            "m",
+        )
+    else:
+        ok = False
     return ok
 
 
@@ -310,7 +325,20 @@ def _check_items(mission: Mission, settings_ok: bool, problems: list[Problem]) -
         positions_ok &= _check_lat_lon(
             item.latitude_deg, item.longitude_deg, index, problems, kind=kind
         )
-        positions_ok &= _number(item.altitude_m, index, "altitude_m", problems, kind)
+        if _number(item.altitude_m, index, "altitude_m", problems, kind):
+            # Far beyond any small aircraft's ceiling: a typo, and it would break the maths.
+            positions_ok &= _range(
+                float(item.altitude_m),
+                lambda a: -1000.0 <= a <= MAX_ALTITUDE_M,
+                f"[-1000, {MAX_ALTITUDE_M:g}] m",
+                index,
+                "altitude_m",
+                problems,
+                "m",
+                kind,
+            )
+        else:
+            positions_ok = False
         if not isinstance(item.altitude_frame, AltitudeFrame):
             problems.append(
                 Problem(

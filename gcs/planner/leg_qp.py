@@ -36,10 +36,11 @@ import scipy.sparse.linalg as spla
 from . import bernstein
 
 OSQP_INFINITY = 1e30
-#: Weight (s^2) of the acceleration term beside the jerk: small against jerk on the
-#: few-second segments of a typical leg, it dominates on very long ones, where minimum
-#: jerk alone lets the curve carry a loiter's turn for hundreds of metres.
-ACCEL_WEIGHT_S2 = 0.01
+#: Weight (s^2) of the acceleration term beside the jerk. Minimum jerk alone unwinds a
+#: loiter's turn slowly and lets the curve carry it on for a long way; a little
+#: acceleration cost straightens legs (1 s^2 of weight against 4-s segments' jerk is
+#: small). 0.5 halved the swing off the chord of 250-450 m segments against 0.01.
+ACCEL_WEIGHT_S2 = 0.5
 
 _OK_STATUS = {"solved", "solved inaccurate", "solved (direct)"}
 

@@ -14,6 +14,7 @@ never ends (a fixed-wing cannot stop): its last loiter, or a circle of radius
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -341,6 +342,27 @@ def _first(state: BoundaryState) -> BoundaryState:
     )
 
 
+#: Longest segment between a leg's points. A polynomial segment of many seconds cannot
+#: unwind a loiter's turn quickly: left alone it carries the turn on and swings wide
+#: (a 450 m segment leaving a 45 m loiter strayed 60-230 m off its chord).
+MAX_SEGMENT_M = 200.0
+
+
+def split_long_segments(points_enu_m: np.ndarray, max_m: float = MAX_SEGMENT_M) -> np.ndarray:
+    """The same points with extra ones on the chord of every segment longer than ``max_m``.
+
+    The extra points split a segment evenly, so each piece is between ``max_m / 2`` and
+    ``max_m`` long; the leg passes through them like through waypoints.
+    """
+    out = [points_enu_m[0]]
+    for a, b in itertools.pairwise(points_enu_m):
+        pieces = int(np.ceil(np.linalg.norm(b - a) / max_m))
+        for k in range(1, pieces):
+            out.append(a + (b - a) * (k / pieces))
+        out.append(b)
+    return np.array(out)
+
+
 def refine_leg(
     solver: LegSolver,
     points: np.ndarray,
@@ -356,6 +378,7 @@ def refine_leg(
     and linearises the curvature rows around it, until the bound holds and the timing
     settles, or ``iterations`` passes are done.
     """
+    points = split_long_segments(points)
     T = chord_durations(points, solver.speed_m_s)
     result = solver.solve(points, start, end, T, None)
     if not result.ok:
