@@ -20,7 +20,7 @@ from . import errors
 from .config import ServerConfig
 from .dependencies import Services
 from .preview import PreviewPool
-from .routers import flights, missions, scene, server, telemetry, vehicle
+from .routers import flights, missions, scene, server, telemetry, tiles, vehicle
 from .security import SecurityMiddleware
 from .storage import Store
 from .telemetry import TelemetryHub
@@ -89,7 +89,7 @@ def create_app(
         lifespan=lifespan,
     )
     errors.install(app)
-    for module in (server, missions, vehicle, flights, telemetry, scene):
+    for module in (server, missions, vehicle, flights, telemetry, scene, tiles):
         app.include_router(module.router)
     _static(app, config.web_dir)
     app.add_middleware(SecurityMiddleware, config=config)

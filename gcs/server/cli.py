@@ -41,6 +41,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--viser-port", type=int, default=0, help="viser's loopback port (0: any)")
     p.add_argument("--no-3d", action="store_true", help="do not start the viser 3D scene")
+    p.add_argument(
+        "--tiles",
+        default=os.environ.get("GCS_TILE_URL") or None,
+        metavar="URL",
+        help="upstream XYZ tiles to fetch and cache, e.g. https://tile.example.org/{z}/{x}/{y}.png",
+    )
+    p.add_argument("--tiles-attribution", default="", help="attribution shown under the map")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,6 +64,11 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(
                 f"gcs serve: --allow-origin {origin!r}: expected http(s)://HOST[:PORT]"
             )
+    if args.tiles and not (
+        args.tiles.startswith(("http://", "https://"))
+        and all(k in args.tiles for k in ("{z}", "{x}", "{y}"))
+    ):
+        raise UsageError("gcs serve: --tiles: expected an http(s) URL with {z}, {x} and {y}")
     backend, _, connection = args.vehicle.partition(":")
     try:
         parse_spec(backend, connection or None)
@@ -75,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
         viser=not args.no_3d,
         viser_port=args.viser_port,
         allowed_origins=tuple(args.allow_origin),
+        tile_url=args.tiles,
+        tile_attribution=args.tiles_attribution,
     )
     shown_host = f"[{args.host}]" if ":" in args.host else args.host
     url = f"http://{shown_host}:{args.port}/"

@@ -55,6 +55,9 @@ class ServerConfig:
     examples_dir: Path | None = field(default_factory=lambda: project_dir("examples"))
     web_dir: Path | None = field(default_factory=lambda: project_dir("web"))
     allowed_origins: tuple[str, ...] = ()
+    #: Upstream XYZ tile URL (``{z}``, ``{x}``, ``{y}``) the tile proxy fetches and caches.
+    tile_url: str | None = None
+    tile_attribution: str = ""
     telemetry_hz: float = 25.0
     scene_hz: float = 10.0
     write_plots: bool = True

@@ -274,6 +274,11 @@ class FlightOut(BaseModel):
     live: dict[str, Any] | None = Field(None, description="progress while in the air")
 
 
+class TileSource(BaseModel):
+    url: str
+    attribution: str = ""
+
+
 class ServerInfo(BaseModel):
     version: str
     viser_version: str
@@ -281,3 +286,4 @@ class ServerInfo(BaseModel):
     token_required: bool
     scene_url: str | None
     telemetry_url: str
+    tiles: TileSource | None = None

@@ -10,6 +10,7 @@ from fastapi import APIRouter
 from ..dependencies import ServicesDep
 from ..migrations import MIGRATIONS
 from ..models import ServerInfo
+from .tiles import has_tiles
 
 router = APIRouter(prefix="/api", tags=["server"])
 
@@ -30,4 +31,10 @@ def server_info(services: ServicesDep) -> dict[str, Any]:
         "token_required": services.config.token_required,
         "scene_url": "/viser/" if services.scene is not None else None,
         "telemetry_url": "/ws/telemetry",
+        # The tile proxy, when it has an upstream or tiles cached from an earlier one.
+        "tiles": (
+            {"url": "/tiles/{z}/{x}/{y}.png", "attribution": services.config.tile_attribution}
+            if services.config.tile_url or has_tiles(services.config.data_dir)
+            else None
+        ),
     }
