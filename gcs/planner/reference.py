@@ -122,19 +122,50 @@ class MissionReference:
             return sample
         t = np.asarray(t_s, dtype=float)
         out = np.empty((4, t.size, 3))
-        groups: dict[tuple[int, float], list[int]] = {}
-        entries: dict[tuple[int, float], Scheduled] = {}
-        for i, ti in enumerate(t.tolist()):
-            e = self.entry_at(ti)
-            key = (id(e.piece), e.t0_s)
-            groups.setdefault(key, []).append(i)
-            entries[key] = e
-        for key, idx in groups.items():
-            e = entries[key]
-            tau = np.maximum(t[idx], 0.0) - e.t0_s
-            p, v, a, j = e.piece.evaluate(tau)
+        for entry, idx in self.entries_at(t):
+            tau = np.maximum(t[idx], 0.0) - entry.t0_s
+            p, v, a, j = entry.piece.evaluate(tau)
             out[0, idx], out[1, idx], out[2, idx], out[3, idx] = p, v, a, j
         return ReferenceSample(t, out[0], out[1], out[2], out[3])
+
+    def entries_at(self, t_s: np.ndarray) -> list[tuple[Scheduled, np.ndarray]]:
+        """The scheduled pieces flown at many times, with the indices of their times.
+
+        Vectorised: one search over the time line instead of one lookup per time, which
+        matters for previews sampling thousands of points.
+        """
+        t = np.maximum(np.asarray(t_s, dtype=float), 0.0)
+        n = len(self.entries)
+        t0 = np.asarray(self._t0)
+        concrete = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, n - 1)
+        code = concrete.copy()
+        lap = np.zeros(t.size, dtype=np.int64)
+        end = self.concrete_end_s
+        if self.cycle:
+            beyond = t >= end
+            if np.any(beyond):
+                rel = t[beyond] - end
+                laps = np.floor(rel / self._cycle_s).astype(np.int64)
+                r = rel - laps * self._cycle_s
+                k = np.clip(
+                    np.searchsorted(self._cycle_starts, r, side="right") - 1, 0, len(self.cycle) - 1
+                )
+                code[beyond] = n + k
+                lap[beyond] = laps + 1
+        key = code * (1 << 20) + lap
+        out = []
+        for value in np.unique(key):
+            idx = np.nonzero(key == value)[0]
+            c, laps = int(value >> 20), int(value & ((1 << 20) - 1))
+            if c < n:
+                out.append((self.entries[c], idx))
+            else:
+                k = c - n
+                piece, info = self.cycle[k]
+                t_start = end + (laps - 1) * self._cycle_s + self._cycle_starts[k]
+                lap_info = replace(info, lap=info.lap + laps)
+                out.append((Scheduled(t_start, piece.duration_s, piece, lap_info), idx))
+        return out
 
     def curvature(self, t_s: np.ndarray) -> np.ndarray:
         s = self.sample(np.asarray(t_s, dtype=float))

@@ -190,11 +190,11 @@ def samples_document(
     t_end = max(w.t1_s for w in windows)
     t, smp = sample_window(ref, 0.0, t_end, dt_s)
     legs = np.empty(t.size, dtype=int)
-    kinds = []
-    for i, ti in enumerate(t.tolist()):
-        e = ref.entry_at(ti)
-        legs[i] = e.info.leg
-        kinds.append(e.info.kind)
+    kinds = np.empty(t.size, dtype=object)
+    for entry, idx in ref.entries_at(t):
+        legs[idx] = entry.info.leg
+        kinds[idx] = entry.info.kind
+    kinds = kinds.tolist()
     home = plan.mission.home
     items = plan.mission.items
     return {
