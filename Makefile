@@ -34,6 +34,7 @@ test-fast: $(TEST_STAMP)
 bench: $(RUN_STAMP)
 	$(VENV)/bin/gcs bench planner
 	$(VENV)/bin/gcs bench flight
+	$(VENV)/bin/gcs bench server
 
 lint: $(TEST_STAMP)
 	$(VENV)/bin/ruff check .

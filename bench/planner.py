@@ -26,7 +26,10 @@ from gcs.planner.replanner import Replanner
 
 HOME = Home(40.5920, -73.9990, 3.0)
 WAYPOINT_COUNTS = (5, 10, 20, 50, 100, 200)
-SPACINGS_M = (40.0, 80.0, 160.0, 320.0, 640.0)
+# Spacings whose segments stay under the planner's 200 m split (same QP structure), and
+# longer ones where every segment is split on its chord (more segments, more time).
+SPACINGS_M = (40.0, 70.0, 100.0, 140.0, 190.0)
+SPLIT_SPACINGS_M = (400.0, 800.0)
 FIXED_COUNT = 10
 DEFAULT_SPACING_M = 60.0
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_mission.plan"
@@ -91,6 +94,9 @@ def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
     for spacing in SPACINGS_M:
         r = time_replans(s_curve_mission(FIXED_COUNT, spacing), 1, replans)
         rows.append({"series": "length", "waypoints": FIXED_COUNT, "spacing_m": spacing, **r})
+    for spacing in SPLIT_SPACINGS_M:
+        r = time_replans(s_curve_mission(FIXED_COUNT, spacing), 1, replans)
+        rows.append({"series": "split", "waypoints": FIXED_COUNT, "spacing_m": spacing, **r})
     paper = time_replans(load_mission(PAPER), 1, 3 * replans)
     by_n = {row["waypoints"]: row for row in rows if row["series"] == "waypoints"}
     lengths = [row["median_ms"] for row in rows if row["series"] == "length"]
@@ -126,6 +132,8 @@ def _plot(rows: list[dict], path: Path) -> Path:
     ln = [r for r in rows if r["series"] == "length"]
     ax2.plot([r["length_m"] for r in ln], [r["median_ms"] for r in ln], "o-", label="replan")
     ax2.plot([r["length_m"] for r in ln], [r["osqp_ms"] for r in ln], "s--", label="OSQP")
+    sp = [r for r in rows if r["series"] == "split"]
+    ax2.plot([r["length_m"] for r in sp], [r["median_ms"] for r in sp], "x", label="split segments")
     ax2.set_xlabel(f"leg length (m), {FIXED_COUNT} waypoints")
     ax2.set_ylim(bottom=0)
     ax2.legend()

@@ -28,6 +28,7 @@ class FlightMetrics:
         self.sq_pos = 0.0
         self.sq_vel = 0.0
         self.sq_pos_clock = 0.0
+        self.n_clock = 0
         self.join_s = 0.0
         self.roll_min = math.inf
         self.roll_max = -math.inf
@@ -57,7 +58,7 @@ class FlightMetrics:
         ref: ReferenceSample,
         v_ref_enu_m_s: np.ndarray,
         entry: Scheduled,
-        clock_ref: ReferenceSample,
+        clock_ref: ReferenceSample | None,
     ) -> None:
         """One tick: ``ref`` is the reference point flown, ``clock_ref`` the timetable's.
 
@@ -70,11 +71,13 @@ class FlightMetrics:
             return
         e = state.p_enu_m - ref.p_enu_m
         ev = state.v_enu_m_s - v_ref_enu_m_s
-        ec = state.p_enu_m - clock_ref.p_enu_m
         self.n += 1
         self.sq_pos += float(e @ e)
         self.sq_vel += float(ev @ ev)
-        self.sq_pos_clock += float(ec @ ec)
+        if clock_ref is not None:
+            ec = state.p_enu_m - clock_ref.p_enu_m
+            self.n_clock += 1
+            self.sq_pos_clock += float(ec @ ec)
         self.roll_min = min(self.roll_min, state.roll_rad)
         self.roll_max = max(self.roll_max, state.roll_rad)
         self.airspeed_min = min(self.airspeed_min, state.airspeed_m_s)
@@ -123,7 +126,7 @@ class FlightMetrics:
         return {
             "rmse_pos_m": math.sqrt(self.sq_pos / n),
             "rmse_vel_m_s": math.sqrt(self.sq_vel / n),
-            "rmse_pos_timetable_m": math.sqrt(self.sq_pos_clock / n),
+            "rmse_pos_timetable_m": math.sqrt(self.sq_pos_clock / max(self.n_clock, 1)),
             "roll_min_rad": self.roll_min if self.n else 0.0,
             "roll_max_rad": self.roll_max if self.n else 0.0,
             "airspeed_min_m_s": self.airspeed_min if self.n else 0.0,

@@ -292,16 +292,18 @@ class FlightRunner:
                 # Commands from the reference the controller flies now.
                 cmd = self._controller.update(t, state, ref)
                 self.vehicle.send(cmd)
-                sample = clock_sample = ref.sample(t)
-                v_ref = sample.v_enu_m_s
                 d = self._controller.diagnostics if path_mode else None
                 if d is not None:
-                    # The reference point is x_r(s(t)), its velocity x_s s_dot.
+                    # The reference point is x_r(s(t)), its velocity x_s s_dot; the
+                    # timetable's point x_r(t) is only for a figure: every 5th tick.
                     tr = d.t_ref_s
                     sample = ref.sample(tr)
                     v_ref = sample.v_enu_m_s * (d.s_dot_m_s / ref.speed_m_s)
+                    clock_sample = ref.sample(t) if k % 5 == 0 else None
                 else:
                     tr = t
+                    sample = clock_sample = ref.sample(t)
+                    v_ref = sample.v_enu_m_s
                 entry = ref.entry_at(tr)
                 self.metrics.add(t, tr, state, cmd, sample, v_ref, entry, clock_sample)
                 if tick_log is not None:
