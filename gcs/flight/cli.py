@@ -11,9 +11,10 @@ from pathlib import Path
 from gcs.cli import UsageError
 from gcs.mission import MissionError, load_mission
 from gcs.planner.plan import PlanningError
+from gcs.vehicle.wind import parse_wind
 
 from .runner import FlightConfig, FlightRunner
-from .vehicles import TURBULENCE_LEVELS, make_vehicle, parse_wind
+from .vehicles import TURBULENCE_LEVELS, make_vehicle
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

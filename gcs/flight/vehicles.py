@@ -2,43 +2,11 @@
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
-import numpy as np
-
 from gcs.mission import Home
 from gcs.vehicle import Vehicle
+from gcs.vehicle.wind import Wind
 
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
-
-
-@dataclass(frozen=True)
-class Wind:
-    """Steady wind: speed (m/s) and the direction it blows FROM (deg, clockwise from north)."""
-
-    speed_m_s: float
-    from_deg: float
-
-    @property
-    def enu_m_s(self) -> np.ndarray:
-        towards = math.radians(self.from_deg + 180.0)
-        return np.array(
-            [self.speed_m_s * math.sin(towards), self.speed_m_s * math.cos(towards), 0.0]
-        )
-
-
-def parse_wind(text: str) -> Wind:
-    """``SPEED@FROM_DEG``, e.g. ``2@45`` (2 m/s from the north-east)."""
-    speed_text, sep, from_text = text.partition("@")
-    try:
-        speed = float(speed_text)
-        from_deg = float(from_text) if sep else 0.0
-    except ValueError:
-        raise ValueError(f"wind {text!r}: expected SPEED@FROM_DEG, e.g. 2@45") from None
-    if not (math.isfinite(speed) and math.isfinite(from_deg)) or not 0.0 <= speed <= 30.0:
-        raise ValueError(f"wind {text!r}: speed must be a number in [0, 30] m/s")
-    return Wind(speed, from_deg % 360.0)
 
 
 def make_vehicle(

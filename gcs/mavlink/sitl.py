@@ -115,16 +115,9 @@ class _Setpoint:
 
 def parse_wind(text: str) -> np.ndarray:
     """``SPEED@FROM_DEG`` (m/s, direction the wind blows from, clockwise from north) to ENU."""
-    speed_text, sep, from_text = text.partition("@")
-    try:
-        speed = float(speed_text)
-        from_deg = float(from_text) if sep else 0.0
-    except ValueError:
-        raise ValueError(f"wind {text!r}: expected SPEED@FROM_DEG, e.g. 5@270") from None
-    if not (math.isfinite(speed) and math.isfinite(from_deg)) or speed < 0.0:
-        raise ValueError(f"wind {text!r}: speed must be a non-negative number")
-    towards = math.radians(from_deg + 180.0)
-    return np.array([speed * math.sin(towards), speed * math.cos(towards), 0.0])
+    from gcs.vehicle.wind import parse_wind as parse
+
+    return parse(text).enu_m_s
 
 
 def default_vehicle(

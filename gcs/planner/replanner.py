@@ -147,21 +147,7 @@ class Replanner:
 
     def _skip(self, ref, t_s, t_switch, info: PieceInfo, t_wall, reason) -> ReplanResult:
         return ReplanResult(
-            reference=ref,
-            diagnostics=ReplanDiagnostics(
-                t_s=t_s,
-                t_switch_s=t_switch,
-                leg=info.leg,
-                solve_ms=(time.perf_counter() - t_wall) * 1e3,
-                core_ms=0.0,
-                osqp_ms=0.0,
-                iterations=0,
-                status="skipped",
-                max_abs_kappa=0.0,
-                worst_violation=0.0,
-                action="skipped",
-                reason=reason,
-            ),
+            ref, _no_solve(t_s, t_switch, info.leg, t_wall, "skipped", "skipped", reason)
         )
 
     def _keep_or_loiter(self, ref, t_s, t_switch, t_wall, reason: str) -> ReplanResult:
@@ -178,23 +164,27 @@ class Replanner:
         leg = -1
         with contextlib.suppress(Exception):
             leg = ref.entry_at(t_switch).info.leg
-        return ReplanResult(
-            reference=out,
-            diagnostics=ReplanDiagnostics(
-                t_s=t_s,
-                t_switch_s=t_switch,
-                leg=leg,
-                solve_ms=(time.perf_counter() - t_wall) * 1e3,
-                core_ms=0.0,
-                osqp_ms=0.0,
-                iterations=0,
-                status="failed",
-                max_abs_kappa=0.0,
-                worst_violation=0.0,
-                action=action,
-                reason=reason,
-            ),
-        )
+        return ReplanResult(out, _no_solve(t_s, t_switch, leg, t_wall, "failed", action, reason))
+
+
+def _no_solve(
+    t_s: float, t_switch: float, leg: int, t_wall: float, status: str, action: str, reason: str
+) -> ReplanDiagnostics:
+    """Diagnostics of a replan that produced no new leg."""
+    return ReplanDiagnostics(
+        t_s=t_s,
+        t_switch_s=t_switch,
+        leg=leg,
+        solve_ms=(time.perf_counter() - t_wall) * 1e3,
+        core_ms=0.0,
+        osqp_ms=0.0,
+        iterations=0,
+        status=status,
+        max_abs_kappa=0.0,
+        worst_violation=0.0,
+        action=action,
+        reason=reason,
+    )
 
 
 def _finite(s: ReferenceSample) -> bool:
