@@ -18,9 +18,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
-from gcs.geodesy import enu_from_geodetic
+from gcs.geodesy import enu_from_geodetic, geodetic_from_enu
 from gcs.mission import Home, load_mission
 from tests.test_browser_support import (
     EXAMPLES_DIR,
@@ -242,6 +243,29 @@ def test_dropped_waypoints_file_is_imported_and_opened(page: Page, server: Serve
     wait_preview(page)
 
 
+def test_missions_renamed_and_deleted_from_the_list(page: Page, server: Server) -> None:
+    open_example(page, "simple")
+    mission_id = draft_of(page)["id"]
+    page.locator(f".mission-row[data-id='{mission_id}'] button[data-action=rename]").click()
+    page.locator(".dialog input").fill("simple, renamed")
+    page.locator(".dialog button[data-value=true]").click()
+    page.locator(f".mission-row[data-id='{mission_id}'][data-name='simple, renamed']").wait_for()
+    stored = server.get(f"/api/missions/{mission_id}")
+    assert stored["name"] == "simple, renamed" and stored["revision"] == 2
+    assert draft_of(page)["mission"]["name"] == "simple, renamed" and not draft_of(page)["dirty"]
+
+    page.locator(f".mission-row[data-id='{mission_id}'] button[data-action=delete]").click()
+    page.locator(".dialog button[data-value=true]").click()
+    page.locator(f".mission-row[data-id='{mission_id}']").wait_for(state="detached")
+    assert mission_id not in [m["id"] for m in server.get("/api/missions")]
+    # What was open stays on screen as an unsaved mission; Save stores it again.
+    after = draft_of(page)
+    assert after["id"] is None and after["dirty"] and after["mission"]["name"] == "simple, renamed"
+    page.locator("#btn-save").click()
+    page.wait_for_function("() => gcs.draft.id !== null && !gcs.draft.dirty")
+    assert draft_of(page)["id"] in [m["id"] for m in server.get("/api/missions")]
+
+
 def test_editing_by_mouse_and_keyboard_with_undo_and_unsaved_guard(
     page: Page, server: Server
 ) -> None:
@@ -313,7 +337,7 @@ def test_editing_by_mouse_and_keyboard_with_undo_and_unsaved_guard(
     assert draft_of(page)["mission"]["items"][2] == moved
 
     # Unsaved changes: opening another mission asks; cancel keeps everything.
-    page.locator(".mission-row[data-name='simple']").click()
+    page.locator(".mission-row[data-name='figure_eight']").click()
     dialog = page.locator(".dialog")
     dialog.wait_for()
     assert "not saved" in dialog.inner_text()
@@ -452,3 +476,63 @@ def test_map_tiles_are_optional_and_a_missing_tile_is_no_error(page: Page) -> No
     page.locator("#btn-tiles").click()
     page.locator(".dialog button[data-value=none]").click()
     assert page.locator("#map.has-tiles").count() == 0
+
+
+def test_page_geodesy_matches_the_server_s(page: Page) -> None:
+    """The page's ENU <-> lat/lon (for the map), against pymap3d, up to 4 km from home."""
+    home = PAPER.home
+    points = [
+        (e, n, u)
+        for e in (-3000.0, -500.0, 0.0, 120.0, 2000.0)
+        for n in (-2500.0, 0.0, 900.0)
+        for u in (0.0, 80.0)
+    ]
+    exact = [geodetic_from_enu(home, e, n, u)[:2] for e, n, u in points]
+    home_js = {
+        "latitude_deg": home.latitude_deg,
+        "longitude_deg": home.longitude_deg,
+        "altitude_amsl_m": home.altitude_amsl_m,
+    }
+    ours = page.evaluate(
+        """async ([home, points]) => {
+            const geo = await import("/js/geo.js");
+            const plane = geo.tangentPlane(home);
+            return points.map(([e, n, u]) => [...plane.toLatLng(e, n, u), ...plane.toEnu(
+                ...plane.toLatLng(e, n))]);
+        }""",
+        [home_js, points],
+    )
+    for (e, n, u), (lat, lon, e_back, n_back), (lat_x, lon_x) in zip(
+        points, ours, exact, strict=True
+    ):
+        # Both positions seen from home, on the ground: the horizontal error in metres.
+        e1, n1, _ = enu_from_geodetic(home, lat, lon, home.altitude_amsl_m)
+        e2, n2, _ = enu_from_geodetic(home, float(lat_x), float(lon_x), home.altitude_amsl_m)
+        assert float(np.hypot(e1 - e2, n1 - n2)) < 1e-3, (e, n, u)
+        assert abs(e_back - e) < 1e-3 and abs(n_back - n) < 1e-3, "there and back"
+
+
+def test_page_path_classification_catches_a_cusp_between_samples(page: Page) -> None:
+    """A heading change of 120 degrees within one 3.5 m sample step shows as over the limit."""
+    result = page.evaluate(
+        """async () => {
+            const { classifyPath } = await import("/js/preview.js");
+            const p = [], v = [], kappa = [], leg = [], kind = [];
+            for (let i = 0; i < 20; i += 1) {  // east, then (after sample 9) north-west
+                const turn = i >= 10;
+                p.push(turn ? [31.5 - 1.75 * (i - 9), 3.0 * (i - 9), 50] : [3.5 * i, 0, 50]);
+                v.push(turn ? [-7, 12.1, 0] : [14, 0, 0]);
+                kappa.push(0.001);  // the samples themselves miss the cusp
+                leg.push(1);
+                kind.push("bernstein");
+            }
+            const settings = {cruise_airspeed_m_s: 14, bank_limit_deg: 35, kappa_max: 0.02};
+            const flagged = classifyPath({p, v, kappa, leg, kind}, [{leg: 1, kind: "kappa"}],
+                                         settings);
+            const calm = classifyPath({p, v, kappa, leg, kind}, [], settings);
+            return {flagged: flagged.map(x => x.cls), calm: calm.map(x => x.cls)};
+        }"""
+    )
+    assert result["flagged"][9] == "over"
+    assert result["flagged"][0] == "ok" and result["flagged"][15] == "ok"
+    assert result["calm"][9] == "near", "past the limit but not reported: near, not over"

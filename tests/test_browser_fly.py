@@ -260,6 +260,13 @@ def test_a_real_vehicle_needs_a_confirmation_to_start(
     page.route("**/api/flights", start)
     page.goto(server.url + "/#fly&mission=2")
     page.wait_for_selector("body.ready", timeout=20_000)
+    # A connection string the server cannot parse: said in words, nothing connected.
+    page.locator("#backend-select").select_option("mavlink")
+    page.locator("#connection-input").fill("udpin:1.2.3")
+    page.locator("#btn-connect").click()
+    page.wait_for_function(
+        "() => document.querySelector('#vehicle-error').textContent.includes('udpin:HOST:PORT')"
+    )
     page.wait_for_function(
         "() => document.querySelector('#btn-start').textContent.includes('real')"
     )

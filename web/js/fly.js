@@ -1,8 +1,8 @@
 // The fly view: vehicle choice and status, flight start/pause/resume/abort, the
 // aircraft and its trail on the map, the flown mission's planned path, the 3D view.
 //
-// Positions arrive in ENU metres around the flown mission's home; they are put on the
-// map with the tangent-plane approximation of geo.js. Telemetry older than a second is
+// Positions arrive in ENU metres around the flown mission's home; geo.js turns them
+// into latitude and longitude for the map. Telemetry older than a second is
 // drawn as stale (grey, with its age counting up), older than five seconds as lost.
 
 import { api } from "./api.js";
@@ -33,6 +33,7 @@ export class FlyView {
     this.flightHome = null;
     this.flightMissionKey = null;
     this.replans = { count: 0, last: null };
+    this.connectError = "";
     this.map.createPane("aircraftPane").style.zIndex = 660;
     this.group = L.layerGroup(); // planned path and items of the flown (or to-be-flown) mission
     this.trailLayer = L.polyline([], { className: "trail", weight: 3, interactive: false, pane: "aircraftPane" });
@@ -41,7 +42,12 @@ export class FlyView {
       pane: "aircraftPane",
       keyboard: false,
       interactive: false,
-      icon: L.divIcon({ className: "gcs-icon aircraft", html: `<div class="plane">${PLANE_SVG}</div><div class="plane-tag"></div>`, iconSize: [34, 34], iconAnchor: [17, 17] }),
+      icon: L.divIcon({
+        className: "gcs-icon aircraft",
+        html: `<div class="plane">${PLANE_SVG}</div><div class="plane-tag"></div>`,
+        iconSize: [34, 34],
+        iconAnchor: [17, 17],
+      }),
     });
     this.trail = [];
     this.trailDirty = false;
@@ -130,13 +136,14 @@ export class FlyView {
     const button = $("#btn-connect");
     button.disabled = true;
     button.textContent = "Connecting…";
-    this.hideError("#vehicle-error");
+    this.connectError = "";
     try {
       this.vehicle = await api.post("/api/vehicle/connect", body);
       this.choosing = false;
       toast(`Vehicle: ${this.vehicle.spec}`, "ok");
     } catch (err) {
-      this.showError("#vehicle-error", err.message);
+      // Kept until the next attempt: the status polls must not wipe it.
+      this.connectError = `Not connected: ${err.message}`;
     } finally {
       button.disabled = false;
       button.textContent = "Connect";
@@ -215,7 +222,14 @@ export class FlyView {
     mission.items.forEach((it, i) => {
       const at = [it.latitude_deg, it.longitude_deg];
       if (it.kind === "loiter") {
-        const circle = L.circle(at, { radius: it.radius_m, className: "loiter-circle ro", weight: 1.5, dashArray: "5 5", fillOpacity: 0.04, interactive: false }).addTo(this.group);
+        const circle = L.circle(at, {
+          radius: it.radius_m,
+          className: "loiter-circle ro",
+          weight: 1.5,
+          dashArray: "5 5",
+          fillOpacity: 0.04,
+          interactive: false,
+        }).addTo(this.group);
         bounds.extend(circle.getBounds());
       } else bounds.extend(at);
       L.marker(at, {
@@ -409,7 +423,7 @@ export class FlyView {
     this.lastState = msg;
     if (!this.flightHome) return;
     const plane = tangentPlane(this.flightHome);
-    const ll = plane.toLatLng(msg.p_enu_m[0], msg.p_enu_m[1]);
+    const ll = plane.toLatLng(msg.p_enu_m[0], msg.p_enu_m[1], msg.p_enu_m[2]);
     this.aircraftLatLng = ll;
     if (this.visible) {
       if (!this.map.hasLayer(this.aircraft)) this.aircraft.addTo(this.map);
@@ -422,7 +436,7 @@ export class FlyView {
       el.querySelector(".plane").style.transform = `rotate(${yawDeg}deg)`;
       el.querySelector(".plane-tag").textContent = `${fmt(msg.p_enu_m[2], 0)} m · ${fmt(msg.airspeed_m_s, 1)} m/s`;
     }
-    if (msg.reference) this.refMarker.setLatLng(plane.toLatLng(msg.reference.p_enu_m[0], msg.reference.p_enu_m[1]));
+    if (msg.reference) this.refMarker.setLatLng(plane.toLatLng(...msg.reference.p_enu_m));
     this.trail.push(ll);
     if (this.trail.length > TRAIL_POINTS) this.trail.splice(0, this.trail.length - TRAIL_POINTS);
     this.trailDirty = true;
@@ -464,7 +478,8 @@ export class FlyView {
   renderVehicle() {
     const v = this.vehicle;
     $("#vehicle-spec").textContent = v ? (v.connected ? `connected: ${v.spec}` : "not connected") : "";
-    if (v && v.error) this.showError("#vehicle-error", v.error);
+    const problems = [this.connectError, v && v.error].filter(Boolean);
+    if (problems.length) this.showError("#vehicle-error", problems.join(" · "));
     else this.hideError("#vehicle-error");
     this.renderLive();
     this.renderControls();
@@ -477,7 +492,12 @@ export class FlyView {
     const flying = this.flight && ACTIVE.has(this.flight.state);
     const state = flying && msg ? msg : v && v.state ? v.state : null;
     const pill = $("#link-pill");
-    const label = { live: "link OK", stale: `stale ${fmt(fresh.age, 1)} s`, lost: `LOST${fresh.why ? `: ${fresh.why}` : ""}`, idle: v && v.connected ? "ready" : "no vehicle" }[fresh.state];
+    const label = {
+      live: "link OK",
+      stale: `stale ${fmt(fresh.age, 1)} s`,
+      lost: `LOST${fresh.why ? `: ${fresh.why}` : ""}`,
+      idle: v && v.connected ? "ready" : "no vehicle",
+    }[fresh.state];
     pill.textContent = label;
     pill.className = `pill pill-${fresh.state}`;
     pill.dataset.state = fresh.state;
@@ -504,8 +524,15 @@ export class FlyView {
     const alt = state && state.p_enu_m ? state.p_enu_m[2] : null;
     const link = v && v.link;
     const battery = v && v.state ? v.state.battery_fraction : null;
+    const linkText =
+      v && v.simulated
+        ? "simulated (no radio link)"
+        : link
+          ? `${link.connected ? "up" : "DOWN"} · ${fmt(link.messages_per_s, 0)} msg/s · ` +
+            `${fmt((link.loss_fraction ?? NaN) * 100, 0)} % loss`
+          : "—";
     const rows = [
-      ["Link", v && v.simulated ? "simulated (no radio link)" : link ? `${link.connected ? "up" : "DOWN"} · ${fmt(link.messages_per_s, 0)} msg/s · ${fmt((link.loss_fraction ?? NaN) * 100, 0)} % loss` : "—", "link"],
+      ["Link", linkText, "link"],
       ["Mode", state ? state.mode : "—", "mode"],
       ["Armed", state ? (state.armed ? "ARMED" : "disarmed") : "—", "armed"],
       ["Airspeed", state ? fmt(state.airspeed_m_s, 1, "m/s") : "—", "airspeed"],

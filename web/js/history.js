@@ -104,7 +104,9 @@ export class HistoryView {
         logs.map((x) => h("a", { class: "btn btn-small", href: x.url, download: x.name }, `⤓ ${x.kind === "log" ? "Flight log" : "Replans log"} (${x.name})`))),
       h("div", { class: "plots" },
         plots.map((x) =>
-          h("figure", {}, h("a", { href: x.url, target: "_blank", rel: "noopener" }, h("img", { src: x.url, alt: x.name, loading: "lazy" })), h("figcaption", {}, x.name.replace(/\.png$/, ""))))),
+          h("figure", {},
+            h("a", { href: x.url, target: "_blank", rel: "noopener" }, h("img", { src: x.url, alt: x.name, loading: "lazy" })),
+            h("figcaption", {}, x.name.replace(/\.png$/, ""))))),
     );
   }
 }

@@ -71,8 +71,20 @@ export class Library extends EventTarget {
             h("span", { class: "mission-meta" },
               `${m.waypoints} wp · ${m.loiters} loiter${m.loiters === 1 ? "" : "s"}${m.loops ? " · loops" : ""} · r${m.revision}`)),
           h("div", { class: "row-actions" },
-            h("button", { class: "icon-btn", title: "Rename", "aria-label": `Rename ${m.name}`, dataset: { action: "rename" }, onclick: () => this.rename(m) }, icon(PENCIL)),
-            h("button", { class: "icon-btn danger", title: "Delete", "aria-label": `Delete ${m.name}`, dataset: { action: "delete" }, onclick: () => this.remove(m) }, icon(TRASH))),
+            h("button", {
+              class: "icon-btn",
+              title: "Rename",
+              "aria-label": `Rename ${m.name}`,
+              dataset: { action: "rename" },
+              onclick: () => this.rename(m),
+            }, icon(PENCIL)),
+            h("button", {
+              class: "icon-btn danger",
+              title: "Delete",
+              "aria-label": `Delete ${m.name}`,
+              dataset: { action: "delete" },
+              onclick: () => this.remove(m),
+            }, icon(TRASH))),
         ),
       ),
     );

@@ -52,27 +52,29 @@ const GridLayer = L.GridLayer.extend({
     const [e1, n0] = plane.toEnu(b.lat, b.lng);
     const mpp = (e1 - e0) / size.x;
     const { minor, major } = gridSpacing(mpp);
-    const line = (value, step, vertical) => {
+    const eMid = (e0 + e1) / 2;
+    const nMid = (n0 + n1) / 2;
+    const line = (value, vertical) => {
       const isAxis = Math.abs(value) < 1e-6;
       const isMajor = Math.abs(value / major - Math.round(value / major)) < 1e-6;
       ctx.strokeStyle = isAxis ? "rgba(37, 99, 235, 0.45)" : isMajor ? "rgba(30, 41, 59, 0.20)" : "rgba(30, 41, 59, 0.07)";
       ctx.lineWidth = isAxis ? 1.5 : 1;
       ctx.beginPath();
       if (vertical) {
-        const [lat, lon] = plane.toLatLng(value, 0);
+        const [lat, lon] = plane.toLatLng(value, nMid);
         const x = map.project(L.latLng(lat, lon), z).x - nw.x;
         ctx.moveTo(Math.round(x) + 0.5, 0);
         ctx.lineTo(Math.round(x) + 0.5, size.y);
       } else {
-        const [lat, lon] = plane.toLatLng(0, value);
+        const [lat, lon] = plane.toLatLng(eMid, value);
         const y = map.project(L.latLng(lat, lon), z).y - nw.y;
         ctx.moveTo(0, Math.round(y) + 0.5);
         ctx.lineTo(size.x, Math.round(y) + 0.5);
       }
       ctx.stroke();
     };
-    for (let e = Math.ceil(e0 / minor) * minor; e <= e1; e += minor) line(e, minor, true);
-    for (let n = Math.ceil(n0 / minor) * minor; n <= n1; n += minor) line(n, minor, false);
+    for (let e = Math.ceil(e0 / minor) * minor; e <= e1; e += minor) line(e, true);
+    for (let n = Math.ceil(n0 / minor) * minor; n <= n1; n += minor) line(n, false);
     return tile;
   },
 });

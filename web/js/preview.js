@@ -70,7 +70,7 @@ export function drawPath(group, result, settings, { faded = false } = {}) {
   const s = result.samples;
   if (!s || !s.p || s.p.length < 2) return { intervals: [] };
   const plane = tangentPlane(s.home);
-  const pts = s.p.map(([e, n]) => plane.toLatLng(e, n));
+  const pts = s.p.map(([e, n, u]) => plane.toLatLng(e, n, u));
   const intervals = classifyPath(s, result.violations, settings);
   const pane = "pathPane";
   // Legs in violation get a red halo along all of their length: the leg as planned
