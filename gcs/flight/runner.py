@@ -42,6 +42,8 @@ from .log import REPLAN_COLUMNS, TICK_COLUMNS, CsvLog
 from .metrics import FlightMetrics
 
 KIND_CODE = {"loiter": 0, "bernstein": 1, "hold": 2}
+#: Reference seconds past its switch time after which a replan is not applied.
+MAX_LATE_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -404,13 +406,17 @@ class FlightRunner:
     def _apply_replan(self, outcome, t: float, replan_log: CsvLog | None) -> None:
         result, error, wall_ms, generation = outcome
         self._t_opt_est_s = 0.8 * self._t_opt_est_s + 0.2 * wall_ms / 1e3
+        stale = False
         if result is None:
             d = None
         else:
             d = result.diagnostics
             late = d.t_switch_s < t
+            # A plan that comes back long after its switch time (a loaded machine, a
+            # fast clock) would make the reference jump where it is flown: drop it.
+            stale = t - d.t_switch_s > MAX_LATE_S
             with self._lock:
-                current = generation == self._generation
+                current = generation == self._generation and not stale
                 if current and self._paused_from is None and not self._aborted:
                     self._ref = result.reference
                     self._generation += 1
@@ -430,7 +436,8 @@ class FlightRunner:
             else:
                 replan_log.write(
                     [
-                        d.t_s, d.t_switch_s, d.leg, d.action, d.status, d.solve_ms, d.core_ms,
+                        d.t_s, d.t_switch_s, d.leg, "dropped" if stale else d.action,
+                        d.status, d.solve_ms, d.core_ms,
                         d.osqp_ms, d.iterations, d.max_abs_kappa, d.worst_violation, d.fallback,
                         int(late), d.reason,
                     ]
