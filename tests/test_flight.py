@@ -200,3 +200,52 @@ def test_gcs_fly_bad_input(args):
     assert out.returncode == 2, out.stderr
     assert "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+@pytest.fixture
+def unlimited_mission(make_mission):
+    import dataclasses
+
+    from gcs.mission import LoiterExit
+
+    mission = make_mission(
+        [
+            ("loiter", 0, 0, 50, 60, True, 1),
+            ("wp", 300, 50, 50),
+            ("loiter", 600, 0, 50, 60, True, 1),
+            ("wp", 300, -80, 50),
+        ],
+        loop_to=0,
+    )
+    items = list(mission.items)
+    items[2] = dataclasses.replace(items[2], exit=LoiterExit.UNLIMITED)
+    return mission.with_items(items)
+
+
+def test_unlimited_loiter_holds_until_told_to_continue(unlimited_mission):
+    vehicle = make_vehicle("pointmass", unlimited_mission.home)
+    held = FlightRunner(unlimited_mission, vehicle, FlightConfig(duration_s=300)).run()
+    assert held.report["laps_completed"] == 0  # still circling item 2 after 300 s
+
+    runner = FlightRunner(
+        unlimited_mission, make_vehicle("pointmass", unlimited_mission.home), FlightConfig(laps=1)
+    )
+    seen: list[float] = []
+
+    def on_event(event):
+        status = event.data
+        if event.kind == "status" and status.items == (2,) and not seen:
+            seen.append(status.t_s)
+            runner.continue_mission()
+
+    runner.add_listener(on_event)
+    report = runner.run().report
+    assert seen and report["completed"] and report["laps_completed"] == 1
+
+    # Without anyone to ask (the command line), it is one turn.
+    once = FlightRunner(
+        unlimited_mission,
+        make_vehicle("pointmass", unlimited_mission.home),
+        FlightConfig(laps=1, hold_unlimited=False),
+    ).run()
+    assert once.report["completed"]

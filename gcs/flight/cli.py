@@ -63,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         laps=args.laps if args.duration is None else None,
         duration_s=args.duration,
         controller_mode=args.controller,
+        hold_unlimited=False,  # no operator here to say "continue"
     )
     if config.laps is None and config.duration_s is None:
         config = FlightConfig(**{**config.__dict__, "laps": 1})

@@ -69,6 +69,9 @@ class FlightConfig:
     # A simulated aircraft starts on the mission; given this, it starts here instead and
     # joins the mission as a real one does (to compare with a flight over MAVLink).
     start_from: InitialCondition | None = None
+    # An unlimited loiter (NAV_LOITER_UNLIM) holds until `continue_mission()`, as PX4
+    # does; with nobody to ask (the command line), it is flown as one turn instead.
+    hold_unlimited: bool = True
     max_duration_s: float = 4 * 3600.0
 
 
@@ -163,6 +166,7 @@ class FlightRunner:
         self._stop = threading.Event()
         self._requests: deque[str] = deque()
         self._paused_from: tuple[MissionReference, float] | None = None
+        self._released: set[tuple[int, int]] = set()  # unlimited loiters told to go on
         self._aborted = False
         self._snapshot: FlightSnapshot | None = None
         self._replans: deque[tuple[ReplanDiagnostics, np.ndarray]] = deque(maxlen=8)
@@ -496,8 +500,12 @@ class FlightRunner:
 
     def _hold_loiters(self, t: float) -> None:
         """An unlimited loiter holds until `continue_mission` (one more turn at a time)."""
+        if not self.config.hold_unlimited:
+            return
         entry = self._ref.entry_at(t)
         if not entry.info.hold or not isinstance(entry.piece, LoiterPiece):
+            return
+        if (entry.info.leg, entry.info.lap) in self._released:
             return
         if math.isinf(entry.duration_s) or t < entry.t1_s - 1.0:
             return
@@ -536,6 +544,7 @@ class FlightRunner:
     def _continue(self, t: float) -> None:
         entry = self._ref.entry_at(t)
         if entry.info.hold and isinstance(entry.piece, LoiterPiece):
+            self._released.add((entry.info.leg, entry.info.lap))
             # Finish the current turn's way to the exit, then on: drop the extra turns.
             piece = entry.piece
             turn = 2 * math.pi / piece.circle.rate_rad_s
