@@ -265,7 +265,25 @@ class Scene3D:
             if item.kind == "loiter"
         ]
         h["loiters"].points = np.concatenate(circles) if circles else polyline_segments(enu[:1])
+        self._frame(enu, mission)
         self._count("mission")
+
+    def _frame(self, enu: np.ndarray, mission: Mission) -> None:
+        """Point the camera at the mission: it lies hundreds of metres from the origin."""
+        radii = [item.radius_m for item in mission.items if item.kind == "loiter"]
+        lo = enu.min(axis=0) - max(radii, default=0.0)
+        hi = enu.max(axis=0) + max(radii, default=0.0)
+        centre = 0.5 * (lo + hi)
+        size = float(max(np.max(hi[:2] - lo[:2]), 100.0))
+        position = centre + np.array([-0.35 * size, -0.9 * size, 0.6 * size])
+        camera = self.server.initial_camera
+        camera.look_at = tuple(float(v) for v in centre)
+        camera.position = tuple(float(v) for v in position)
+        camera.far = 20.0 * size
+        for client in self.server.get_clients().values():
+            with contextlib.suppress(Exception):  # a client that left meanwhile
+                client.camera.look_at = centre
+                client.camera.position = position
 
     def _draw_planned(self, reference: Any, t0_s: float, lap_s: float | None) -> None:
         span = lap_s if lap_s and math.isfinite(lap_s) else _reference_span(reference)
