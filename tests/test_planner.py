@@ -175,3 +175,24 @@ def test_mission_without_loiters_starts_straight_and_ends_circling(make_mission)
     assert np.all(np.isfinite(late.p_enu_m))
     kappa = horizontal_curvature(late.v_enu_m_s, late.a_enu_m_s2)
     assert np.allclose(np.abs(kappa), mission.settings.kappa_max, rtol=1e-6)
+
+
+@pytest.mark.parametrize("distance_m", [250.0, 800.0, 1500.0])
+def test_long_legs_leave_a_loiter_without_swinging_wide(make_mission, distance_m):
+    """A long segment out of a loiter must not carry the loiter's turn on for hundreds of m."""
+    mission = make_mission(
+        [
+            ("loiter", 0, 0, 50, 45, False, 1),
+            ("wp", distance_m, 45, 50),
+            ("wp", distance_m + 300, 45, 50),
+            ("loiter", distance_m + 600, 0, 50, 45, False, 1),
+        ]
+    )
+    plan = plan_mission(mission)
+    leg = bernstein_legs(plan)[0].piece
+    p, *_ = leg.evaluate(np.linspace(0, leg.duration_s, 3000))
+    start, wp = leg.points_enu_m[0], mission.enu_positions()[1]
+    d = (wp - start)[:2] / np.linalg.norm((wp - start)[:2])
+    lateral = np.abs((p[:, :2] - start[:2]) @ np.array([-d[1], d[0]]))
+    before_wp = np.linalg.norm(p[:, :2] - start[:2], axis=1) < np.linalg.norm((wp - start)[:2])
+    assert lateral[before_wp].max() < 30.0
