@@ -35,6 +35,8 @@ def test_json_report_has_the_documented_keys():
         for key in ("kind", "waypoints", "length_m", "max_abs_kappa", "max_bank_deg", "solve_ms"):
             assert key in leg
     assert report["duration_s"] == pytest.approx(report["length_m"] / 14.0, rel=1e-3)
+    # The paper mission is flown level: no leg climbs.
+    assert all(leg["max_climb_deg"] < 0.1 for leg in report["legs"])
 
 
 def test_text_report_and_replan_iterations():

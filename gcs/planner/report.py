@@ -107,6 +107,8 @@ def plan_report(
     for w in leg_windows(plan, ref):
         _, smp = sample_window(ref, w.t0_s, w.t1_s, METRIC_DT_S)
         kappa = horizontal_curvature(smp.v_enu_m_s, smp.a_enu_m_s2)
+        vz = smp.v_enu_m_s[:, 2]
+        v_xy = np.maximum(np.hypot(smp.v_enu_m_s[:, 0], smp.v_enu_m_s[:, 1]), 1e-9)
         length = (w.t1_s - w.t0_s) * V
         total_length += length
         pp = next(p for p in plan.legs() if p.info.leg == w.number)
@@ -119,6 +121,9 @@ def plan_report(
             "duration_s": round(w.t1_s - w.t0_s, 3),
             "max_abs_kappa": float(np.max(np.abs(kappa))),
             "max_bank_deg": float(np.max(bank_angle_deg(kappa, V))),
+            # Not a planner constraint: for the operator to see against the aircraft's
+            # climb (a Bixler climbs at about 10 deg at cruise).
+            "max_climb_deg": float(np.max(np.degrees(np.arctan2(np.abs(vz), v_xy)))),
             "solve_ms": 0.0,
         }
         if w.kind == "loiter":
@@ -170,6 +175,7 @@ def plan_report(
         "replan_iterations": replan_iterations,
         "max_abs_kappa": max((leg["max_abs_kappa"] for leg in legs), default=0.0),
         "max_bank_deg": max((leg["max_bank_deg"] for leg in legs), default=0.0),
+        "max_climb_deg": max((leg["max_climb_deg"] for leg in legs), default=0.0),
         "solve_ms": sum(leg.get("plan_ms", leg["solve_ms"]) for leg in legs),
         "violations": [
             {"leg": leg["index"], "kind": k}
