@@ -58,6 +58,13 @@ def state_message(flight_id: int, snap: Any) -> dict[str, Any]:
         "throttle": _num(s.throttle, 3),
         "mode": s.mode,
         "armed": bool(s.armed),
+        "battery_fraction": None if s.battery_fraction is None else _num(s.battery_fraction, 3),
+        "link": {
+            "connected": bool(s.link.connected),
+            "last_heartbeat_age_s": _num(s.link.last_heartbeat_age_s, 2),
+            "messages_per_s": _num(s.link.messages_per_s, 1),
+            "loss_fraction": _num(s.link.loss_fraction, 3),
+        },
         "reference": {
             "t_s": round(float(ref.t_s), 3),
             "p_enu_m": _vec(ref.p_enu_m),
