@@ -30,6 +30,8 @@ class FlightMetrics:
         self.sq_pos_clock = 0.0
         self.n_clock = 0
         self.join_s = 0.0
+        self._eased_piece: LegPiece | None = None
+        self._eased: tuple[bool, ...] = (False, False)
         self.roll_min = math.inf
         self.roll_max = -math.inf
         self.airspeed_min = math.inf
@@ -103,12 +105,17 @@ class FlightMetrics:
     def _in_easement(self, t: float, entry: Scheduled) -> bool:
         """Within the join where the leg must match a loiter tighter than kappa_max."""
         piece: LegPiece = entry.piece  # type: ignore[assignment]
+        if self._eased_piece is not piece:  # once per piece, not at every tick
+            self._eased = tuple(
+                abs(float(horizontal_curvature(st.v_enu_m_s, st.a_enu_m_s2))) * 1.02
+                > self.kappa_max
+                for st in (piece.start, piece.end)
+            )
+            self._eased_piece = piece
+        eased = self._eased
         tau = t - entry.t0_s
-        for state, dist in ((piece.start, tau), (piece.end, entry.piece.duration_s - tau)):
-            k = abs(float(horizontal_curvature(state.v_enu_m_s, state.a_enu_m_s2)))
-            if k * 1.02 > self.kappa_max and dist * self.speed_m_s < self.easement_m:
-                return True
-        return False
+        near = (tau * self.speed_m_s, (piece.duration_s - tau) * self.speed_m_s)
+        return any(e and d < self.easement_m for e, d in zip(eased, near, strict=True))
 
     def add_replan(self, d: ReplanDiagnostics, wall_ms: float) -> None:
         self.replan_actions[d.action] = self.replan_actions.get(d.action, 0) + 1

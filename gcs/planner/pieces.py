@@ -143,6 +143,26 @@ class LoiterPiece:
         )
 
 
+def loiter_at(
+    p_enu_m: np.ndarray,
+    v_enu_m_s: np.ndarray,
+    a_enu_m_s2: np.ndarray,
+    radius_m: float,
+    speed_m_s: float,
+) -> LoiterPiece:
+    """A circle through ``p`` tangent to ``v``, turning the way the aircraft already turns."""
+    p = np.nan_to_num(np.asarray(p_enu_m, dtype=float).reshape(3))
+    v = np.nan_to_num(np.asarray(v_enu_m_s, dtype=float).reshape(3))
+    a = np.nan_to_num(np.asarray(a_enu_m_s2, dtype=float).reshape(3))
+    speed_xy = float(np.hypot(v[0], v[1]))
+    d = v[:2] / speed_xy if speed_xy > 1e-6 else np.array([1.0, 0.0])
+    ccw = bool(horizontal_curvature(v, a) > 0) if speed_xy > 1e-6 else False
+    normal = np.array([-d[1], d[0]]) if ccw else np.array([d[1], -d[0]])
+    centre = np.array([p[0] + radius_m * normal[0], p[1] + radius_m * normal[1], p[2]])
+    theta = math.atan2(p[1] - centre[1], p[0] - centre[0])
+    return LoiterPiece(Circle(centre, float(radius_m), ccw, float(speed_m_s)), theta, math.inf)
+
+
 # --------------------------------------------------------------------------- legs
 _BINOMIALS = [np.array([comb(m, i) for i in range(m + 1)], dtype=float) for m in range(32)]
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(5)

@@ -24,7 +24,7 @@ from gcs.mission import GRAVITY_M_S2, Loiter, LoiterExit, Mission, validate
 
 from .leg_qp import BoundaryState
 from .legs import LegDiagnostics, LegSolver, chord_durations, refined_durations
-from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece
+from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece, loiter_at
 from .reference import MissionReference, PieceInfo, Scheduled
 
 #: Re-linearisation passes at a fixed start when a leg is first planned.
@@ -275,17 +275,8 @@ def _loiter_piece(
 def _terminal_loiter(leg: LegPiece, number: int, kappa_max: float, V: float) -> PlannedPiece:
     """The circle a mission without a final loiter ends in, entered at its last point."""
     end = leg.end
-    radius = 1.0 / kappa_max
-    v = np.asarray(end.v_enu_m_s).reshape(3)
-    a = np.asarray(end.a_enu_m_s2).reshape(3)
-    ccw = bool(v[0] * a[1] - v[1] * a[0] > 0)
-    d = v[:2] / max(np.hypot(v[0], v[1]), 1e-9)
-    normal = np.array([-d[1], d[0]]) if ccw else np.array([d[1], -d[0]])
-    p = np.asarray(end.p_enu_m).reshape(3)
-    centre = np.array([p[0] + radius * normal[0], p[1] + radius * normal[1], p[2]])
-    circle = Circle(centre, radius, ccw, V)
-    theta = _angle_of(circle, p)
-    return PlannedPiece(LoiterPiece(circle, theta, math.inf), PieceInfo("loiter", number, ()))
+    piece = loiter_at(end.p_enu_m, end.v_enu_m_s, end.a_enu_m_s2, 1.0 / kappa_max, V)
+    return PlannedPiece(piece, PieceInfo("loiter", number, ()))
 
 
 def terminal_state(point_enu_m: np.ndarray, direction: np.ndarray, kappa_max: float, V: float):

@@ -11,12 +11,11 @@ planner thread builds the next.
 from __future__ import annotations
 
 import bisect
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .pieces import LoiterPiece, Piece, horizontal_curvature
+from .pieces import Piece, horizontal_curvature
 from .sample import ReferenceSample
 
 
@@ -225,8 +224,3 @@ class MissionReference:
             (*ref.entries[:i], head, new) if head.duration_s > 1e-9 else (*ref.entries[:i], new)
         )
         return MissionReference(entries, (), self._speed)
-
-
-def loiter_forever(piece: LoiterPiece) -> LoiterPiece:
-    """The same circle flown without end (a mission's last loiter, a fallback)."""
-    return LoiterPiece(piece.circle, piece.theta0_rad, math.inf)

@@ -11,7 +11,6 @@ unusable) loiters around the current reference point.
 from __future__ import annotations
 
 import contextlib
-import math
 import time
 from dataclasses import dataclass
 
@@ -20,7 +19,7 @@ import numpy as np
 from . import bernstein
 from .leg_qp import BoundaryState
 from .legs import LegResult, LegSolver, refined_durations
-from .pieces import Circle, LegPiece, LoiterPiece, horizontal_curvature
+from .pieces import LegPiece, loiter_at
 from .reference import MissionReference, PieceInfo
 from .sample import ReferenceSample
 
@@ -191,26 +190,6 @@ def _finite(s: ReferenceSample) -> bool:
     return all(
         bool(np.all(np.isfinite(x))) for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3)
     )
-
-
-def loiter_at(
-    p_enu_m: np.ndarray,
-    v_enu_m_s: np.ndarray,
-    a_enu_m_s2: np.ndarray,
-    radius_m: float,
-    speed_m_s: float,
-) -> LoiterPiece:
-    """A circle through ``p`` tangent to ``v``, turning the way the aircraft already turns."""
-    p = np.nan_to_num(np.asarray(p_enu_m, dtype=float).reshape(3))
-    v = np.nan_to_num(np.asarray(v_enu_m_s, dtype=float).reshape(3))
-    a = np.nan_to_num(np.asarray(a_enu_m_s2, dtype=float).reshape(3))
-    speed_xy = float(np.hypot(v[0], v[1]))
-    d = v[:2] / speed_xy if speed_xy > 1e-6 else np.array([1.0, 0.0])
-    ccw = bool(horizontal_curvature(v, a) > 0) if speed_xy > 1e-6 else False
-    normal = np.array([-d[1], d[0]]) if ccw else np.array([d[1], -d[0]])
-    centre = np.array([p[0] + radius_m * normal[0], p[1] + radius_m * normal[1], p[2]])
-    theta = math.atan2(p[1] - centre[1], p[0] - centre[0])
-    return LoiterPiece(Circle(centre, float(radius_m), ccw, float(speed_m_s)), theta, math.inf)
 
 
 def safe_loiter(
