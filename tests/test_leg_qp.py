@@ -58,16 +58,9 @@ def test_osqp_agrees_with_a_direct_solve_without_curvature_rows():
     qp = LegQP(8, 9, 16)
     res = qp.solve(points, start, end, T, None)
     # The same cost, solved as one linear system.
-    L = qp._L_values(T)
-    Px = qp._P_csc(L, T)
-    K = qp._K_values(points, start, end, T) + L @ (qp._F_pad @ points)[qp._D]
-    qloc = 2.0 * (L.transpose(0, 2, 1) @ (qp._segment_costs(T) @ K))
-    q = np.bincount(
-        qp._q_index, weights=qloc.transpose(2, 0, 1).ravel(), minlength=3 * (qp.nz_axis + 1)
-    )
-    x = qp._unconstrained(Px, q.reshape(3, -1)[:, :-1].ravel())
-    z = np.concatenate([x.reshape(3, qp.nz_axis), np.zeros((3, 1))], axis=1)
-    direct = L @ z[:, qp._D].transpose(1, 2, 0) + K
+    LK = qp._structure(points, T, start, end)
+    Px, q = qp._cost_values(LK, T, 1.0 / T)
+    direct = qp._control_points(LK, qp._unconstrained(Px, q))
     assert np.max(np.abs(direct - res.ctrl)) < 1e-3
 
 
@@ -80,8 +73,7 @@ def test_curvature_rows_bound_the_samples():
     kmax = 0.02
     worst = []
     for _ in range(6):
-        v, a = qp.velocity_acceleration_xy(ctrl, T)
-        lin = Linearisation(v, a, np.full(len(v), -kmax), np.full(len(v), kmax))
+        lin = Linearisation(ctrl, np.full(qp.n_kappa, -kmax), np.full(qp.n_kappa, kmax))
         res = qp.solve(points, start, end, T, lin)
         assert res.ok
         ctrl = res.ctrl

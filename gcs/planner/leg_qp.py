@@ -21,12 +21,18 @@ Linearised curvature rows at sample times (eq. curvature) couple x and y. Each s
 (segment count, degree, samples) is one OSQP problem set up once; every solve only
 updates vectors and matrix values in place with the sparsity pattern fixed (would-be
 zeros stored explicitly), so OSQP warm-starts from the previous solution.
+
+A replan runs at 10 Hz on small legs, where numpy's fixed cost per call, not the
+arithmetic, is what the assembly costs. So each segment's control points are written
+as one matrix that is linear in ten features of the durations (``1``, ``rho^k`` with
+``rho = T_j / T_{j-1}``, and ``T_0^k``, ``T_{M-1}^k`` for the end states), and the
+assembly is a handful of batched products on arrays laid out once per structure.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import factorial
+from math import comb, factorial, isfinite
 
 import numpy as np
 import osqp
@@ -93,14 +99,15 @@ class BoundaryState:
 
 @dataclass(frozen=True)
 class Linearisation:
-    """Where the curvature rows are linearised: velocity and acceleration per sample.
+    """Where the curvature rows are linearised, and the bounds they enforce.
 
-    ``v_xy`` and ``a_xy`` have shape ``(S, 2)`` for the ``S`` samples of the structure;
-    ``kappa_lo`` and ``kappa_hi`` are the curvature bounds at those samples (1/m).
+    ``ctrl`` is the solution the rows are linearised around (paper Sec. IV-B), as control
+    points of this structure's ``M`` segments, shape ``(M, n + 1, >= 2)``, timed by the
+    durations of the solve. ``kappa_lo < 0 < kappa_hi`` are the curvature bounds (1/m)
+    at the structure's ``M * S`` samples.
     """
 
-    v_xy: np.ndarray
-    a_xy: np.ndarray
+    ctrl: np.ndarray
     kappa_lo: np.ndarray
     kappa_hi: np.ndarray
 
@@ -116,24 +123,29 @@ class QPResult:
     ok: bool
 
 
-def curvature_and_gradient(v_xy: np.ndarray, a_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Horizontal curvature ``kappa = (vx ay - vy ax) / (vx^2 + vy^2)^1.5`` and its gradient.
+def scaled_curvature_rows(va: np.ndarray, row_scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Curvature at the linearisation point and its gradient, both times ``row_scale``.
 
-    The gradient is with respect to ``[vx, vy, ax, ay]`` (paper eq. curvature), shape
-    ``(S, 4)``: ``d kappa / d v = (ay, -ax) / s^3 - 3 kappa v / s^2`` and
-    ``d kappa / d a = (-vy, vx) / s^3``. Speeds are floored so that a degenerate sample
-    cannot produce inf. Written with complex numbers (``v = vx + i vy``) because this
-    runs on every replan and each numpy call costs more than its arithmetic here.
+    ``va`` holds the horizontal velocity and acceleration as complex numbers
+    (``v = vx + i vy``), shape ``(..., 2)``. ``kappa = (vx ay - vy ax) / |v|^3`` (DESIGN 3,
+    paper eq. curvature); its gradient with respect to ``[v, a]``, returned as complex
+    numbers ``[d/dvx + i d/dvy, d/dax + i d/day]``, is ``d kappa / d v = -i a / |v|^3 -
+    3 kappa v / |v|^2`` and ``d kappa / d a = i v / |v|^3``. Speeds are floored so that a
+    degenerate sample cannot give inf. Complex arithmetic halves the numpy calls, which
+    is what this costs at 10 Hz.
     """
-    v = np.ascontiguousarray(v_xy, dtype=float).view(np.complex128)[:, 0]
-    a = np.ascontiguousarray(a_xy, dtype=float).view(np.complex128)[:, 0]
-    s2 = np.maximum(v.real * v.real + v.imag * v.imag, 1e-6)
-    inv_s3 = 1.0 / (s2 * np.sqrt(s2))
-    kappa = (v.conjugate() * a).imag * inv_s3
-    grad = np.empty((v.shape[0], 2), dtype=np.complex128)
-    grad[:, 0] = -1j * a * inv_s3 - (3.0 * kappa / s2) * v
-    grad[:, 1] = 1j * v * inv_s3
-    return kappa, grad.view(float)
+    v, a = va[..., 0], va[..., 1]
+    vc = v.conjugate()
+    s2 = np.maximum((vc * v).real, 1e-6)
+    inv_s2 = 1.0 / s2
+    w = row_scale * inv_s2 * np.sqrt(inv_s2)
+    kappa_s = (vc * a).imag * w
+    grad = va[..., ::-1] * w[..., None] * _MINUS_I_PLUS_I
+    grad[..., 0] -= (3.0 * kappa_s * inv_s2) * v
+    return kappa_s, grad
+
+
+_MINUS_I_PLUS_I = np.array([-1j, 1j])
 
 
 def sample_parameters(samples_per_segment: int) -> np.ndarray:
@@ -141,8 +153,18 @@ def sample_parameters(samples_per_segment: int) -> np.ndarray:
     return (np.arange(samples_per_segment) + 0.5) / samples_per_segment
 
 
+#: Duration features per segment: 1, rho^1..3, T_0^1..3 (first segment), T_{M-1}^1..3 (last).
+_N_FEATURES = 10
+#: Local sources of a segment's constants: P_{j-1}, P_j, P_{j+1}, the start's v, a, j, the
+#: end's v, a, j (zero rows where a segment has no such source).
+_N_SOURCES = 9
+
+
 class LegQP:
-    """One OSQP problem for legs of ``n_segments`` segments of degree ``degree``."""
+    """One OSQP problem for legs of ``n_segments`` segments of degree ``degree``.
+
+    Not thread-safe (one OSQP workspace): :class:`~gcs.planner.legs.LegSolver` serialises.
+    """
 
     def __init__(
         self,
@@ -159,7 +181,7 @@ class LegQP:
         self.accel_weight_s2 = float(accel_weight_s2)
         self._c = np.array([factorial(degree) / factorial(degree - k) for k in range(4)])
         self._build_parameterisation()
-        self._build_value_maps()
+        self._build_structure_basis()
         self._build_curvature_rows()
         if self.nz_axis == 0:
             # Degree 7 on a single segment: both ends' states fix every control point.
@@ -173,104 +195,187 @@ class LegQP:
         """Which control points are unknowns, and what the others depend on.
 
         Per segment the local dependency vector is ``[own unknowns..., the previous
-        segment's c[n-1], c[n-2], c[n-3]]`` padded to ``d = n - 1`` entries; ``L[j]``
-        maps it to the segment's ``n + 1`` control points, ``K[j]`` adds the constants.
+        segment's c[n-1], c[n-2], c[n-3]]`` padded to ``d = n - 1`` entries; ``D[j]``
+        holds their indices into one axis's unknowns (``nz_axis`` for padding).
         """
         M, n = self.M, self.n
         free: list[list[int]] = []
         for j in range(M):
-            lo = 4
             hi = n - 4 if j == M - 1 else n - 1
-            free.append(list(range(lo, hi + 1)))
+            free.append(list(range(4, hi + 1)))
         offsets = np.concatenate([[0], np.cumsum([len(f) for f in free])])
         self.nz_axis = int(offsets[-1])
         self.nz = 3 * self.nz_axis
-        d = n - 1
-        self.d = d
-        pad = self.nz_axis  # index of a zero appended to z when gathering
-        D = np.full((M, d), pad, dtype=np.int64)
-        L = np.zeros((M, n + 1, d))
-        self._zindex: dict[tuple[int, int], int] = {}
+        self.d = d = n - 1
+        D = np.full((M, d), self.nz_axis, dtype=np.int64)
+        self._L_static = np.zeros((M, n + 1, d))
+        zindex: dict[tuple[int, int], int] = {}
         for j in range(M):
             for col, i in enumerate(free[j]):
-                z = int(offsets[j] + col)
-                D[j, col] = z
-                L[j, i, col] = 1.0
-                self._zindex[(j, i)] = z
+                D[j, col] = offsets[j] + col
+                self._L_static[j, i, col] = 1.0
+                zindex[(j, i)] = int(D[j, col])
         # Columns of the previous segment's last three points, for junction rows.
         self._prev_cols = np.zeros((M, 3), dtype=np.int64)
         for j in range(1, M):
             base = len(free[j])
             for k, i in enumerate((n - 1, n - 2, n - 3)):
-                D[j, base + k] = self._zindex[(j - 1, i)]
+                D[j, base + k] = zindex[(j - 1, i)]
                 self._prev_cols[j, k] = base + k
         self._D = D
-        self._L_static = L
+        self._n_deps = np.array([len(free[j]) + (3 if j else 0) for j in range(M)])
         # Segment and position along it of every unknown: the unknowns are offsets from
         # the straight chord, so they stay metres whatever the leg's size (absolute
         # positions make OSQP's cost scaling shrink P until ADMM crawls).
         self._z_seg = np.zeros(self.nz_axis, dtype=np.int64)
         self._z_frac = np.zeros(self.nz_axis)
-        for (j, i), z in self._zindex.items():
+        for (j, i), z in zindex.items():
             self._z_seg[z] = j
             self._z_frac[z] = i / n
-        self._n_deps = np.array([len(free[j]) + (3 if j else 0) for j in range(M)])
+
+    def _build_structure_basis(self) -> None:
+        """Every segment's ``[L_j | G_j]`` as a linear map of its duration features.
+
+        Control points are ``c_j = L_j (z_j + zref_j) + G_j src_j``: ``z_j`` the segment's
+        dependencies among the unknowns, ``zref_j`` their chord reference, ``src_j`` the
+        local sources. ``L_j`` holds ``rho^k`` in its junction rows (equal r-th
+        differences scaled by ``rho^r``); ``G_j`` holds ``(1 + rho)^i``, which is a
+        polynomial in ``rho`` too, and the end states as k-th differences,
+        ``x^(k) T^k (n - k)! / n!``. The chord reference is linear in the points, so it
+        folds into ``G_j``.
+        """
+        M, n, d = self.M, self.n, self.d
+        LB = np.zeros((M, _N_FEATURES, n + 1, d))
+        GB = np.zeros((M, _N_FEATURES, n + 1, _N_SOURCES))
+        LB[:, 0] = self._L_static
+        # c[i] <- c_prev[n-1-k] for (i, k), with coefficients of rho, rho^2, rho^3.
+        junction = {
+            (1, 0): (-1, 0, 0),
+            (2, 0): (-2, -2, 0),
+            (2, 1): (0, 1, 0),
+            (3, 0): (-3, -6, -3),
+            (3, 1): (0, 3, 3),
+            (3, 2): (0, 0, -1),
+        }
+        for j in range(M):
+            GB[j, 0, 0, 1] = 1.0  # c[0] = P_j
+            GB[j, 0, n, 2] = 1.0  # c[n] = P_{j+1}
+            if j > 0:
+                for (i, k), coef in junction.items():
+                    LB[j, 1:4, i, self._prev_cols[j, k]] = coef
+                for i in (1, 2, 3):  # P_j (1 + rho)^i
+                    for m in range(i + 1):
+                        GB[j, m, i, 1] += comb(i, m)
+        for i in (1, 2, 3):
+            GB[0, 0, i, 1] += 1.0  # c_0[i] = P_0 + sum_k C(i, k) x^(k) T_0^k / c_k
+            for k in range(1, i + 1):
+                GB[0, 3 + k, i, 2 + k] += comb(i, k) / self._c[k]
+            GB[M - 1, 0, n - i, 2] += 1.0  # c[n-i] = P_M + sum_k C(i,k) (-1)^k x^(k) T^k / c_k
+            for k in range(1, i + 1):
+                GB[M - 1, 6 + k, n - i, 5 + k] += comb(i, k) * (-1) ** k / self._c[k]
+        # Chord reference of each dependency, from the local points P_{j-1}, P_j, P_{j+1}.
+        FD = np.zeros((M, d, 3))
+        for j in range(M):
+            for a in range(self._n_deps[j]):
+                z = self._D[j, a]
+                col = self._z_seg[z] - j + 1
+                FD[j, a, col] = 1.0 - self._z_frac[z]
+                FD[j, a, col + 1] += self._z_frac[z]
+        GB[:, :, :, 0:3] += LB @ FD[:, None]
+        self._LGB = np.concatenate([LB, GB], axis=3).reshape(M, _N_FEATURES, -1)
+        self._features = np.zeros((M, 1, _N_FEATURES))
+        self._features[:, 0, 0] = 1.0
+        # The features' bases rho_1..rho_{M-1}, T_0, T_{M-1}; their powers scatter to f.
+        self._feature_base = np.empty(M + 1)
+        f_idx = np.ravel_multi_index(
+            (
+                np.repeat(np.r_[np.arange(1, M), 0, M - 1], 3),
+                np.zeros(3 * (M + 1), dtype=np.int64),
+                np.r_[np.tile([1, 2, 3], M - 1), 4, 5, 6, 7, 8, 9],
+            ),
+            self._features.shape,
+        )
+        self._feature_idx = f_idx
+        self._k123 = np.array([1.0, 2.0, 3.0])
+        # Sources: the points, the start's v, a, j, the end's v, a, j, and a zero row.
+        self._src = np.zeros((M + 8, 3))
+        zero = M + 7
+        idx = np.full((M, _N_SOURCES), zero, dtype=np.int64)
+        for j in range(M):
+            idx[j, :3] = (j - 1 if j else zero, j, j + 1)
+        idx[0, 3:6] = (M + 1, M + 2, M + 3)
+        idx[M - 1, 6:9] = (M + 4, M + 5, M + 6)
+        self._src_idx = idx
+        # [[I, 0], [0, src_j]]: one product makes [L_j | K_j] from [L_j | G_j].
+        self._Y = np.zeros((M, d + _N_SOURCES, d + 3))
+        self._Y[:, :d, :d] = np.eye(d)
+        # [L_j | K_j | the linearisation's x, y]: the curvature rows evaluate all at once.
+        self._E = np.zeros((M, n + 1, d + 5))
+        # [z_j; I]: one product makes the control points from [L_j | K_j].
+        self._Z = np.zeros((M, d + 3, 3))
+        self._Z[:, d:, :] = np.eye(3)
+        self._x_pad = np.zeros(self.nz + 1)
+        axis = np.arange(3)
+        padded = self._D == self.nz_axis
+        self._Z_idx = np.where(
+            padded[:, :, None], self.nz, self._D[:, :, None] + axis * self.nz_axis
+        )
 
     def _build_cost(self) -> None:
-        n = self.n
+        """Cost and linear term as one scatter of per-segment products into P and q."""
+        n, M, d = self.n, self.M, self.d
         # Scaled to unit size: the raw matrices hold entries near 1e5 for degree 9,
-        # which slows OSQP down (rho adapts too slowly).
+        # which slows OSQP down (rho adapts too slowly). The 2 is the QP's 1/2 x'Px.
         Qj = bernstein.jerk_cost_matrix(n)
         scale = np.abs(Qj).max()
         D2 = bernstein.derivative_matrix(n, 2)
-        self._Qj = Qj / scale
-        self._Qa = D2.T @ bernstein.gram(n - 2) @ D2 / scale
-        # Upper triangle of each segment's local d x d block, scattered into P's CSC data.
-        M, d = self.M, self.d
-        rows, cols, targets = [], [], []
+        Qa = D2.T @ bernstein.gram(n - 2) @ D2
+        self._Q_basis = 2.0 * np.stack([Qj.ravel(), Qa.ravel()]) / scale
+        width = d + 3  # local products are (d, d + 3): P's block beside q's columns
+        rows, cols, p_src, q_src, q_dst = [], [], [], [], []
         for j in range(M):
-            for a in range(self._n_deps[j]):
-                for b in range(self._n_deps[j]):
-                    za, zb = self._D[j, a], self._D[j, b]
+            deps = self._D[j, : self._n_deps[j]]
+            for a, za in enumerate(deps):
+                for b, zb in enumerate(deps):
                     if za <= zb:
                         rows.append(za)
                         cols.append(zb)
-                        targets.append(j * d * d + a * d + b)
+                        p_src.append((j * d + a) * width + b)
+                for axis in range(3):
+                    q_src.append((j * d + a) * width + d + axis)
+                    q_dst.append(axis * self.nz_axis + za)
         rows, cols = np.array(rows), np.array(cols)
         # Entries shared by two segments' blocks are summed: find unique (row, col).
-        key = rows * self.nz_axis + cols
-        uniq, inverse = np.unique(key, return_inverse=True)
+        uniq, inverse = np.unique(rows * self.nz_axis + cols, return_inverse=True)
         self._P_axis_rows = uniq // self.nz_axis
         self._P_axis_cols = uniq % self.nz_axis
-        self._P_block_src = np.array(targets)
-        self._P_block_dst_unsorted = inverse
         self._P_nnz_axis = uniq.size
+        self._cost_src = np.concatenate([p_src, q_src]).astype(np.int64)
+        self._cost_dst = np.concatenate([inverse, uniq.size + np.array(q_dst)]).astype(np.int64)
+        self._cost_len = uniq.size + self.nz
 
     def _build_curvature_rows(self) -> None:
-        n, S, M = self.n, self.S, self.M
+        n, S, M, d = self.n, self.S, self.M, self.d
         u = sample_parameters(S)
         self.u_samples = u
-        self._b1 = bernstein.derivative_basis(n, 1, u)  # (S, n+1)
-        self._b2 = bernstein.derivative_basis(n, 2, u)
         self.n_kappa = M * S
-        self._kappa_seg = np.repeat(np.arange(M), S)
-        sidx = np.tile(np.arange(S), M)
-        self._B1 = self._b1[sidx]  # (M*S, n+1)
-        self._B2 = self._b2[sidx]
-        d = self.d
+        # Velocity and acceleration bases interleaved per sample, so that one product
+        # gives both and a sample's pair is adjacent (a complex number per axis pair).
+        B12 = np.empty((2 * S, n + 1))
+        B12[0::2] = bernstein.derivative_basis(n, 1, u)
+        B12[1::2] = bernstein.derivative_basis(n, 2, u)
+        self._B12 = B12
         rows, cols, src = [], [], []
         for s in range(self.n_kappa):
-            j = self._kappa_seg[s]
+            j = s // S
             for axis in (0, 1):
                 for a in range(self._n_deps[j]):
                     rows.append(s)
                     cols.append(axis * self.nz_axis + self._D[j, a])
-                    src.append(s * 2 * d + axis * d + a)
+                    src.append((2 * s + axis) * (d + 5) + a)
         self._A_rows = np.array(rows)
         self._A_cols = np.array(cols)
         self._A_src = np.array(src)
-        self._zero_grad = np.zeros((self.n_kappa, 4))
-        self._ones_kappa = np.ones(self.n_kappa)
         self._minus_inf_kappa = np.full(self.n_kappa, -OSQP_INFINITY)
         self._plus_inf_kappa = np.full(self.n_kappa, OSQP_INFINITY)
 
@@ -292,12 +397,12 @@ class LegQP:
         self._P, P_perm = self._csc_permutation(P_rows, P_cols, (self.nz, self.nz))
         # The three axes' blocks are identical and laid out one after the other in CSC
         # order, so one axis's values, in that axis's CSC order, tile to the whole.
-        self._P_axis_perm = P_perm[: self._P_nnz_axis]
-        self._A, self._A_perm = self._csc_permutation(
-            self._A_rows, self._A_cols, (self.n_kappa, self.nz)
-        )
+        self._P_gather = np.tile(P_perm[: self._P_nnz_axis], 3)
+        self._A, A_perm = self._csc_permutation(self._A_rows, self._A_cols, (self.n_kappa, self.nz))
+        self._A_gather = self._A_src[A_perm]
         T = np.ones(self.M)
-        self._P.data[:] = self._P_csc(self._L_values(T), T)
+        LK = self._structure(np.zeros((self.M + 1, 3)), T)
+        self._P.data[:] = self._cost_values(LK, T, 1.0 / T)[0]
         self._P.data[self._P.data == 0.0] = 1e-12
         self._A.data[:] = 1e-12
         prob = osqp.OSQP()
@@ -318,134 +423,108 @@ class LegQP:
         self._solver = _Solver(prob)
 
     # ------------------------------------------------------------------ values
-    def _build_value_maps(self) -> None:
-        """Static pieces of ``L`` and ``K`` so that each solve fills them in a few calls."""
-        M, n = self.M, self.n
-        j = np.arange(1, M)
-        pc = self._prev_cols[1:]
-        # Junction entries of L, as rho, rho^2, rho^3 times these coefficients: from equal
-        # r-th differences scaled by rho^r (C1, C2, C3 at the junction).
-        entries = [(1, 0), (2, 0), (2, 1), (3, 0), (3, 1), (3, 2)]
-        self._L_rho_coef = np.array(
-            [
-                [-1, 0, 0],  # c[1] <- c_prev[n-1]
-                [-2, -2, 0],  # c[2] <- c_prev[n-1]
-                [0, 1, 0],  # c[2] <- c_prev[n-2]
-                [-3, -6, -3],  # c[3] <- c_prev[n-1]
-                [0, 3, 3],  # c[3] <- c_prev[n-2]
-                [0, 0, -1],  # c[3] <- c_prev[n-3]
-            ],
-            dtype=float,
-        ).T  # (3 powers, 6 entries)
-        shape = self._L_static.shape
-        idx = [np.ravel_multi_index((j, np.full_like(j, i), pc[:, k]), shape) for i, k in entries]
-        self._L_idx = np.stack(idx, axis=1).ravel()  # (M-1)*6, row-major like vals
-        # K = G @ [P_0..P_M, s1, s2, s3, e1, e2, e3]; junction entries P_j (1 + rho)^i
-        # are filled per solve.
-        G = np.zeros((M * (n + 1), M + 7))
-        row = lambda jj, i: jj * (n + 1) + i  # noqa: E731
-        for jj in range(M):
-            G[row(jj, 0), jj] = 1.0
-            G[row(jj, n), jj + 1] = 1.0
-        s0 = M + 1
-        G[row(0, 1), [0, s0]] = [1, 1]
-        G[row(0, 2), [0, s0, s0 + 1]] = [1, 2, 1]
-        G[row(0, 3), [0, s0, s0 + 1, s0 + 2]] = [1, 3, 3, 1]
-        e0 = M + 4
-        G[row(M - 1, n - 1), [M, e0]] = [1, -1]
-        G[row(M - 1, n - 2), [M, e0, e0 + 1]] = [1, -2, 1]
-        G[row(M - 1, n - 3), [M, e0, e0 + 1, e0 + 2]] = [1, -3, 3, -1]
-        self._G_static = G
-        self._G_idx = np.array(
-            [[row(jj, i) * (M + 7) + jj for i in (1, 2, 3)] for jj in range(1, M)], dtype=np.int64
-        ).ravel()
-        # Chord interpolation of the unknowns' reference values, with a zero pad row.
-        F = np.zeros((self.nz_axis + 1, M + 1))
-        F[np.arange(self.nz_axis), self._z_seg] = 1.0 - self._z_frac
-        F[np.arange(self.nz_axis), self._z_seg + 1] += self._z_frac
-        self._F_pad = F
-        self._scales2 = np.tile(1.0 / self._c[1:], 2)
-        self._k123 = np.array([1.0, 2.0, 3.0])
-        self._q_index = np.concatenate([self._D.ravel() + a * (self.nz_axis + 1) for a in range(3)])
-
-    def _L_values(self, durations: np.ndarray) -> np.ndarray:
-        """``L`` for these durations: the junction rows depend on ``T_j / T_{j-1}``."""
-        L = self._L_static.copy()
-        if self.M > 1:
-            rho = durations[1:] / durations[:-1]
-            powers = rho[:, None] ** self._k123  # (M-1, 3)
-            L.reshape(-1)[self._L_idx] = (powers @ self._L_rho_coef).ravel()
-        return L
-
-    def _K_values(
-        self, P: np.ndarray, start: BoundaryState, end: BoundaryState, T: np.ndarray
+    def _structure(
+        self,
+        P: np.ndarray,
+        T: np.ndarray,
+        start: BoundaryState | None = None,
+        end: BoundaryState | None = None,
     ) -> np.ndarray:
-        """Constant part of every control point, ``(M, n + 1, 3)``.
+        """``[L_j | K_j]`` per segment, ``(M, n + 1, d + 3)``: control points are
+        ``L_j z_j + K_j`` with ``z_j`` the segment's dependencies (offsets from the chord)."""
+        M, d = self.M, self.d
+        base = self._feature_base
+        np.divide(T[1:], T[:-1], out=base[: M - 1])
+        base[M - 1] = T[0]
+        base[M] = T[M - 1]
+        f = self._features
+        f.reshape(-1)[self._feature_idx] = (base[:, None] ** self._k123).ravel()
+        src = self._src
+        src[: M + 1] = P
+        if start is not None and end is not None:
+            src[M + 1] = start.v_enu_m_s
+            src[M + 2] = start.a_enu_m_s2
+            src[M + 3] = start.j_enu_m_s3
+            src[M + 4] = end.v_enu_m_s
+            src[M + 5] = end.a_enu_m_s2
+            src[M + 6] = end.j_enu_m_s3
+        Y = self._Y
+        Y[:, d:, d:] = src[self._src_idx]
+        LK = self._E[:, :, : d + 3]
+        np.matmul((f @ self._LGB).reshape(M, self.n + 1, -1), Y, out=LK)
+        return LK
 
-        ``s_k`` and ``e_k`` are the start and end derivatives as k-th differences of
-        control points: ``x^(k) T^k (n - k)! / n!``.
-        """
-        G = self._G_static.copy()
-        if self.M > 1:
-            rho = T[1:] / T[:-1]
-            G.reshape(-1)[self._G_idx] = ((1.0 + rho)[:, None] ** self._k123).ravel()
-        states = np.array(
-            [
-                start.v_enu_m_s,
-                start.a_enu_m_s2,
-                start.j_enu_m_s3,
-                end.v_enu_m_s,
-                end.a_enu_m_s2,
-                end.j_enu_m_s3,
-            ],
-            dtype=float,
-        )
-        t0, t1 = float(T[0]), float(T[-1])
-        scale = np.array([t0, t0 * t0, t0**3, t1, t1 * t1, t1**3]) * self._scales2
-        sources = np.concatenate([P, states * scale[:, None]])
-        return (G @ sources).reshape(self.M, self.n + 1, 3)
-
-    def _segment_costs(self, T: np.ndarray) -> np.ndarray:
-        """Per-segment cost matrices, ``(M, n + 1, n + 1)``.
+    def _cost_values(
+        self, LK: np.ndarray, T: np.ndarray, inv_T: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """P's values (CSC order) and q, from ``[L | K]``.
 
         The cost is the integral of squared jerk plus ``w_a`` times that of squared
         acceleration: per segment ``p^T Q_j p / T^5 + w_a p^T Q_a p / T^3``, here
         multiplied by ``T_mean^5`` so the numbers stay near one whatever the leg's length.
+        With ``p = L z + K`` that is ``z^T (L^T Q L) z + 2 (L^T Q K)^T z`` per segment.
         """
-        Tm = np.sum(T) / self.M
-        r = Tm / T
-        r3 = r * r * r
-        wj, wa = r3 * r * r, self.accel_weight_s2 * Tm * Tm * r3
-        return wj[:, None, None] * self._Qj + wa[:, None, None] * self._Qa
-
-    def _P_csc(self, L: np.ndarray, T: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
-        Q = self._segment_costs(T) if Q is None else Q
-        local = 2.0 * (L.transpose(0, 2, 1) @ Q @ L)  # (M, d, d)
+        Tm = sum(T.tolist()) / self.M
+        r = (Tm * inv_T)[:, None] ** _COST_POWERS
+        r[:, 1] *= self.accel_weight_s2 * Tm * Tm
+        Q = (r @ self._Q_basis).reshape(self.M, self.n + 1, self.n + 1)
+        local = LK[:, :, : self.d].transpose(0, 2, 1) @ (Q @ LK)
         vals = np.bincount(
-            self._P_block_dst_unsorted,
-            weights=local.ravel()[self._P_block_src],
-            minlength=self._P_nnz_axis,
+            self._cost_dst, weights=local.ravel()[self._cost_src], minlength=self._cost_len
         )
-        v = vals[self._P_axis_perm]
-        return np.concatenate((v, v, v))
+        return vals[self._P_gather], vals[self._P_nnz_axis :]
+
+    def _curvature_values(
+        self, LK: np.ndarray, lin: Linearisation
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A's values (CSC order) and the rows' bounds, linearised around ``lin.ctrl``.
+
+        Row ``s``: ``lo <= kbar + g . (y(z) - ybar) <= hi`` with ``y = [v; a]`` at the
+        sample, affine in the unknowns (DESIGN 3), scaled by ``1 / hi`` so that every row
+        is of unit size. Curvature is geometric: with ``v = x_u / T`` and ``a = x_uu /
+        T^2`` the formula gives the same value from the ``u`` derivatives, and so does its
+        linearisation (the chain rule scales ``g`` by exactly what it unscales ``y``), so
+        the rows are built from ``u`` derivatives and no duration enters here. And
+        ``g . ybar = -kbar`` (kappa is homogeneous of degree -2 in ``v`` and 1 in ``a``:
+        Euler's theorem), which saves evaluating it.
+        """
+        d = self.d
+        E = self._E  # its first d + 3 columns are LK
+        E[:, :, d + 3 :] = lin.ctrl[:, :, :2]
+        # u derivatives per sample of every column: L's, K's and the linearisation's x, y.
+        y = (self._B12 @ E).reshape(self.n_kappa, 2, d + 5)
+        va = np.ascontiguousarray(y[:, :, d + 3 :]).view(np.complex128)[:, :, 0]
+        row_scale = 1.0 / lin.kappa_hi
+        kappa_s, grad = scaled_curvature_rows(va, row_scale)
+        C = grad.view(float).reshape(-1, 2, 2).transpose(0, 2, 1) @ y  # (S, axis, column)
+        offset = -2.0 * kappa_s - C[:, 0, d] - C[:, 1, d + 1]
+        return (
+            C.ravel()[self._A_gather],
+            lin.kappa_lo * row_scale + offset,
+            lin.kappa_hi * row_scale + offset,
+        )
+
+    def _control_points(self, LK: np.ndarray, x: np.ndarray) -> np.ndarray:
+        xp = self._x_pad
+        xp[: self.nz] = x
+        Z = self._Z
+        Z[:, : self.d, :] = xp[self._Z_idx]
+        return LK @ Z
 
     def sample_taus(self, durations_s: np.ndarray) -> np.ndarray:
         """Local times of the curvature samples, shape (M * S,)."""
         T = np.asarray(durations_s, dtype=float)
-        t0 = np.concatenate([[0.0], np.cumsum(T)[:-1]])
-        return (t0[:, None] + self.u_samples[None, :] * T[:, None]).ravel()
+        t0 = T.cumsum() - T
+        return (self.u_samples * T[:, None] + t0[:, None]).ravel()
 
     def velocity_acceleration_xy(
         self, ctrl: np.ndarray, durations_s: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Horizontal velocity and acceleration of ``ctrl`` at the curvature samples.
-
-        This is where each replan re-linearises: the previous solution's control points,
-        timed by the new allocation (paper Sec. IV-B, continuous linearisation).
-        """
-        T = np.asarray(durations_s, dtype=float)[:, None, None]
-        v = (self._b1[None, :, :] @ ctrl[:, :, :2]) / T  # (M, S, 2)
-        a = (self._b2[None, :, :] @ ctrl[:, :, :2]) / (T * T)
+        """Horizontal velocity and acceleration of ``ctrl`` at the curvature samples."""
+        inv_T = 1.0 / np.asarray(durations_s, dtype=float)
+        y = (self._B12 @ ctrl[:, :, :2]).reshape(self.M, self.S, 2, 2)
+        v = y[:, :, 0] * inv_T[:, None, None]
+        a = y[:, :, 1] * (inv_T * inv_T)[:, None, None]
         return v.reshape(-1, 2), a.reshape(-1, 2)
 
     def _unconstrained(self, Px: np.ndarray, q: np.ndarray) -> np.ndarray | None:
@@ -469,60 +548,30 @@ class LegQP:
         """Solve for the free control points; ``linearisation=None`` drops curvature rows."""
         P = np.asarray(points_enu_m, dtype=float)
         T = np.asarray(durations_s, dtype=float)
-        L = self._L_values(T)
+        LK = self._structure(P, T, start, end)
         if self._solver is None:
-            ctrl = self._K_values(P, start, end, T)
-            ok = bool(np.all(np.isfinite(ctrl)))
-            return QPResult(ctrl, "determined", 0, 0.0, ok)
-        # Constants, plus the unknowns' chord reference (they are offsets from it).
-        K = self._K_values(P, start, end, T) + L @ (self._F_pad @ P)[self._D]
-        Q = self._segment_costs(T)
-        QK = Q @ K
-        # q = 2 L^T Q K per segment, scattered to each axis's unknowns.
-        qloc = 2.0 * (L.transpose(0, 2, 1) @ QK)  # (M, d, 3)
-        q = np.bincount(
-            self._q_index, weights=qloc.transpose(2, 0, 1).ravel(), minlength=3 * (self.nz_axis + 1)
-        ).reshape(3, -1)[:, :-1]
-        update = {"q": q.ravel(), "Px": self._P_csc(L, T, Q)}
-
+            ctrl = LK[:, :, self.d :].copy()
+            return QPResult(ctrl, "determined", 0, 0.0, bool(np.isfinite(ctrl.sum())))
+        inv_T = 1.0 / T
+        Px, q = self._cost_values(LK, T, inv_T)
         if linearisation is not None:
-            kbar, grad = curvature_and_gradient(linearisation.v_xy, linearisation.a_xy)
-            row_scale = 1.0 / np.maximum(np.abs(linearisation.kappa_hi), 1e-6)
-            # v and a at each sample as weights on the unknowns and constants: the
-            # sample grid is the same on every segment, so one batched product each.
-            inv_T = np.repeat(1.0 / T, self.S)[:, None]
-            inv_T2 = inv_T * inv_T
-            d = self.d
-            vL = (self._b1 @ L).reshape(-1, d) * inv_T
-            aL = (self._b2 @ L).reshape(-1, d) * inv_T2
-            gs = grad * row_scale[:, None]
-            coef = np.concatenate(
-                [gs[:, 0:1] * vL + gs[:, 2:3] * aL, gs[:, 1:2] * vL + gs[:, 3:4] * aL], axis=1
-            )
-            Kxy = K[:, :, :2]
-            v_K = (self._b1 @ Kxy).reshape(-1, 2) * inv_T
-            a_K = (self._b2 @ Kxy).reshape(-1, 2) * inv_T2
-            dev = np.concatenate([linearisation.v_xy - v_K, linearisation.a_xy - a_K], axis=1)
-            offset = (gs * dev).sum(axis=1) - kbar * row_scale
-            update["Ax"] = coef.ravel()[self._A_src][self._A_perm]
-            update["l"] = linearisation.kappa_lo * row_scale + offset
-            update["u"] = linearisation.kappa_hi * row_scale + offset
+            Ax, lo, hi = self._curvature_values(LK, linearisation)
         else:
-            update["l"] = self._minus_inf_kappa
-            update["u"] = self._plus_inf_kappa
-        self._solver.update(**update)
+            Ax, lo, hi = None, self._minus_inf_kappa, self._plus_inf_kappa
+        self._solver.update(q, lo, hi, Px, Ax)
         x, status, iterations, run_time_s = self._solver.solve()
         ok = status in _OK_STATUS
         if not ok and linearisation is None:
             # Without curvature rows the QP is unconstrained: its solution is one sparse
             # linear solve, which cannot run out of iterations.
-            x = self._unconstrained(update["Px"], update["q"])
+            x = self._unconstrained(Px, q)
             status = "solved (direct)" if x is not None else status
             ok = x is not None
-        if x is None or not np.all(np.isfinite(x)):
+        if x is None or not isfinite(float(x.sum())):
             ok = False
             x = np.zeros(self.nz)
-        z = np.concatenate([x.reshape(3, self.nz_axis), np.zeros((3, 1))], axis=1)  # pad slot
-        Z = z[:, self._D].transpose(1, 2, 0)  # (M, d, 3)
-        ctrl = L @ Z + K
+        ctrl = self._control_points(LK, x)
         return QPResult(ctrl=ctrl, status=status, iterations=iterations, osqp_s=run_time_s, ok=ok)
+
+
+_COST_POWERS = np.array([5.0, 3.0])

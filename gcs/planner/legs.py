@@ -7,6 +7,7 @@ turns a leg's points, boundary states and durations into an arc-length
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
@@ -83,6 +84,9 @@ class LegSolver:
         self.samples_per_segment = int(samples_per_segment)
         self.easement_m = easement_s * self.speed_m_s
         self._problems: dict[int, LegQP] = {}
+        # One OSQP workspace per structure: the replanner's thread and a resume on the
+        # control thread may both plan with this solver.
+        self._lock = threading.Lock()
 
     def problem(self, n_segments: int) -> LegQP:
         qp = self._problems.get(n_segments)
@@ -93,7 +97,12 @@ class LegSolver:
 
     # ------------------------------------------------------------------ bounds
     def kappa_bounds(
-        self, qp: LegQP, durations_s: np.ndarray, start: BoundaryState, end: BoundaryState
+        self,
+        qp: LegQP,
+        durations_s: np.ndarray,
+        start: BoundaryState,
+        end: BoundaryState,
+        scale: float = 1.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Curvature bounds at the samples: ``kappa_max``, eased near the leg's ends.
 
@@ -101,8 +110,9 @@ class LegSolver:
         loiter's curvature, which may exceed ``kappa_max`` (the paper's 45 m loiters have
         0.0222 1/m against legs bounded at 0.02). Within ``easement_m`` of such an end the
         bound relaxes linearly to the end's curvature, which keeps the QP feasible.
+        Both bounds are multiplied by ``scale``.
         """
-        return self.bounds_at(qp.sample_taus(durations_s), durations_s, start, end)
+        return self.bounds_at(qp.sample_taus(durations_s), durations_s, start, end, scale)
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -122,17 +132,28 @@ class LegSolver:
         curvature check (dense along the curve, or at the QP's samples when
         ``dense_check`` is off, as the replanner does at 10 Hz).
         """
+        with self._lock:
+            return self._solve(points_enu_m, start, end, durations_s, linearise_ctrl, dense_check)
+
+    def _solve(
+        self,
+        points_enu_m: np.ndarray,
+        start: BoundaryState,
+        end: BoundaryState,
+        durations_s: np.ndarray,
+        linearise_ctrl: np.ndarray | None,
+        dense_check: bool,
+    ) -> LegResult:
         t_wall = time.perf_counter()
         points = np.asarray(points_enu_m, dtype=float)
         T = np.maximum(np.asarray(durations_s, dtype=float), MIN_SEGMENT_S)
         qp = self.problem(points.shape[0] - 1)
         lin = None
         if linearise_ctrl is not None:
-            v_xy, a_xy = qp.velocity_acceleration_xy(linearise_ctrl, T)
-            lo, hi = self.kappa_bounds(qp, T, start, end)
             # The rows hold at the samples only; between them |kappa| can overshoot by
             # about 2%, so the rows ask for a little less than the bound that is checked.
-            lin = Linearisation(v_xy, a_xy, kappa_lo=lo * ROW_MARGIN, kappa_hi=hi * ROW_MARGIN)
+            lo, hi = self.kappa_bounds(qp, T, start, end, ROW_MARGIN)
+            lin = Linearisation(linearise_ctrl, lo, hi)
         res = qp.solve(points, start, end, T, lin)
         fallback = "none"
         osqp_s, iters = res.osqp_s, res.iterations
@@ -149,8 +170,7 @@ class LegSolver:
         else:
             v_xy, a_xy = qp.velocity_acceleration_xy(res.ctrl, T)
             kappa = horizontal_curvature(v_xy, a_xy)
-            if lin is None:
-                lo, hi = self.kappa_bounds(qp, T, start, end)
+            lo, hi = self.kappa_bounds(qp, T, start, end)
             max_k = float(np.max(np.abs(kappa)))
             worst = max(float(np.max(np.maximum(kappa - hi, lo - kappa))), 0.0)
         solve_ms = (time.perf_counter() - t_wall) * 1e3
@@ -203,22 +223,36 @@ class LegSolver:
         return max_abs, max(worst, 0.0)
 
     def bounds_at(
-        self, taus: np.ndarray, durations_s: np.ndarray, start: BoundaryState, end: BoundaryState
+        self,
+        taus: np.ndarray,
+        durations_s: np.ndarray,
+        start: BoundaryState,
+        end: BoundaryState,
+        scale: float = 1.0,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Curvature bounds at local times ``taus`` of a leg with these durations."""
-        d = taus * self.speed_m_s
-        length = float(np.sum(durations_s)) * self.speed_m_s
-        hi = np.full(d.shape, self.kappa_max)
-        lo = -hi
-        for k_end, dist in ((_curvature_of(start), d), (_curvature_of(end), length - d)):
+        """Curvature bounds at local times ``taus`` of a leg with these durations.
+
+        The eased bound ``kappa_max + excess * max(0, 1 - distance / easement)`` is the
+        larger of ``kappa_max`` and a line in ``tau``, which is how it is computed: this
+        runs on every replan.
+        """
+        kmax = self.kappa_max * scale
+        rate = self.speed_m_s / self.easement_m  # 1/s: the easement's slope in tau
+        total_s = sum(np.asarray(durations_s, dtype=float).tolist())
+        eased: dict[bool, np.ndarray] = {}  # by side: True for the positive bound
+        for k_end, at_end in ((_curvature_of(start), False), (_curvature_of(end), True)):
             excess = abs(k_end) * 1.02 - self.kappa_max
             if excess <= 0.0:  # the usual case: the end is within the bound, nothing to ease
                 continue
-            eased = self.kappa_max + excess * np.clip(1.0 - dist / self.easement_m, 0.0, 1.0)
-            if k_end > 0:
-                hi = np.maximum(hi, eased)
-            else:
-                lo = np.minimum(lo, -eased)
+            excess *= scale
+            # start: kmax + excess (1 - rate tau); end: kmax + excess (1 - rate (total - tau))
+            slope = excess * rate if at_end else -excess * rate
+            offset = kmax + excess - (excess * rate * total_s if at_end else 0.0)
+            side = k_end > 0
+            floor = eased.get(side, kmax)
+            eased[side] = np.maximum(taus * slope + offset, floor)
+        hi = eased[True] if True in eased else np.full(taus.shape, kmax)
+        lo = -eased[False] if False in eased else np.full(taus.shape, -kmax)
         return lo, hi
 
 
