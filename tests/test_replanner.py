@@ -68,6 +68,31 @@ def test_replans_reuse_one_qp_per_structure(plan):
     assert {1, 2, 3, 4, 5} <= set(plan.solver._problems)
 
 
+def test_a_replan_that_starts_on_a_waypoint_linearises_around_a_moving_curve(plan):
+    # Within a second of a waypoint the new plan starts on the waypoint itself; what is
+    # left of the last solution is then the whole next segment (not a point that does
+    # not move, whose curvature is unbounded).
+    ref = plan.reference().extended(300.0)
+    e = first_leg_entry(ref)
+    leg = e.piece
+    J = leg.junction_tau_s
+    for k in range(1, len(J)):
+        # The junction time as the replanner has it, and a rounding below it (arc length
+        # and time tables need not agree to the last bit).
+        for tau in (float(J[k - 1]), float(np.nextafter(J[k - 1], 0.0))):
+            lin = Replanner._linearisation_ctrl(leg, tau, k)
+            assert np.allclose(lin[0], leg.poly.ctrl[k - 1])
+            qp = plan.solver.problem(lin.shape[0])
+            v, _ = qp.velocity_acceleration_xy(lin, np.diff(J[k - 1 :]))
+            assert np.min(np.linalg.norm(v, axis=1)) > 0.5 * plan.speed_m_s
+    # And replanning from just before a waypoint keeps the bound.
+    k = 2
+    result = Replanner(plan.solver, t_opt_s=0.0).replan(ref, e.t0_s + float(J[k - 1]) - 0.5)
+    d = result.diagnostics
+    assert d.action == "replanned" and d.remaining_waypoints == len(J) - k - 1
+    assert d.max_abs_kappa <= 1.05 * plan.kappa_max
+
+
 def test_replan_on_a_loiter_changes_nothing(plan):
     ref = plan.reference()
     result = Replanner(plan.solver).replan(ref, 1.0)

@@ -130,14 +130,15 @@ def scaled_curvature_rows(va: np.ndarray, row_scale: np.ndarray) -> tuple[np.nda
     (``v = vx + i vy``), shape ``(..., 2)``. ``kappa = (vx ay - vy ax) / |v|^3`` (DESIGN 3,
     paper eq. curvature); its gradient with respect to ``[v, a]``, returned as complex
     numbers ``[d/dvx + i d/dvy, d/dax + i d/day]``, is ``d kappa / d v = -i a / |v|^3 -
-    3 kappa v / |v|^2`` and ``d kappa / d a = i v / |v|^3``. Speeds are floored so that a
-    degenerate sample cannot give inf. Complex arithmetic halves the numpy calls, which
-    is what this costs at 10 Hz.
+    3 kappa v / |v|^2`` and ``d kappa / d a = i v / |v|^3``. Where the linearisation
+    does not move (speed below 1 mm per unit of ``u``) curvature says nothing and its
+    gradient is unbounded, so the row is dropped: zero, and zero curvature. Complex
+    arithmetic halves the numpy calls, which is what this costs at 10 Hz.
     """
     v, a = va[..., 0], va[..., 1]
     vc = v.conjugate()
-    s2 = np.maximum((vc * v).real, 1e-6)
-    inv_s2 = 1.0 / s2
+    s2 = (vc * v).real
+    inv_s2 = (s2 > _DEGENERATE_SPEED2) / np.maximum(s2, _DEGENERATE_SPEED2)
     w = row_scale * inv_s2 * np.sqrt(inv_s2)
     kappa_s = (vc * a).imag * w
     grad = va[..., ::-1] * w[..., None] * _MINUS_I_PLUS_I
@@ -146,6 +147,7 @@ def scaled_curvature_rows(va: np.ndarray, row_scale: np.ndarray) -> tuple[np.nda
 
 
 _MINUS_I_PLUS_I = np.array([-1j, 1j])
+_DEGENERATE_SPEED2 = 1e-6
 
 
 def sample_parameters(samples_per_segment: int) -> np.ndarray:
@@ -316,7 +318,7 @@ class LegQP:
         self._Z[:, d:, :] = np.eye(3)
         self._x_pad = np.zeros(self.nz + 1)
         axis = np.arange(3)
-        padded = self._D == self.nz_axis
+        padded = self.nz_axis == self._D
         self._Z_idx = np.where(
             padded[:, :, None], self.nz, self._D[:, :, None] + axis * self.nz_axis
         )
@@ -484,9 +486,9 @@ class LegQP:
         is of unit size. Curvature is geometric: with ``v = x_u / T`` and ``a = x_uu /
         T^2`` the formula gives the same value from the ``u`` derivatives, and so does its
         linearisation (the chain rule scales ``g`` by exactly what it unscales ``y``), so
-        the rows are built from ``u`` derivatives and no duration enters here. And
-        ``g . ybar = -kbar`` (kappa is homogeneous of degree -2 in ``v`` and 1 in ``a``:
-        Euler's theorem), which saves evaluating it.
+        the rows are built from ``u`` derivatives and no duration enters here. The
+        linearisation's own x, y ride along as two more columns, so ``g . ybar`` comes
+        out of the same product.
         """
         d = self.d
         E = self._E  # its first d + 3 columns are LK
@@ -497,7 +499,8 @@ class LegQP:
         row_scale = 1.0 / lin.kappa_hi
         kappa_s, grad = scaled_curvature_rows(va, row_scale)
         C = grad.view(float).reshape(-1, 2, 2).transpose(0, 2, 1) @ y  # (S, axis, column)
-        offset = -2.0 * kappa_s - C[:, 0, d] - C[:, 1, d + 1]
+        # g . ybar - kbar - g . y(K): the constant part, moved to the bounds.
+        offset = (C[:, 0, d + 3] + C[:, 1, d + 4]) - (C[:, 0, d] + C[:, 1, d + 1]) - kappa_s
         return (
             C.ravel()[self._A_gather],
             lin.kappa_lo * row_scale + offset,

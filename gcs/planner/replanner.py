@@ -134,14 +134,12 @@ class Replanner:
         """The last solution from ``tau`` on, as control points of the new segments."""
         ctrl = leg.poly.ctrl
         seg, u = leg.locate_one(leg.speed_m_s * tau)
-        seg = min(seg, k - 1)
-        if seg < k - 1:  # tau sits exactly on a junction
-            u = 1.0
-        first = (
-            bernstein.split(ctrl[k - 1], u)[1]
-            if u < 1.0
-            else np.repeat(ctrl[k - 1][-1:], ctrl.shape[1], 0)
-        )
+        # tau lies in segment k - 1; found in an earlier one, it sits on the junction
+        # where k - 1 starts (a replan that starts at a waypoint), and the whole segment
+        # is what is left of it. (Splitting at its end instead would linearise around a
+        # curve that does not move: zero speed, unbounded curvature.)
+        whole = seg != k - 1 or u <= 0.0
+        first = ctrl[k - 1] if whole else bernstein.split(ctrl[k - 1], u)[1]
         return np.concatenate([first[None], ctrl[k:]], axis=0)
 
     def _skip(self, ref, t_s, t_switch, info: PieceInfo, t_wall, reason) -> ReplanResult:
