@@ -58,8 +58,7 @@ def test_osqp_agrees_with_a_direct_solve_without_curvature_rows():
     qp = LegQP(8, 9, 16)
     res = qp.solve(points, start, end, T, None)
     # The same cost, solved as one linear system.
-    LK = qp._structure(points, T, start, end)
-    Px, q = qp._cost_values(LK, T, 1.0 / T)
+    LK, Px, q = qp._objective(points, T, start, end)
     direct = qp._control_points(LK, qp._unconstrained(Px, q))
     assert np.max(np.abs(direct - res.ctrl)) < 1e-3
 

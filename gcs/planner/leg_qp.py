@@ -332,8 +332,10 @@ class LegQP:
         scale = np.abs(Qj).max()
         D2 = bernstein.derivative_matrix(n, 2)
         Qa = D2.T @ bernstein.gram(n - 2) @ D2
-        self._Q_basis = 2.0 * np.stack([Qj.ravel(), Qa.ravel()]) / scale
-        width = d + 3  # local products are (d, d + 3): P's block beside q's columns
+        # One static stack multiplies [L | K | linearisation] per segment for both the
+        # cost and the curvature rows: [B12; 2 Q_j; 2 Q_a].
+        self._stack = np.vstack([self._B12, 2.0 * Qj / scale, 2.0 * Qa / scale])
+        width = d + 5  # local products are (d, d + 5): P's block beside q's columns
         rows, cols, p_src, q_src, q_dst = [], [], [], [], []
         for j in range(M):
             deps = self._D[j, : self._n_deps[j]]
@@ -360,6 +362,7 @@ class LegQP:
         n, S, M, d = self.n, self.S, self.M, self.d
         u = sample_parameters(S)
         self.u_samples = u
+        self._u_minus_1 = u - 1.0
         self.n_kappa = M * S
         # Velocity and acceleration bases interleaved per sample, so that one product
         # gives both and a sample's pair is adjacent (a complex number per axis pair).
@@ -378,6 +381,17 @@ class LegQP:
         self._A_rows = np.array(rows)
         self._A_cols = np.array(cols)
         self._A_src = np.array(src)
+        # Per segment, the gradients as one block-diagonal (2S, 2S) matrix: row (s, axis),
+        # column (s, [v, a]). One product per segment instead of one per sample.
+        self._G_rows = np.zeros((M, 2 * S, 2 * S))
+        g = np.arange(self.n_kappa)
+        j, s_loc = g // S, g % S
+        k, axis = np.meshgrid([0, 1], [0, 1], indexing="ij")  # grad's float layout: (k, axis)
+        self._G_idx = (
+            j[:, None, None] * (2 * S) ** 2
+            + (2 * s_loc[:, None, None] + axis) * (2 * S)
+            + (2 * s_loc[:, None, None] + k)
+        ).ravel()
         self._minus_inf_kappa = np.full(self.n_kappa, -OSQP_INFINITY)
         self._plus_inf_kappa = np.full(self.n_kappa, OSQP_INFINITY)
 
@@ -403,8 +417,7 @@ class LegQP:
         self._A, A_perm = self._csc_permutation(self._A_rows, self._A_cols, (self.n_kappa, self.nz))
         self._A_gather = self._A_src[A_perm]
         T = np.ones(self.M)
-        LK = self._structure(np.zeros((self.M + 1, 3)), T)
-        self._P.data[:] = self._cost_values(LK, T, 1.0 / T)[0]
+        self._P.data[:] = self._objective(np.zeros((self.M + 1, 3)), T)[1]
         self._P.data[self._P.data == 0.0] = 1e-12
         self._A.data[:] = 1e-12
         prob = osqp.OSQP()
@@ -456,28 +469,41 @@ class LegQP:
         np.matmul((f @ self._LGB).reshape(M, self.n + 1, -1), Y, out=LK)
         return LK
 
+    def _objective(
+        self,
+        P: np.ndarray,
+        T: np.ndarray,
+        start: BoundaryState | None = None,
+        end: BoundaryState | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``[L | K]``, P's values and q without curvature rows (set-up and checks)."""
+        LK = self._structure(P, T, start, end)
+        return LK, *self._cost_values(self._stack @ self._E, LK, T, 1.0 / T)
+
     def _cost_values(
-        self, LK: np.ndarray, T: np.ndarray, inv_T: np.ndarray
+        self, products: np.ndarray, LK: np.ndarray, T: np.ndarray, inv_T: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """P's values (CSC order) and q, from ``[L | K]``.
+        """P's values (CSC order) and q, from ``[L | K]`` and its products with the stack.
 
         The cost is the integral of squared jerk plus ``w_a`` times that of squared
         acceleration: per segment ``p^T Q_j p / T^5 + w_a p^T Q_a p / T^3``, here
         multiplied by ``T_mean^5`` so the numbers stay near one whatever the leg's length.
         With ``p = L z + K`` that is ``z^T (L^T Q L) z + 2 (L^T Q K)^T z`` per segment.
         """
-        Tm = sum(T.tolist()) / self.M
+        M, n = self.M, self.n
+        Tm = sum(T.tolist()) / M
         r = (Tm * inv_T)[:, None] ** _COST_POWERS
         r[:, 1] *= self.accel_weight_s2 * Tm * Tm
-        Q = (r @ self._Q_basis).reshape(self.M, self.n + 1, self.n + 1)
-        local = LK[:, :, : self.d].transpose(0, 2, 1) @ (Q @ LK)
+        QE = products[:, 2 * self.S :].reshape(M, 2, -1)  # (Q_j E, Q_a E) per segment
+        QLK = (r[:, None, :] @ QE).reshape(M, n + 1, -1)
+        local = LK[:, :, : self.d].transpose(0, 2, 1) @ QLK
         vals = np.bincount(
             self._cost_dst, weights=local.ravel()[self._cost_src], minlength=self._cost_len
         )
         return vals[self._P_gather], vals[self._P_nnz_axis :]
 
     def _curvature_values(
-        self, LK: np.ndarray, lin: Linearisation
+        self, products: np.ndarray, lin: Linearisation
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A's values (CSC order) and the rows' bounds, linearised around ``lin.ctrl``.
 
@@ -487,25 +513,22 @@ class LegQP:
         T^2`` the formula gives the same value from the ``u`` derivatives, and so does its
         linearisation (the chain rule scales ``g`` by exactly what it unscales ``y``), so
         the rows are built from ``u`` derivatives and no duration enters here. The
-        linearisation's own x, y ride along as two more columns, so ``g . ybar`` comes
-        out of the same product.
+        linearisation's own x, y ride along as two more columns of the same product.
         """
         d = self.d
-        E = self._E  # its first d + 3 columns are LK
-        E[:, :, d + 3 :] = lin.ctrl[:, :, :2]
         # u derivatives per sample of every column: L's, K's and the linearisation's x, y.
-        y = (self._B12 @ E).reshape(self.n_kappa, 2, d + 5)
-        va = np.ascontiguousarray(y[:, :, d + 3 :]).view(np.complex128)[:, :, 0]
+        y = products[:, : 2 * self.S]  # (M, 2S: (sample, [v, a]), column)
+        va = np.ascontiguousarray(y[:, :, d + 3 :]).view(np.complex128).reshape(-1, 2)
         row_scale = 1.0 / lin.kappa_hi
         kappa_s, grad = scaled_curvature_rows(va, row_scale)
-        C = grad.view(float).reshape(-1, 2, 2).transpose(0, 2, 1) @ y  # (S, axis, column)
-        # g . ybar - kbar - g . y(K): the constant part, moved to the bounds.
-        offset = (C[:, 0, d + 3] + C[:, 1, d + 4]) - (C[:, 0, d] + C[:, 1, d + 1]) - kappa_s
-        return (
-            C.ravel()[self._A_gather],
-            lin.kappa_lo * row_scale + offset,
-            lin.kappa_hi * row_scale + offset,
-        )
+        G = self._G_rows
+        G.reshape(-1)[self._G_idx] = grad.view(float).ravel()
+        C = (G @ y).reshape(-1, 2, d + 5)  # (sample, axis, column)
+        # The constant part, moved to the bounds: g . ybar - kbar - g . y(K), where
+        # g . ybar = -kbar (kappa is homogeneous of degree -2 in v and 1 in a: Euler's
+        # theorem; a dropped row has g = 0 and kbar = 0, so it holds there too).
+        offset = -2.0 * kappa_s - C[:, 0, d] - C[:, 1, d + 1]
+        return C.ravel()[self._A_gather], lin.kappa_lo * row_scale + offset, offset + 1.0
 
     def _control_points(self, LK: np.ndarray, x: np.ndarray) -> np.ndarray:
         xp = self._x_pad
@@ -517,8 +540,7 @@ class LegQP:
     def sample_taus(self, durations_s: np.ndarray) -> np.ndarray:
         """Local times of the curvature samples, shape (M * S,)."""
         T = np.asarray(durations_s, dtype=float)
-        t0 = T.cumsum() - T
-        return (self.u_samples * T[:, None] + t0[:, None]).ravel()
+        return (T[:, None] * self._u_minus_1 + T.cumsum()[:, None]).ravel()
 
     def velocity_acceleration_xy(
         self, ctrl: np.ndarray, durations_s: np.ndarray
@@ -555,10 +577,13 @@ class LegQP:
         if self._solver is None:
             ctrl = LK[:, :, self.d :].copy()
             return QPResult(ctrl, "determined", 0, 0.0, bool(np.isfinite(ctrl.sum())))
-        inv_T = 1.0 / T
-        Px, q = self._cost_values(LK, T, inv_T)
+        E = self._E  # [LK | the linearisation's x, y]
         if linearisation is not None:
-            Ax, lo, hi = self._curvature_values(LK, linearisation)
+            E[:, :, self.d + 3 :] = linearisation.ctrl[:, :, :2]
+        products = self._stack @ E
+        Px, q = self._cost_values(products, LK, T, 1.0 / T)
+        if linearisation is not None:
+            Ax, lo, hi = self._curvature_values(products, linearisation)
         else:
             Ax, lo, hi = None, self._minus_inf_kappa, self._plus_inf_kappa
         self._solver.update(q, lo, hi, Px, Ax)

@@ -84,6 +84,7 @@ class LegSolver:
         self.samples_per_segment = int(samples_per_segment)
         self.easement_m = easement_s * self.speed_m_s
         self._problems: dict[int, LegQP] = {}
+        self._constants: dict[tuple, np.ndarray] = {}
         # One OSQP workspace per structure: the replanner's thread and a resume on the
         # control thread may both plan with this solver.
         self._lock = threading.Lock()
@@ -238,12 +239,12 @@ class LegSolver:
         """
         kmax = self.kappa_max * scale
         rate = self.speed_m_s / self.easement_m  # 1/s: the easement's slope in tau
-        total_s = sum(np.asarray(durations_s, dtype=float).tolist())
         eased: dict[bool, np.ndarray] = {}  # by side: True for the positive bound
         for k_end, at_end in ((_curvature_of(start), False), (_curvature_of(end), True)):
             excess = abs(k_end) * 1.02 - self.kappa_max
             if excess <= 0.0:  # the usual case: the end is within the bound, nothing to ease
                 continue
+            total_s = sum(np.asarray(durations_s, dtype=float).tolist())
             excess *= scale
             # start: kmax + excess (1 - rate tau); end: kmax + excess (1 - rate (total - tau))
             slope = excess * rate if at_end else -excess * rate
@@ -251,14 +252,24 @@ class LegSolver:
             side = k_end > 0
             floor = eased.get(side, kmax)
             eased[side] = np.maximum(taus * slope + offset, floor)
-        hi = eased[True] if True in eased else np.full(taus.shape, kmax)
-        lo = -eased[False] if False in eased else np.full(taus.shape, -kmax)
+        hi = eased[True] if True in eased else self._constant(taus.shape, kmax)
+        lo = -eased[False] if False in eased else self._constant(taus.shape, -kmax)
         return lo, hi
+
+    def _constant(self, shape: tuple[int, ...], value: float) -> np.ndarray:
+        """A read-only array of one value, made once per shape and value."""
+        key = (shape, value)
+        out = self._constants.get(key)
+        if out is None:
+            out = np.full(shape, value)
+            out.setflags(write=False)
+            self._constants[key] = out
+        return out
 
 
 def _curvature_of(state: BoundaryState) -> float:
-    vx, vy = float(state.v_enu_m_s[0]), float(state.v_enu_m_s[1])
-    ax, ay = float(state.a_enu_m_s2[0]), float(state.a_enu_m_s2[1])
+    vx, vy = state.v_enu_m_s[:2].tolist()
+    ax, ay = state.a_enu_m_s2[:2].tolist()
     s2 = max(vx * vx + vy * vy, 1e-12)
     return (vx * ay - vy * ax) / (s2 * s2**0.5)
 
