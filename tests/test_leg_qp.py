@@ -7,7 +7,7 @@ import pytest
 
 from gcs.planner import bernstein
 from gcs.planner.leg_qp import BoundaryState, LegQP, Linearisation
-from gcs.planner.legs import chord_durations
+from gcs.planner.legs import MAX_STRUCTURES, LegSolver, chord_durations
 from gcs.planner.plan import plan_mission
 
 V = 14.0
@@ -90,3 +90,21 @@ def test_a_lone_waypoint_is_circled(make_mission):
     radius = np.linalg.norm(s.p_enu_m[:, :2] - centre[:2], axis=1)
     assert np.allclose(radius, 1 / plan.kappa_max)
     assert np.allclose(np.linalg.norm(s.v_enu_m_s, axis=1), V)
+
+
+def test_a_solver_keeps_only_its_recent_structures_and_rebuilds_the_others():
+    solver = LegSolver(V, 0.02)
+    first = None
+    for m in range(1, MAX_STRUCTURES + 6):
+        points = zigzag(m, seed=m)
+        start, end = states(points)
+        result = solver.solve(points, start, end, chord_durations(points, V), None)
+        assert result.ok
+        if m == 1:
+            first = result.piece.poly.ctrl
+    assert len(solver._problems) == MAX_STRUCTURES
+    assert 1 not in solver._problems
+    points = zigzag(1, seed=1)
+    start, end = states(points)
+    again = solver.solve(points, start, end, chord_durations(points, V), None)
+    assert np.allclose(again.piece.poly.ctrl, first, atol=1e-9)

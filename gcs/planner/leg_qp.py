@@ -335,6 +335,7 @@ class LegQP:
         # One static stack multiplies [L | K | linearisation] per segment for both the
         # cost and the curvature rows: [B12; 2 Q_j; 2 Q_a].
         self._stack = np.vstack([self._B12, 2.0 * Qj / scale, 2.0 * Qa / scale])
+        self._products = np.empty((M, self._stack.shape[0], d + 5))
         width = d + 5  # local products are (d, d + 5): P's block beside q's columns
         rows, cols, p_src, q_src, q_dst = [], [], [], [], []
         for j in range(M):
@@ -363,6 +364,12 @@ class LegQP:
         u = sample_parameters(S)
         self.u_samples = u
         self._u_minus_1 = u - 1.0
+        # Sample times are linear in the durations: for small legs one product is cheaper
+        # than the cumulative sum and broadcasts (and the matrix stays small).
+        self._taus_map = None
+        if M <= _TAUS_MAP_MAX_SEGMENTS:
+            W = np.tril(np.ones((M, M)), -1)[:, None, :] + np.eye(M)[:, None, :] * u[:, None]
+            self._taus_map = W.reshape(M * S, M)
         self.n_kappa = M * S
         # Velocity and acceleration bases interleaved per sample, so that one product
         # gives both and a sample's pair is adjacent (a complex number per axis pair).
@@ -384,6 +391,7 @@ class LegQP:
         # Per segment, the gradients as one block-diagonal (2S, 2S) matrix: row (s, axis),
         # column (s, [v, a]). One product per segment instead of one per sample.
         self._G_rows = np.zeros((M, 2 * S, 2 * S))
+        self._C = np.empty((M, 2 * S, d + 5))
         g = np.arange(self.n_kappa)
         j, s_loc = g // S, g % S
         k, axis = np.meshgrid([0, 1], [0, 1], indexing="ij")  # grad's float layout: (k, axis)
@@ -523,7 +531,7 @@ class LegQP:
         kappa_s, grad = scaled_curvature_rows(va, row_scale)
         G = self._G_rows
         G.reshape(-1)[self._G_idx] = grad.view(float).ravel()
-        C = (G @ y).reshape(-1, 2, d + 5)  # (sample, axis, column)
+        C = np.matmul(G, y, out=self._C).reshape(-1, 2, d + 5)  # (sample, axis, column)
         # The constant part, moved to the bounds: g . ybar - kbar - g . y(K), where
         # g . ybar = -kbar (kappa is homogeneous of degree -2 in v and 1 in a: Euler's
         # theorem; a dropped row has g = 0 and kbar = 0, so it holds there too).
@@ -540,6 +548,8 @@ class LegQP:
     def sample_taus(self, durations_s: np.ndarray) -> np.ndarray:
         """Local times of the curvature samples, shape (M * S,)."""
         T = np.asarray(durations_s, dtype=float)
+        if self._taus_map is not None:
+            return self._taus_map @ T
         return (T[:, None] * self._u_minus_1 + T.cumsum()[:, None]).ravel()
 
     def velocity_acceleration_xy(
@@ -580,7 +590,7 @@ class LegQP:
         E = self._E  # [LK | the linearisation's x, y]
         if linearisation is not None:
             E[:, :, self.d + 3 :] = linearisation.ctrl[:, :, :2]
-        products = self._stack @ E
+        products = np.matmul(self._stack, E, out=self._products)
         Px, q = self._cost_values(products, LK, T, 1.0 / T)
         if linearisation is not None:
             Ax, lo, hi = self._curvature_values(products, linearisation)
@@ -603,3 +613,4 @@ class LegQP:
 
 
 _COST_POWERS = np.array([5.0, 3.0])
+_TAUS_MAP_MAX_SEGMENTS = 16

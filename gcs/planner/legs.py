@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,8 @@ SAMPLES_PER_SEGMENT = 16
 ROW_MARGIN = 0.98
 #: Shortest segment the QP is asked to plan; shorter ones make the problem ill-conditioned.
 MIN_SEGMENT_S = 0.4
+#: OSQP problems (one per segment count) a solver keeps set up.
+MAX_STRUCTURES = 16
 
 
 @dataclass(frozen=True)
@@ -83,7 +86,10 @@ class LegSolver:
         self.degree = int(degree)
         self.samples_per_segment = int(samples_per_segment)
         self.easement_m = easement_s * self.speed_m_s
-        self._problems: dict[int, LegQP] = {}
+        # Least recently used last. A long leg flown to its end passes through one
+        # structure per waypoint; each holds its OSQP workspace and bases (megabytes at
+        # a few hundred segments), so only the recent ones are kept.
+        self._problems: OrderedDict[int, LegQP] = OrderedDict()
         self._constants: dict[tuple, np.ndarray] = {}
         # One OSQP workspace per structure: the replanner's thread and a resume on the
         # control thread may both plan with this solver.
@@ -94,6 +100,10 @@ class LegSolver:
         if qp is None:
             qp = LegQP(n_segments, self.degree, self.samples_per_segment)
             self._problems[n_segments] = qp
+            while len(self._problems) > MAX_STRUCTURES:
+                self._problems.popitem(last=False)
+        else:
+            self._problems.move_to_end(n_segments)
         return qp
 
     # ------------------------------------------------------------------ bounds
