@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from gcs.planner import bernstein
-from gcs.planner.leg_qp import BoundaryState, LegQP, Linearisation
+from gcs.planner.leg_qp import ACCEL_WEIGHT_S2, BoundaryState, LegQP, Linearisation
 from gcs.planner.legs import MAX_STRUCTURES, LegSolver, chord_durations
 from gcs.planner.plan import plan_mission
 
@@ -108,3 +109,74 @@ def test_a_solver_keeps_only_its_recent_structures_and_rebuilds_the_others():
     start, end = states(points)
     again = solver.solve(points, start, end, chord_durations(points, V), None)
     assert np.allclose(again.piece.poly.ctrl, first, atol=1e-9)
+
+
+def test_the_qp_objective_is_the_integrated_jerk_and_acceleration_cost():
+    # Independent of the assembly: integrate |jerk|^2 + w |a|^2 over each segment by
+    # Gauss-Legendre quadrature on the control points the unknowns give.
+    points = zigzag(4, seed=7)
+    start, end = states(points)
+    T = chord_durations(points, V) * np.random.default_rng(2).uniform(0.8, 1.3, 4)
+    qp = LegQP(4, 9, 16)
+    LK, Px, q = qp._objective(points, T, start, end)
+    upper = sp.csc_matrix((Px, qp._P.indices, qp._P.indptr), shape=qp._P.shape).toarray()
+    P = upper + np.triu(upper, 1).T
+    u, wq = np.polynomial.legendre.leggauss(12)
+    u, wq = 0.5 * (u + 1.0), 0.5 * wq
+
+    def integrated(ctrl):
+        total = 0.0
+        for j in range(4):
+            jerk = bernstein.evaluate(ctrl[j], u, 3, T[j])
+            acc = bernstein.evaluate(ctrl[j], u, 2, T[j])
+            density = np.sum(jerk**2, axis=1) + ACCEL_WEIGHT_S2 * np.sum(acc**2, axis=1)
+            total += T[j] * float(wq @ density)
+        return total
+
+    def objective(z):
+        return 0.5 * z @ P @ z + q @ z
+
+    rng = np.random.default_rng(3)
+    zero = np.zeros(qp.nz)
+    base = integrated(qp._control_points(LK, zero))
+    # The QP's cost is normalised: times T_mean^5 over the jerk matrix's largest entry.
+    factor = np.mean(T) ** 5 / np.abs(bernstein.jerk_cost_matrix(9)).max()
+    for _ in range(3):
+        z = rng.normal(0.0, 5.0, qp.nz)
+        got = objective(z) - objective(zero)
+        want = factor * (integrated(qp._control_points(LK, z)) - base)
+        assert got == pytest.approx(want, rel=1e-9)
+
+
+def test_curvature_rows_are_the_linearised_curvature_in_time_derivatives():
+    # Independent of the assembly: the rows' value at any z, against kappa's first-order
+    # expansion around the previous solution, with a finite-difference gradient.
+    points = zigzag(3, spacing_m=50.0, seed=5)
+    start, end = states(points)
+    T = chord_durations(points, V)
+    qp = LegQP(3, 9, 16)
+    prev = qp.solve(points, start, end, T, None).ctrl
+    rng = np.random.default_rng(4)
+    hi = rng.uniform(0.015, 0.03, qp.n_kappa)
+    lo = -rng.uniform(0.015, 0.03, qp.n_kappa)
+    LK, _, _ = qp._objective(points, T, start, end)
+    qp._E[:, :, qp.d + 3 :] = prev[:, :, :2]
+    Ax, l, u = qp._curvature_values(qp._stack @ qp._E, Linearisation(prev, lo, hi))
+    A = sp.csc_matrix((Ax, qp._A.indices, qp._A.indptr), shape=qp._A.shape)
+
+    def kappa(y):  # y: (S, 4) = vx, vy, ax, ay
+        return (y[:, 0] * y[:, 3] - y[:, 1] * y[:, 2]) / np.hypot(y[:, 0], y[:, 1]) ** 3
+
+    ybar = np.hstack(qp.velocity_acceleration_xy(prev, T))
+    grad = np.empty_like(ybar)
+    for c in range(4):
+        h = np.zeros(4)
+        h[c] = 1e-6 * np.max(np.abs(ybar[:, c]))
+        grad[:, c] = (kappa(ybar + h) - kappa(ybar - h)) / (2 * h[c])
+    for _ in range(3):
+        z = rng.normal(0.0, 3.0, qp.nz)
+        y = np.hstack(qp.velocity_acceleration_xy(qp._control_points(LK, z), T))
+        k_lin = kappa(ybar) + np.sum(grad * (y - ybar), axis=1)
+        Az = A @ z
+        assert np.allclose(Az - l, (k_lin - lo) / hi, rtol=1e-6, atol=1e-7)
+        assert np.allclose(u - Az, (hi - k_lin) / hi, rtol=1e-6, atol=1e-7)
