@@ -86,9 +86,9 @@ class LegSolver:
         self.degree = int(degree)
         self.samples_per_segment = int(samples_per_segment)
         self.easement_m = easement_s * self.speed_m_s
-        # Least recently used last. A long leg flown to its end passes through one
-        # structure per waypoint; each holds its OSQP workspace and bases (megabytes at
-        # a few hundred segments), so only the recent ones are kept.
+        # Least recently used first. A long leg flown to its end passes through one
+        # structure per waypoint; each holds its OSQP workspace and bases (about 17 MB
+        # at 200 segments), so only the recent ones are kept.
         self._problems: OrderedDict[int, LegQP] = OrderedDict()
         self._constants: dict[tuple, np.ndarray] = {}
         # One OSQP workspace per structure: the replanner's thread and a resume on the
