@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from playwright.sync_api import Page, Route, sync_playwright
 
 from gcs.geodesy import enu_from_geodetic, geodetic_from_enu
 from gcs.mission import Home, load_mission
@@ -37,9 +38,6 @@ from tests.test_browser_support import (
     mission_equal,
     write_json,
 )
-
-pytest.importorskip("playwright")
-from playwright.sync_api import Page, Route, sync_playwright
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from playwright.sync_api import Page, WebSocketRoute, sync_playwright
 
 from tests.test_browser_support import (
     HostGuard,
@@ -27,9 +28,6 @@ from tests.test_browser_support import (
     gcs_serve,
     wait_until,
 )
-
-pytest.importorskip("playwright")
-from playwright.sync_api import Page, WebSocketRoute, sync_playwright
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
 

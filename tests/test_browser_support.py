@@ -77,10 +77,11 @@ def gcs_serve(*args: str) -> Iterator[Server]:
 @contextlib.contextmanager
 def chromium(playwright: Any) -> Iterator[Any]:
     """A persistent Chromium context on a fresh user-data directory."""
-    if not CHROMIUM.exists():  # scripts/ensure-test-system-deps installs it
-        import pytest
-
-        pytest.skip("Debian's chromium is not installed")
+    if not CHROMIUM.exists():
+        # A failure, not a skip: CI must not pass without the browser tests.
+        raise RuntimeError(
+            f"Debian's chromium is missing at {CHROMIUM}: run scripts/ensure-test-system-deps"
+        )
     profile = tempfile.mkdtemp(prefix="gcs-chromium-")
     context = playwright.chromium.launch_persistent_context(
         profile,

@@ -25,6 +25,7 @@ import httpx
 import numpy as np
 import uvicorn
 
+from gcs.flight import FlightSnapshot, FlightStatus
 from gcs.mission import dumps_json, load_mission
 from gcs.planner.plan import plan_mission
 from gcs.server import ServerConfig, create_app
@@ -148,35 +149,6 @@ def wait_for(predicate: Callable[[], Any], timeout_s: float = 30.0, step_s: floa
 
 # --------------------------------------------------------------------------- fake runner
 @dataclass(frozen=True)
-class _Status:
-    t_s: float
-    lap: int
-    laps_completed: int
-    leg: int
-    kind: str
-    items: tuple[int, ...] = ()
-    paused: bool = False
-    aborted: bool = False
-    done: bool = False
-    completed: bool = False
-    error: str = ""
-
-
-@dataclass(frozen=True)
-class _Snapshot:
-    t_s: float
-    wall_s: float
-    state: VehicleState
-    reference: Any
-    command: Any
-    status: _Status
-    last_replan: Any
-    replan_count: int
-    ticks: int
-    late_ticks: int
-
-
-@dataclass(frozen=True)
 class _Result:
     report: dict[str, Any]
     log_path: Path | None
@@ -215,7 +187,7 @@ class FakeRun:
         speed = request.speed
         self.speed = speed if speed is not None else 1000.0
         self.end_s = request.duration_s or (request.laps or 1) * self.plan.lap_duration_s()
-        self._snapshot: _Snapshot | None = None
+        self._snapshot: FlightSnapshot | None = None
         self._listeners: list[Callable[[Any], None]] = []
         self._stop = threading.Event()
         self._done = threading.Event()
@@ -231,7 +203,7 @@ class FakeRun:
         self._thread.start()
         return self
 
-    def snapshot(self) -> _Snapshot | None:
+    def snapshot(self) -> FlightSnapshot | None:
         return self._snapshot
 
     def reference(self) -> Any:
@@ -289,8 +261,10 @@ class FakeRun:
                     airspeed_m_s=14.0,
                 )
                 e = self._ref.entry_at(t)
-                status = _Status(t, e.info.lap, 0, e.info.leg, e.info.kind, paused=self._paused)
-                self._snapshot = _Snapshot(t, 0.0, state, s, None, status, None, 0, k, 0)
+                status = FlightStatus(
+                    t, e.info.lap, 0, e.info.leg, e.info.kind, e.info.items, paused=self._paused
+                )
+                self._snapshot = FlightSnapshot(t, t, 0.0, state, s, None, status, None, 0, k, 0)
                 log.write(f"{t:.3f},{s.p_enu_m[0]:.3f},{s.p_enu_m[1]:.3f},{s.p_enu_m[2]:.3f}\n")
                 if time.monotonic() - last_flush > 0.2:
                     log.flush()

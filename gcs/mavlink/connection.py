@@ -126,6 +126,22 @@ def _resolve(host: str, port: int) -> tuple[str, int]:
     return socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4][:2]
 
 
+def _receive(
+    sock: socket.socket, closed: bool, timeout_s: float
+) -> tuple[bytes, tuple[str, int] | None]:
+    """One datagram and its sender within ``timeout_s``; ``(b"", None)`` if none came."""
+    if closed:
+        return b"", None
+    try:
+        ready, _, _ = select.select([sock], [], [], max(0.0, timeout_s))
+        if not ready:
+            return b"", None
+        data, addr = sock.recvfrom(65535)
+    except (OSError, ValueError):  # closed under us, or an ICMP error surfaced
+        return b"", None
+    return data, addr
+
+
 class UdpInTransport:
     """Listen on a UDP port; send to every peer heard from in the last ``peer_timeout_s``.
 
@@ -174,17 +190,10 @@ class UdpInTransport:
                 self._sock.sendto(data, peer)
 
     def read(self, timeout_s: float) -> bytes:
-        if self._closed:
-            return b""
-        try:
-            ready, _, _ = select.select([self._sock], [], [], max(0.0, timeout_s))
-            if not ready:
-                return b""
-            data, addr = self._sock.recvfrom(65535)
-        except (OSError, ValueError):  # closed under us, or an ICMP error surfaced
-            return b""
-        with self._lock:
-            self._peers[addr[:2]] = time.monotonic()
+        data, addr = _receive(self._sock, self._closed, timeout_s)
+        if addr is not None:
+            with self._lock:
+                self._peers[addr[:2]] = time.monotonic()
         return data
 
     def close(self) -> None:
@@ -211,16 +220,7 @@ class UdpOutTransport:
             self._sock.sendto(data, self._target)
 
     def read(self, timeout_s: float) -> bytes:
-        if self._closed:
-            return b""
-        try:
-            ready, _, _ = select.select([self._sock], [], [], max(0.0, timeout_s))
-            if not ready:
-                return b""
-            data, _ = self._sock.recvfrom(65535)
-        except (OSError, ValueError):
-            return b""
-        return data
+        return _receive(self._sock, self._closed, timeout_s)[0]
 
     def close(self) -> None:
         self._closed = True

@@ -181,7 +181,10 @@ class LegSolver:
         else:
             v_xy, a_xy = qp.velocity_acceleration_xy(res.ctrl, T)
             kappa = horizontal_curvature(v_xy, a_xy)
-            lo, hi = self.kappa_bounds(qp, T, start, end)
+            if lin is None:
+                lo, hi = self.kappa_bounds(qp, T, start, end)
+            else:  # the rows' bounds, without their margin
+                lo, hi = lin.kappa_lo / ROW_MARGIN, lin.kappa_hi / ROW_MARGIN
             max_k = float(np.max(np.abs(kappa)))
             worst = max(float(np.max(np.maximum(kappa - hi, lo - kappa))), 0.0)
         solve_ms = (time.perf_counter() - t_wall) * 1e3

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from math import comb, sqrt
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 import numpy as np
 
@@ -315,13 +315,7 @@ class LegPiece:
         du = tab["u_nodes"][1] - tab["u_nodes"][0]
         m0 = h / tab["dsdu"][seg, k]
         m1 = h / tab["dsdu"][seg, k + 1]
-        x2, x3 = x * x, x * x * x
-        u = (
-            u0 * (2 * x3 - 3 * x2 + 1)
-            + m0 * (x3 - 2 * x2 + x)
-            + (u0 + du) * (-2 * x3 + 3 * x2)
-            + m1 * (x3 - x2)
-        )
+        u = _hermite_u(x, u0, du, m0, m1)
         return seg, np.clip(u, 0.0, 1.0)
 
     def locate_one(self, s_m: float) -> tuple[int, float]:
@@ -343,13 +337,7 @@ class LegPiece:
         u0 = k * du
         m0 = h / tab["dsdu_lists"][seg][k]
         m1 = h / tab["dsdu_lists"][seg][k + 1]
-        x2, x3 = x * x, x * x * x
-        u = (
-            u0 * (2 * x3 - 3 * x2 + 1)
-            + m0 * (x3 - 2 * x2 + x)
-            + (u0 + du) * (-2 * x3 + 3 * x2)
-            + m1 * (x3 - x2)
-        )
+        u = _hermite_u(x, u0, du, m0, m1)
         return seg, min(max(u, 0.0), 1.0)
 
     def evaluate_one(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -388,3 +376,21 @@ class LegPiece:
         a = w2 * sigma**2 + w1 * sigma_dot
         j = w3 * sigma**3 + 3.0 * w2 * sigma * sigma_dot + w1 * sigma_ddot
         return p, v, a, j
+
+
+ArrayOrFloat = TypeVar("ArrayOrFloat", float, np.ndarray)
+
+
+def _hermite_u(
+    x: ArrayOrFloat, u0: ArrayOrFloat, du: float, m0: ArrayOrFloat, m1: ArrayOrFloat
+) -> ArrayOrFloat:
+    """``u`` between two arc-length nodes: the cubic Hermite through ``(0, u0)`` and
+    ``(1, u0 + du)`` with slopes ``m0``, ``m1`` (``du/ds`` times the interval); works on
+    floats (the controller's one point) and on arrays alike."""
+    x2, x3 = x * x, x * x * x
+    return (
+        u0 * (2 * x3 - 3 * x2 + 1)
+        + m0 * (x3 - 2 * x2 + x)
+        + (u0 + du) * (-2 * x3 + 3 * x2)
+        + m1 * (x3 - x2)
+    )

@@ -24,7 +24,7 @@ from ..models import (
 from ..preview import plan_checked
 from ..storage import FlightRecord, NotFoundError, Store
 from ..workers import FlightManager, FlightRequest
-from .missions import body_of
+from .missions import revision_detail
 
 router = APIRouter(prefix="/api/flights", tags=["flights"], responses=REFUSALS)
 
@@ -155,14 +155,7 @@ def flight_mission(flight_id: FlightIdPath, store: StoreDep) -> dict[str, Any]:
     record = store.get_flight(flight_id)
     if record.mission_id is None or record.mission_revision is None:
         raise NotFoundError(f"mission of flight {flight_id}")
-    r = store.get_revision(record.mission_id, record.mission_revision)
-    return {
-        "revision": r.revision,
-        "created_at": r.created_at,
-        "source": r.source,
-        "name": r.name,
-        "mission": body_of(r.document),
-    }
+    return revision_detail(store.get_revision(record.mission_id, record.mission_revision))
 
 
 @router.get(

@@ -37,7 +37,7 @@ from ..models import (
     RevisionPath,
     RevisionQuery,
 )
-from ..storage import MissionRecord
+from ..storage import MissionRecord, RevisionRecord
 
 router = APIRouter(prefix="/api/missions", tags=["missions"], responses=REFUSALS)
 
@@ -86,6 +86,16 @@ def summary(record: MissionRecord) -> dict[str, Any]:
 
 def mission_out(record: MissionRecord) -> dict[str, Any]:
     return {**summary(record), "mission": body_of(record.document)}
+
+
+def revision_detail(r: RevisionRecord) -> dict[str, Any]:
+    return {
+        "revision": r.revision,
+        "created_at": r.created_at,
+        "source": r.source,
+        "name": r.name,
+        "mission": body_of(r.document),
+    }
 
 
 @router.get("", response_model=list[MissionSummary], summary="List missions")
@@ -212,14 +222,7 @@ def list_revisions(mission_id: MissionIdPath, store: StoreDep) -> list[dict[str,
 def get_revision(
     mission_id: MissionIdPath, revision: RevisionPath, store: StoreDep
 ) -> dict[str, Any]:
-    r = store.get_revision(mission_id, revision)
-    return {
-        "revision": r.revision,
-        "created_at": r.created_at,
-        "source": r.source,
-        "name": r.name,
-        "mission": body_of(r.document),
-    }
+    return revision_detail(store.get_revision(mission_id, revision))
 
 
 @router.get(
