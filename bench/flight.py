@@ -13,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.flight import FlightConfig, FlightRunner, make_vehicle, parse_wind
+from gcs.core.wind import parse_wind
+from gcs.flight import FlightConfig, FlightRunner
 from gcs.mission import load_mission
+from gcs.vehicle.registry import make_vehicle
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_mission.plan"
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.geodesy import geodetic_from_enu
+from gcs.core.geodesy import geodetic_from_enu
 from gcs.mission import Home, Loiter, Mission, MissionSettings, Waypoint, load_mission
 from gcs.planner.plan import plan_mission
 from gcs.planner.replanner import Replanner

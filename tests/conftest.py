@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import pytest
 
-from gcs.geodesy import geodetic_from_enu
+from gcs.core.geodesy import geodetic_from_enu
 from gcs.mission import Home, Loiter, Mission, MissionSettings, Waypoint
 
 HOME = Home(latitude_deg=40.5920, longitude_deg=-73.9990, altitude_amsl_m=3.0)

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from playwright.sync_api import Page, Route, sync_playwright
 
-from gcs.geodesy import enu_from_geodetic, geodetic_from_enu
+from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
 from gcs.mission import Home, load_mission
 from tests.test_browser_support import (
     EXAMPLES_DIR,

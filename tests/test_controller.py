@@ -10,7 +10,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gcs.control.aero import (
+from bench.controller import (
+    MODEL_ERROR_VEHICLE,
+    fly,
+    path_distance_m,
+    standard_cases,
+    step_time_us,
+)
+from gcs.aircraft.aero import (
     G_M_S2,
     AircraftParams,
     aero_accelerations,
@@ -19,16 +26,9 @@ from gcs.control.aero import (
     trim,
 )
 from gcs.control.analytic import CircleReference, SCurveReference
-from gcs.control.benchmark import (
-    MODEL_ERROR_VEHICLE,
-    fly,
-    path_distance_m,
-    standard_cases,
-    step_time_us,
-)
 from gcs.control.controller import ControllerParams, FlatnessController
-from gcs.planner.sample import Reference, ReferenceSample
-from gcs.vehicle.base import AttitudeCommand, VehicleState
+from gcs.core.reference import Reference, ReferenceSample
+from gcs.core.vehicle import AttitudeCommand, VehicleState
 from gcs.vehicle.pointmass import PointMassParams
 
 AC = AircraftParams()

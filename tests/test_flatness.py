@@ -9,25 +9,27 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control.aero import G_M_S2
 from gcs.control.analytic import CircleReference, FigureEightReference, SCurveReference
 from gcs.control.flatness import (
     A_VZ_MIN_M_S2,
     coordinated_flight_rhs,
     coordinated_rates,
-    enu_from_ned,
-    euler_f,
-    euler_from_R_world,
     flat_inputs,
     flat_reference,
     flat_state,
     flat_state_f,
     level_r_z,
-    ned_from_enu,
     path_flat_inputs,
 )
-from gcs.control.flatness import R_world_from_euler as R_world_from_euler
-from gcs.vehicle import frames
+from gcs.core import frames
+from gcs.core.frames import (
+    R_world_from_euler,
+    enu_from_ned,
+    euler_from_axes,
+    euler_from_R_world,
+    ned_from_enu,
+)
+from gcs.core.units import G_M_S2
 
 G_ENU = np.array([0.0, 0.0, -G_M_S2])
 
@@ -128,7 +130,7 @@ def test_euler_fixed_cases(euler_deg: tuple[float, float, float], axes: dict) ->
     back = euler_from_R_world(R)
     assert np.allclose(back, (roll, pitch, yaw), atol=1e-12)
     cols = (tuple(R[:, 0]), tuple(R[:, 1]), tuple(R[:, 2]))
-    assert np.allclose(euler_f(*cols), (roll, pitch, yaw), atol=1e-12)
+    assert np.allclose(euler_from_axes(*cols), (roll, pitch, yaw), atol=1e-12)
 
 
 def test_euler_agrees_with_the_mavlink_boundary_frames() -> None:

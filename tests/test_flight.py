@@ -12,10 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.flight import FlightConfig, FlightRunner, make_vehicle, parse_wind
+from gcs.core.wind import parse_wind
+from gcs.flight import FlightConfig, FlightRunner
 from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS
 from gcs.mission import load_mission
 from gcs.planner.legs import LegSolver
+from gcs.vehicle.registry import make_vehicle
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER = EXAMPLES / "paper_mission.plan"

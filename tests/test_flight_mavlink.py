@@ -7,11 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.flight import FlightConfig, FlightRunner, make_vehicle, parse_wind
-from gcs.mavlink.sitl import MavlinkSitl, SitlParams
+from gcs.core.vehicle import InitialCondition
+from gcs.core.wind import parse_wind
+from gcs.flight import FlightConfig, FlightRunner
 from gcs.mission import load_mission
-from gcs.vehicle import InitialCondition
 from gcs.vehicle.jsbsim_vehicle import JsbsimVehicle
+from gcs.vehicle.registry import make_vehicle
+from gcs.vehicle.sitl import MavlinkSitl, SitlParams
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_mission.plan"
 SPEED = 2.0  # simulated seconds per second, on both sides of the link

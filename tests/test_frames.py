@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gcs.vehicle.frames import (
+from gcs.core.frames import (
     Q_ENU_NED,
     R_ENU_NED,
     R_enu_frd_from_q_ned_frd,

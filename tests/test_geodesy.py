@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.geodesy import enu_from_geodetic, geodetic_from_enu
+from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
 from gcs.mission import Home
 
 # WGS-84 semi-major axis and first eccentricity squared.

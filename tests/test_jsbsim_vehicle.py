@@ -11,7 +11,7 @@ import numpy as np
 import pymap3d
 import pytest
 
-from gcs.vehicle.base import AttitudeCommand, InitialCondition, Vehicle, VehicleState
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, Vehicle, VehicleState
 from gcs.vehicle.jsbsim_vehicle import (
     FT_M,
     JsbsimVehicle,

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from gcs.core.reference import FlatState
 from gcs.planner import bernstein
-from gcs.planner.leg_qp import ACCEL_WEIGHT_S2, BoundaryState, LegQP, Linearisation
+from gcs.planner.leg_qp import ACCEL_WEIGHT_S2, LegQP, Linearisation
 from gcs.planner.legs import MAX_STRUCTURES, LegSolver, chord_durations
 from gcs.planner.plan import plan_mission
 
@@ -22,11 +23,11 @@ def zigzag(n: int, spacing_m: float = 70.0, seed: int = 0) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
-def states(points: np.ndarray) -> tuple[BoundaryState, BoundaryState]:
+def states(points: np.ndarray) -> tuple[FlatState, FlatState]:
     # A loiter's exit and entry: centripetal acceleration and its jerk at both ends.
     a, j = V * V / 60.0, V**3 / 60.0**2
-    start = BoundaryState(points[0], np.array([V, 0, 0]), np.array([0, a, 0]), np.array([-j, 0, 0]))
-    end = BoundaryState(points[-1], np.array([V, 0, 0]), np.array([0, -a, 0]), np.array([-j, 0, 0]))
+    start = FlatState(points[0], np.array([V, 0, 0]), np.array([0, a, 0]), np.array([-j, 0, 0]))
+    end = FlatState(points[-1], np.array([V, 0, 0]), np.array([0, -a, 0]), np.array([-j, 0, 0]))
     return start, end
 
 

@@ -14,8 +14,8 @@ from gcs.mavlink import GcsLink, LinkTimeoutError, StatusText
 from gcs.mavlink.connection import UdpInTransport, open_transport
 from gcs.mavlink.endpoint import mavlink
 from gcs.mavlink.relay import UdpRelay
-from gcs.mavlink.sitl import MavlinkSitl
 from gcs.vehicle.pointmass import PointMassVehicle
+from gcs.vehicle.sitl import MavlinkSitl
 
 pytestmark = pytest.mark.timeout(60)
 

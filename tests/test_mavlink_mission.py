@@ -11,7 +11,6 @@ import pytest
 from gcs.mavlink import GcsLink, MissionServer, MissionTimeouts, MissionTransferError
 from gcs.mavlink.mission_protocol import item_from_message
 from gcs.mavlink.relay import UdpRelay
-from gcs.mavlink.sitl import PX4_DEFAULT_HOME, MavlinkSitl
 from gcs.mission import (
     Loiter,
     LoiterExit,
@@ -21,8 +20,9 @@ from gcs.mission import (
     Waypoint,
     to_mav_items,
 )
-from gcs.vehicle.mavlink_vehicle import MavlinkVehicle
 from gcs.vehicle.pointmass import PointMassVehicle
+from gcs.vehicle.px4.vehicle import MavlinkVehicle
+from gcs.vehicle.sitl import PX4_DEFAULT_HOME, MavlinkSitl
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -10,14 +10,14 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 
+from gcs.core.frames import euler_from_quat_wxyz, quat_wxyz_from_euler
+from gcs.core.vehicle import AttitudeCommand, Vehicle
 from gcs.mavlink import CommandError, GcsLink, Px4Mode
 from gcs.mavlink.endpoint import mavlink
 from gcs.mavlink.relay import UdpRelay
-from gcs.mavlink.sitl import MavlinkSitl, SitlParams
-from gcs.vehicle.base import AttitudeCommand, Vehicle
-from gcs.vehicle.frames import euler_from_quat_wxyz, quat_wxyz_from_euler
-from gcs.vehicle.mavlink_vehicle import MavlinkVehicle, OffboardError
 from gcs.vehicle.pointmass import PointMassVehicle
+from gcs.vehicle.px4.vehicle import MavlinkVehicle, OffboardError
+from gcs.vehicle.sitl import MavlinkSitl, SitlParams
 
 pytestmark = pytest.mark.timeout(120)
 

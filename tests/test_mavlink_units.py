@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
+from gcs.aircraft.thrust import LinearThrustMap
+from gcs.cli.sitl import add_arguments as add_sitl_arguments
 from gcs.mavlink import ConnectionSpec, ConnectionStringError, Px4Mode, parse_connection
-from gcs.mavlink.cli import add_arguments as add_sitl_arguments
 from gcs.mavlink.endpoint import mavlink
 from gcs.mavlink.px4 import decode_custom_mode, mode_name
 from gcs.mavlink.relay import message_id
-from gcs.mavlink.sitl import parse_wind
-from gcs.mavlink.thrust import LinearThrustMap
+from gcs.vehicle.sitl import parse_wind
 
 CONNECTIONS = [
     ("udpin:0.0.0.0:14540", ConnectionSpec("udpin", host="0.0.0.0", port=14540)),

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from gcs.core.units import G_M_S2
 from gcs.mission import (
-    GRAVITY_M_S2,
     AltitudeFrame,
     Home,
     Loiter,
@@ -100,7 +100,7 @@ def test_bank_limit_gives_curvature_and_smallest_radius(
 def test_design_note_bank_angles_at_14_m_s() -> None:
     # DESIGN 3: at 14 m/s a 45 m loiter needs 23.9 deg of bank; kappa 0.02 is 21.8 deg.
     def bank_deg(curvature: float) -> float:
-        return math.degrees(math.atan(curvature * 14.0**2 / GRAVITY_M_S2))
+        return math.degrees(math.atan(curvature * 14.0**2 / G_M_S2))
 
     assert bank_deg(1 / 45.0) == pytest.approx(23.9, abs=0.05)
     assert bank_deg(0.02) == pytest.approx(21.8, abs=0.05)

@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control.aero import G_M_S2, AircraftParams, aero_accelerations, trim
-from gcs.vehicle.base import AttitudeCommand, InitialCondition, Vehicle
+from gcs.aircraft.aero import AircraftParams, aero_accelerations, trim
+from gcs.core.units import G_M_S2
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, Vehicle
 from gcs.vehicle.pointmass import PointMassParams, PointMassVehicle
 
 

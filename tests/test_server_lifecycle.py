@@ -270,9 +270,9 @@ def test_a_jsbsim_flight_over_the_api(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_a_mavlink_vehicle_flies_over_the_api_only_with_confirm(tmp_path: Path) -> None:
-    from gcs.mavlink.sitl import MavlinkSitl, SitlParams
     from gcs.mission import load_mission
     from gcs.vehicle.pointmass import PointMassVehicle
+    from gcs.vehicle.sitl import MavlinkSitl, SitlParams
 
     home = load_mission(EXAMPLES / "paper_mission.plan").home
     with (

@@ -25,12 +25,12 @@ import httpx
 import numpy as np
 import uvicorn
 
+from gcs.core.vehicle import VehicleState
 from gcs.flight import FlightSnapshot, FlightStatus
 from gcs.mission import dumps_json, load_mission
 from gcs.planner.plan import plan_mission
 from gcs.server import ServerConfig, create_app
 from gcs.server.workers import FlightRequest, RunnerFactory, real_runner
-from gcs.vehicle import VehicleState
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"

@@ -1,6 +1,6 @@
 """Analytic reference trajectories: circles, climbing turns and an S-curve.
 
-They implement :class:`gcs.planner.sample.Reference` exactly (closed-form derivatives up
+They implement :class:`gcs.core.reference.Reference` exactly (closed-form derivatives up
 to jerk), so controller tests and benchmarks do not depend on the planner's numerics.
 The planner's loiters and Bernstein legs are the production references.
 """
@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.planner.sample import ReferenceSample
+from gcs.core.reference import ReferenceSample
 
 
 def _stack(*cols: np.ndarray | float) -> np.ndarray:

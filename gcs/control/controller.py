@@ -41,11 +41,13 @@ from typing import Literal
 
 import numpy as np
 
-from gcs.planner.sample import Reference
-from gcs.vehicle.base import AttitudeCommand, VehicleState
+from gcs.aircraft.aero import AircraftParams, aero_accelerations, thrust_and_alpha, trim
+from gcs.core.frames import euler_from_axes, wrap_pi
+from gcs.core.reference import Reference
+from gcs.core.units import G_M_S2
+from gcs.core.vehicle import AttitudeCommand, VehicleState
 
-from .aero import G_M_S2, AircraftParams, aero_accelerations, thrust_and_alpha, trim
-from .flatness import euler_f, flat_state_f
+from .flatness import flat_state_f
 
 Mode = Literal["path", "time"]
 AccelFeedback = Literal["observer", "command"]
@@ -59,7 +61,7 @@ class ControllerParams:
     ``(s + lam)^3`` (see :meth:`from_pole`); the default ``lam = 1 rad/s`` gives
     ``k2 = 3, k1 = 3, k0 = 1``. The inner attitude loop answers in 0.3-0.4 s (2.5-3
     rad/s), so the outer loop stays about 3x slower and the inner lag costs it little
-    phase. On the point-mass model (:func:`gcs.control.benchmark.gain_sweep`, 45 m circle
+    phase. On the point-mass model (:func:`bench.controller.gain_sweep`, 45 m circle
     in 3 m/s wind) faster poles track better and stay stable up to 2 rad/s, but with
     GPS-like noise (0.3 m, 0.1 m/s) the roll-command jitter grows from 0.06 deg per step
     at 1 rad/s to 0.14 at 1.5 and 0.30 at 2; at 0.8 rad/s model errors leave 50 % more
@@ -179,10 +181,6 @@ def _clip_hv(x: float, y: float, z: float, limit: float) -> tuple[float, float, 
     if n > limit:
         x, y = x * limit / n, y * limit / n
     return x, y, _clip(z, -limit, limit)
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _finite3(v: tuple[float, float, float]) -> bool:
@@ -472,7 +470,7 @@ class FlatnessController:
                 )
 
         # Bank limit: rotate r_z about r_x to the limit, keeping the lift's vertical part.
-        roll, _, _ = euler_f(r_x, r_y, r_z)
+        roll, _, _ = euler_from_axes(r_x, r_y, r_z)
         if abs(roll) > par.bank_limit_rad:
             hx, hy = r_x[0], r_x[1]
             hn = math.sqrt(hx * hx + hy * hy)
@@ -533,11 +531,11 @@ class FlatnessController:
             w_vx = (w_vz * a_vx - u2) / a_vz
 
         # 7. Commands (velocity frame ~ body frame; pitch adds the angle of attack).
-        _, pitch_v, yaw = euler_f(r_x, r_y, r_z)
+        _, pitch_v, yaw = euler_from_axes(r_x, r_y, r_z)
         pitch = _clip(pitch_v + sol.alpha_rad, par.pitch_min_rad, par.pitch_max_rad)
         if shaped:
             # Feed forward the rate of the roll command itself (zero at the bank limit).
-            w_vx = _wrap(roll - self._roll) / dt if dt > 1e-6 else 0.0
+            w_vx = wrap_pi(roll - self._roll) / dt if dt > 1e-6 else 0.0
         w_vx_c = _clip(w_vx, -par.roll_rate_limit_rad_s, par.roll_rate_limit_rad_s)
         w_vy_c = _clip(w_vy, -par.pitch_rate_limit_rad_s, par.pitch_rate_limit_rad_s)
 

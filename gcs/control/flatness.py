@@ -34,17 +34,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .aero import G_M_S2
+from gcs.core.frames import euler_from_R_world
+from gcs.core.units import G_M_S2
 
 V_MIN_M_S = 1.0
 """Speeds are clamped to at least this in divisions (the flatness singularity V -> 0)."""
 
 A_VZ_MIN_M_S2 = 0.2 * G_M_S2
 """|a_vz| is bounded below by this (the singularity of zero load factor, a_vz -> 0)."""
-
-# ENU <-> NED is a symmetric permutation with a sign: (e, n, u) -> (n, e, -u). It is its
-# own inverse, so it maps world vectors both ways (DESIGN 2).
-_P_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 @dataclass(frozen=True)
@@ -235,50 +232,6 @@ def path_flat_inputs(
     return PathFlatInputs(s3, w_vx, w_vy, w_vz, a_vz_dot)
 
 
-def euler_from_R_world(R_world_frd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Aerospace Euler angles (roll, pitch, yaw in rad) of an FRD frame given in ENU.
-
-    ``R_world_frd`` maps the frame (FRD-like: the velocity frame or the body) to ENU. The
-    angles are ZYX of the same frame relative to local NED, as PX4 and
-    :class:`~gcs.vehicle.base.VehicleState` use them: yaw from north, clockwise.
-    """
-    R = np.asarray(R_world_frd, dtype=float)
-    # R_ned = P R: row n of R_ned is row e of R, row d is minus row u.
-    roll = np.arctan2(-R[..., 2, 1], -R[..., 2, 2])
-    pitch = np.arcsin(np.clip(R[..., 2, 0], -1.0, 1.0))
-    yaw = np.arctan2(R[..., 0, 0], R[..., 1, 0])
-    return roll, pitch, yaw
-
-
-def R_world_from_euler(
-    roll_rad: float | np.ndarray, pitch_rad: float | np.ndarray, yaw_rad: float | np.ndarray
-) -> np.ndarray:
-    """Inverse of :func:`euler_from_R_world`: ``R_enu_frd = P Rz(yaw) Ry(pitch) Rx(roll)``."""
-    cr, sr = np.cos(roll_rad), np.sin(roll_rad)
-    cp, sp = np.cos(pitch_rad), np.sin(pitch_rad)
-    cy, sy = np.cos(yaw_rad), np.sin(yaw_rad)
-    R_ned = np.stack(
-        [
-            np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], axis=-1),
-            np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], axis=-1),
-            np.stack([-sp, cp * sr, cp * cr], axis=-1),
-        ],
-        axis=-2,
-    )
-    return _P_NED_ENU @ R_ned
-
-
-def enu_from_ned(v_ned: np.ndarray) -> np.ndarray:
-    """``x_enu = y_ned``, ``y_enu = x_ned``, ``z_enu = -z_ned`` (DESIGN 2)."""
-    v = np.asarray(v_ned, dtype=float)
-    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
-
-
-def ned_from_enu(v_enu: np.ndarray) -> np.ndarray:
-    """The same permutation: it is its own inverse."""
-    return enu_from_ned(v_enu)
-
-
 @dataclass(frozen=True)
 class FlatReference:
     """Everything a reference implies for the aircraft, sample by sample."""
@@ -371,15 +324,6 @@ def flat_state_f(
     ry2 = rz0 * rx1 - rz1 * rx0
     V = speed if speed > v_min else v_min
     return (rx0, rx1, rx2), (ry0, ry1, ry2), (rz0, rz1, rz2), a_vx, -n, V
-
-
-def euler_f(r_x: Vec3, r_y: Vec3, r_z: Vec3) -> tuple[float, float, float]:
-    """:func:`euler_from_R_world` for one frame given by its ENU columns."""
-    roll = math.atan2(-r_y[2], -r_z[2])
-    s = r_x[2]
-    pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
-    yaw = math.atan2(r_x[0], r_x[1])
-    return roll, pitch, yaw
 
 
 def coordinated_flight_rhs(y: np.ndarray, u: np.ndarray, g_m_s2: float = G_M_S2) -> np.ndarray:

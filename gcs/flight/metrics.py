@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 
+from gcs.core.reference import ReferenceSample
+from gcs.core.vehicle import AttitudeCommand, VehicleState
 from gcs.planner.join import JOIN_LEG
 from gcs.planner.pieces import LegPiece, horizontal_curvature
 from gcs.planner.plan import MissionPlan
 from gcs.planner.reference import Scheduled
 from gcs.planner.replanner import ReplanDiagnostics
-from gcs.planner.sample import ReferenceSample
-from gcs.vehicle import AttitudeCommand, VehicleState
 
 
 class FlightMetrics:

@@ -27,16 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.control import ControllerParams, FlatnessController, euler_from_R_world, flat_state
+from gcs.control import ControllerParams, FlatnessController, flat_state
+from gcs.core.frames import euler_from_R_world
+from gcs.core.reference import ReferenceSample
+from gcs.core.units import G_M_S2
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, Vehicle, VehicleState
 from gcs.mission import Mission, validate
 from gcs.planner.join import JOIN_LEG, joined
-from gcs.planner.leg_qp import BoundaryState
 from gcs.planner.pieces import LegPiece, LoiterPiece, horizontal_curvature
 from gcs.planner.plan import MissionPlan, plan_mission, refine_leg
 from gcs.planner.reference import MissionReference, Scheduled
 from gcs.planner.replanner import ReplanDiagnostics, Replanner, safe_loiter
-from gcs.planner.sample import ReferenceSample
-from gcs.vehicle import AttitudeCommand, InitialCondition, Vehicle, VehicleState
 
 from .log import REPLAN_COLUMNS, TICK_COLUMNS, CsvLog
 from .metrics import FlightMetrics
@@ -378,7 +379,7 @@ class FlightRunner:
             pitch_rad=state.pitch_rad,
             roll_rate_rad_s=0.0,
             pitch_rate_rad_s=0.0,
-            thrust_n=self._controller.params.aircraft.mass_kg * 0.16 * 9.80665,
+            thrust_n=self._controller.params.aircraft.mass_kg * 0.16 * G_M_S2,
         )
         self.vehicle.send(hold)
         start_offboard = getattr(self.vehicle, "start_offboard", None)
@@ -578,7 +579,7 @@ class FlightRunner:
         J = leg.junction_tau_s
         ahead = leg.points_enu_m[1:][J[1:] > tau_cut + 1.0]
         s = self._ref.sample(t)
-        start = BoundaryState(s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3)
+        start = s.flat_state()
         points = np.vstack([s.p_enu_m[None, :], ahead])
         try:
             piece, _ = refine_leg(self.plan.solver, points, start, leg.end, 4, label="rejoin")

@@ -1,7 +1,8 @@
-"""PX4 over MAVLink: connection strings, the GCS link, the mission protocol, PX4 modes,
-and a MAVLink simulator that behaves like PX4 for everything the ground station uses.
+"""MAVLink as PX4 speaks it: connection strings and transports, the GCS link, the mission
+protocol and PX4's modes.
 
-Importing this package starts nothing; links and simulators start when asked.
+This is the protocol layer only; the PX4 vehicle built on it and the simulated PX4
+(`gcs sitl`) live in :mod:`gcs.vehicle`. Importing this package starts nothing.
 """
 
 from .connection import ConnectionSpec as ConnectionSpec
@@ -21,5 +22,3 @@ from .mission_protocol import MissionTransferError as MissionTransferError
 from .px4 import Px4Mode as Px4Mode
 from .px4 import decode_custom_mode as decode_custom_mode
 from .px4 import mode_name as mode_name
-from .thrust import LinearThrustMap as LinearThrustMap
-from .thrust import ThrustMap as ThrustMap

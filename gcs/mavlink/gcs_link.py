@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from gcs.vehicle.base import LinkHealth
+from gcs.core.vehicle import LinkHealth
 
 from .connection import ConnectionSpec, Transport, open_transport
 from .endpoint import MavlinkEndpoint, Message, mavlink

@@ -22,7 +22,6 @@ from .formats import loads_plan as loads_plan
 from .formats import loads_wpl as loads_wpl
 from .formats import save_mission as save_mission
 from .formats import to_mav_items as to_mav_items
-from .model import GRAVITY_M_S2 as GRAVITY_M_S2
 from .model import AltitudeFrame as AltitudeFrame
 from .model import Home as Home
 from .model import Item as Item

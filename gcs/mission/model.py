@@ -22,10 +22,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from gcs.geodesy import enu_from_geodetic, geodetic_from_enu
+from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
+from gcs.core.units import G_M_S2
 
 __all__ = [
-    "GRAVITY_M_S2",
     "AltitudeFrame",
     "Home",
     "Item",
@@ -35,9 +35,6 @@ __all__ = [
     "MissionSettings",
     "Waypoint",
 ]
-
-#: Standard gravity (DESIGN 2: g = [0, 0, -9.80665] in W).
-GRAVITY_M_S2 = 9.80665
 
 
 class AltitudeFrame(StrEnum):
@@ -185,16 +182,12 @@ class MissionSettings:
     @property
     def kappa_bank(self) -> float:
         """Largest curvature (1/m) the bank limit allows at cruise: g tan(phi) / V^2."""
-        return (
-            GRAVITY_M_S2 * math.tan(math.radians(self.bank_limit_deg)) / self.cruise_airspeed_m_s**2
-        )
+        return G_M_S2 * math.tan(math.radians(self.bank_limit_deg)) / self.cruise_airspeed_m_s**2
 
     @property
     def min_loiter_radius_m(self) -> float:
         """Smallest circle (m) flyable within the bank limit at cruise: V^2 / (g tan(phi))."""
-        return self.cruise_airspeed_m_s**2 / (
-            GRAVITY_M_S2 * math.tan(math.radians(self.bank_limit_deg))
-        )
+        return self.cruise_airspeed_m_s**2 / (G_M_S2 * math.tan(math.radians(self.bank_limit_deg)))
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .leg_qp import BoundaryState
+from gcs.core.reference import FlatState
+
 from .legs import LegSolver
 from .plan import refine_leg
 from .reference import MissionReference, PieceInfo, Scheduled
@@ -39,8 +40,8 @@ def joined(
         if speed > 1.0
         else (target.p_enu_m - p) / max(np.linalg.norm(target.p_enu_m - p), 1e-6)
     )
-    start = BoundaryState(p, V * direction, np.zeros(3), np.zeros(3))
-    end = BoundaryState(target.p_enu_m, target.v_enu_m_s, target.a_enu_m_s2, target.j_enu_m_s3)
+    start = FlatState(p, V * direction, np.zeros(3), np.zeros(3))
+    end = target.flat_state()
     points = np.vstack([p, target.p_enu_m])
     piece, _ = refine_leg(solver, points, start, end, refine_iterations, label="joining leg")
     d = piece.duration_s

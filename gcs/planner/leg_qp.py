@@ -39,6 +39,8 @@ import osqp
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from gcs.core.reference import FlatState
+
 from . import bernstein
 
 OSQP_INFINITY = 1e30
@@ -85,16 +87,6 @@ class _Solver:
         self._ext.solve()
         info = self._ext.info
         return self._ext.solution.x, str(info.status), int(info.iter), float(info.run_time)
-
-
-@dataclass(frozen=True)
-class BoundaryState:
-    """Position and its first three time derivatives at a leg's end, ENU."""
-
-    p_enu_m: np.ndarray
-    v_enu_m_s: np.ndarray
-    a_enu_m_s2: np.ndarray
-    j_enu_m_s3: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -450,8 +442,8 @@ class LegQP:
         self,
         P: np.ndarray,
         T: np.ndarray,
-        start: BoundaryState | None = None,
-        end: BoundaryState | None = None,
+        start: FlatState | None = None,
+        end: FlatState | None = None,
     ) -> np.ndarray:
         """``[L_j | K_j]`` per segment, ``(M, n + 1, d + 3)``: control points are
         ``L_j z_j + K_j`` with ``z_j`` the segment's dependencies (offsets from the chord)."""
@@ -481,8 +473,8 @@ class LegQP:
         self,
         P: np.ndarray,
         T: np.ndarray,
-        start: BoundaryState | None = None,
-        end: BoundaryState | None = None,
+        start: FlatState | None = None,
+        end: FlatState | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``[L | K]``, P's values and q without curvature rows (set-up and checks)."""
         LK = self._structure(P, T, start, end)
@@ -575,8 +567,8 @@ class LegQP:
     def solve(
         self,
         points_enu_m: np.ndarray,
-        start: BoundaryState,
-        end: BoundaryState,
+        start: FlatState,
+        end: FlatState,
         durations_s: np.ndarray,
         linearisation: Linearisation | None,
     ) -> QPResult:

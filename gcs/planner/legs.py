@@ -14,8 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.reference import FlatState
+
 from . import bernstein
-from .leg_qp import BoundaryState, LegQP, Linearisation
+from .leg_qp import LegQP, Linearisation
 from .pieces import LegPiece, PolyLeg, horizontal_curvature
 
 #: Samples per segment for the curvature rows: dense enough that |kappa| between samples
@@ -111,8 +113,8 @@ class LegSolver:
         self,
         qp: LegQP,
         durations_s: np.ndarray,
-        start: BoundaryState,
-        end: BoundaryState,
+        start: FlatState,
+        end: FlatState,
         scale: float = 1.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Curvature bounds at the samples: ``kappa_max``, eased near the leg's ends.
@@ -129,8 +131,8 @@ class LegSolver:
     def solve(
         self,
         points_enu_m: np.ndarray,
-        start: BoundaryState,
-        end: BoundaryState,
+        start: FlatState,
+        end: FlatState,
         durations_s: np.ndarray,
         linearise_ctrl: np.ndarray | None,
         dense_check: bool = True,
@@ -149,8 +151,8 @@ class LegSolver:
     def _solve(
         self,
         points_enu_m: np.ndarray,
-        start: BoundaryState,
-        end: BoundaryState,
+        start: FlatState,
+        end: FlatState,
         durations_s: np.ndarray,
         linearise_ctrl: np.ndarray | None,
         dense_check: bool,
@@ -209,8 +211,8 @@ class LegSolver:
         self,
         piece: LegPiece,
         durations_s: np.ndarray,
-        start: BoundaryState,
-        end: BoundaryState,
+        start: FlatState,
+        end: FlatState,
         per_segment: int = 64,
     ) -> tuple[float, float]:
         """Worst |kappa| of the planned curve, and its worst excess over the bound (1/m).
@@ -240,8 +242,8 @@ class LegSolver:
         self,
         taus: np.ndarray,
         durations_s: np.ndarray,
-        start: BoundaryState,
-        end: BoundaryState,
+        start: FlatState,
+        end: FlatState,
         scale: float = 1.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Curvature bounds at local times ``taus`` of a leg with these durations.
@@ -280,7 +282,7 @@ class LegSolver:
         return out
 
 
-def _curvature_of(state: BoundaryState) -> float:
+def _curvature_of(state: FlatState) -> float:
     vx, vy = state.v_enu_m_s[:2].tolist()
     ax, ay = state.a_enu_m_s2[:2].tolist()
     s2 = max(vx * vx + vy * vy, 1e-12)

@@ -17,8 +17,9 @@ from typing import Protocol, TypeVar
 
 import numpy as np
 
+from gcs.core.reference import FlatState
+
 from . import bernstein
-from .leg_qp import BoundaryState
 
 TWO_PI = 2.0 * np.pi
 
@@ -61,7 +62,7 @@ class Circle:
     def rate_rad_s(self) -> float:
         return self.speed_m_s / self.radius_m
 
-    def state(self, theta_rad: np.ndarray) -> BoundaryState:
+    def state(self, theta_rad: np.ndarray) -> FlatState:
         """Flat state on the circle at polar angles ``theta_rad`` (arrays of shape (N, 3))."""
         theta = np.atleast_1d(np.asarray(theta_rad, dtype=float))
         c, s = np.cos(theta), np.sin(theta)
@@ -70,7 +71,7 @@ class Circle:
         radial = np.stack([c, s, zeros], axis=-1)
         tangent = sg * np.stack([-s, c, zeros], axis=-1)
         p = self.centre_enu_m + r * radial
-        return BoundaryState(
+        return FlatState(
             p_enu_m=p,
             v_enu_m_s=V * tangent,
             a_enu_m_s2=-(V * V / r) * radial,
@@ -258,8 +259,8 @@ class LegPiece:
 
     poly: PolyLeg
     speed_m_s: float
-    start: BoundaryState
-    end: BoundaryState
+    start: FlatState
+    end: FlatState
     points_enu_m: np.ndarray
     nodes_per_segment: int = 48
     _table: dict = field(default_factory=dict, repr=False, compare=False)

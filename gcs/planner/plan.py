@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.mission import GRAVITY_M_S2, Loiter, LoiterExit, Mission, validate
+from gcs.core.reference import FlatState
+from gcs.core.units import G_M_S2
+from gcs.mission import Loiter, LoiterExit, Mission, validate
 
-from .leg_qp import BoundaryState
 from .legs import LegDiagnostics, LegSolver, chord_durations, refined_durations
 from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece, loiter_at
 from .reference import MissionReference, PieceInfo, Scheduled
@@ -286,7 +287,7 @@ def terminal_state(point_enu_m: np.ndarray, direction: np.ndarray, kappa_max: fl
     radius = 1.0 / kappa_max
     right = np.array([d[1], -d[0], 0.0])  # clockwise: the centre is on the right
     tangent = np.array([d[0], d[1], 0.0])
-    return BoundaryState(
+    return FlatState(
         p_enu_m=np.asarray(point_enu_m, dtype=float).reshape(3),
         v_enu_m_s=V * tangent,
         a_enu_m_s2=(V * V / radius) * right,
@@ -317,7 +318,7 @@ def _plan_leg(
     points = np.vstack([*first_points, wps, *last_points])
     if spec.start_visit is None:  # the mission starts on this leg, level, at cruise
         d = points[1] - points[0]
-        start = BoundaryState(points[0], V * d / np.linalg.norm(d), np.zeros(3), np.zeros(3))
+        start = FlatState(points[0], V * d / np.linalg.norm(d), np.zeros(3), np.zeros(3))
     if spec.end_visit is None:
         end = terminal_state(points[-1], points[-1] - points[-2], s.kappa_max, V)
     return refine_leg(solver, points, start, end, refine_iterations, label=_label(spec))
@@ -327,10 +328,8 @@ def _label(spec: _LegSpec) -> str:
     return f"leg through items {spec.items[0]}..{spec.items[-1]}"
 
 
-def _first(state: BoundaryState) -> BoundaryState:
-    return BoundaryState(
-        state.p_enu_m[0], state.v_enu_m_s[0], state.a_enu_m_s2[0], state.j_enu_m_s3[0]
-    )
+def _first(state: FlatState) -> FlatState:
+    return FlatState(state.p_enu_m[0], state.v_enu_m_s[0], state.a_enu_m_s2[0], state.j_enu_m_s3[0])
 
 
 #: Longest segment between a leg's points. A polynomial segment of many seconds cannot
@@ -357,8 +356,8 @@ def split_long_segments(points_enu_m: np.ndarray, max_m: float = MAX_SEGMENT_M) 
 def refine_leg(
     solver: LegSolver,
     points: np.ndarray,
-    start: BoundaryState,
-    end: BoundaryState,
+    start: FlatState,
+    end: FlatState,
     iterations: int,
     label: str = "leg",
 ) -> tuple[LegPiece, tuple[LegDiagnostics, ...]]:
@@ -392,4 +391,4 @@ def refine_leg(
 
 def bank_angle_deg(kappa: np.ndarray, speed_m_s: float) -> np.ndarray:
     """Bank of a coordinated level turn at this curvature: atan(V^2 kappa / g)."""
-    return np.degrees(np.arctan(speed_m_s**2 * np.abs(kappa) / GRAVITY_M_S2))
+    return np.degrees(np.arctan(speed_m_s**2 * np.abs(kappa) / G_M_S2))

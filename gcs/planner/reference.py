@@ -15,8 +15,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gcs.core.reference import ReferenceSample
+
 from .pieces import Piece, horizontal_curvature
-from .sample import ReferenceSample
 
 
 @dataclass(frozen=True)

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core.reference import FlatState, ReferenceSample
+
 from . import bernstein
-from .leg_qp import BoundaryState
 from .legs import LegResult, LegSolver, refined_durations
 from .pieces import LegPiece, loiter_at
 from .reference import MissionReference, PieceInfo
-from .sample import ReferenceSample
 
 #: The first segment of a replanned leg is at least this long; closer to a waypoint the
 #: new plan starts at the waypoint itself.
@@ -95,9 +95,7 @@ class Replanner:
         start = ref.sample(t_switch)
         if not _finite(start):
             return self._keep_or_loiter(ref, t_s, t_switch, t_wall, "non-finite reference")
-        start_state = BoundaryState(
-            start.p_enu_m, start.v_enu_m_s, start.a_enu_m_s2, start.j_enu_m_s3
-        )
+        start_state = FlatState(start.p_enu_m, start.v_enu_m_s, start.a_enu_m_s2, start.j_enu_m_s3)
         points = np.vstack([start.p_enu_m[None, :], leg.points_enu_m[k:]])
         lengths = leg.speed_m_s * np.concatenate([[J[k] - tau], np.diff(J[k:])])
         durations = refined_durations(points, lengths, leg.speed_m_s)

@@ -2,7 +2,7 @@
 
 :func:`create_app` builds the FastAPI application for a :class:`ServerConfig`; the
 lifespan opens the store, starts the viser scene and stops every worker on the way out.
-`gcs serve` (:mod:`gcs.server.cli`) runs it on uvicorn. The HTTP and websocket API is
+`gcs serve` (:mod:`gcs.cli.serve`) runs it on uvicorn. The HTTP and websocket API is
 described in ``docs/server.md``.
 """
 

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.control import R_world_from_euler
+from gcs.core.frames import R_world_from_euler
 from gcs.mission import Mission
 from gcs.planner.pieces import horizontal_curvature
 

@@ -24,8 +24,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from gcs.core.vehicle import Vehicle
 from gcs.mission import Mission
-from gcs.vehicle import Vehicle
 
 from .storage import FlightRecord, Store, utc_now
 
@@ -124,7 +124,8 @@ def real_runner(request: FlightRequest, vehicle: Vehicle, log_path: Path) -> Fli
 
 def real_vehicle(spec: str, request: FlightRequest) -> Vehicle:
     """A vehicle by name, its world frame at the mission's home, connected."""
-    from gcs.flight import Wind, make_vehicle
+    from gcs.core.wind import Wind
+    from gcs.vehicle.registry import make_vehicle
 
     vehicle = make_vehicle(
         spec,
@@ -259,7 +260,7 @@ class VehicleManager:
 
 
 def _open_mavlink(spec: str) -> Vehicle:
-    from gcs.vehicle.mavlink_vehicle import MavlinkVehicle
+    from gcs.vehicle.px4.vehicle import MavlinkVehicle
 
     vehicle = MavlinkVehicle(spec.removeprefix("mavlink:"))
     try:

@@ -1,8 +1,7 @@
-"""Vehicles behind one interface: JSBSim, the coordinated-flight model, PX4 over MAVLink."""
+"""Vehicles and simulators behind one interface (:class:`gcs.core.vehicle.Vehicle`).
 
-from .base import AttitudeCommand as AttitudeCommand
-from .base import InitialCondition as InitialCondition
-from .base import LinkHealth as LinkHealth
-from .base import Vehicle as Vehicle
-from .base import VehicleInfo as VehicleInfo
-from .base import VehicleState as VehicleState
+The JSBSim aircraft with its PX4-like inner loop, the coordinated-flight point mass, the
+PX4 aircraft over MAVLink (:mod:`gcs.vehicle.px4`), the simulated PX4 that `gcs sitl`
+serves, and the registry of vehicle kinds that the command line, the server and the
+browser read (:mod:`gcs.vehicle.registry`).
+"""

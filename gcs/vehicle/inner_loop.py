@@ -42,7 +42,7 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-G_M_S2 = 9.80665
+from gcs.core.units import G_M_S2
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
-"""The JSBSim aircraft behind the :class:`~gcs.vehicle.base.Vehicle` interface (DESIGN 6).
+"""The JSBSim aircraft behind the :class:`~gcs.core.vehicle.Vehicle` interface (DESIGN 6).
 
 A Bixler-3-class model (``aircraft/bixler3``) flown by the PX4-like inner loop of
 :mod:`gcs.vehicle.inner_loop` at the physics rate (120 Hz by default). The flight runner
-sends :class:`~gcs.vehicle.base.AttitudeCommand` (paper ``u_c``) and reads
-:class:`~gcs.vehicle.base.VehicleState` in the world frame (local ENU at the home point).
+sends :class:`~gcs.core.vehicle.AttitudeCommand` (paper ``u_c``) and reads
+:class:`~gcs.core.vehicle.VehicleState` in the world frame (local ENU at the home point).
 
 JSBSim works in feet, slugs and NED internally; every conversion happens here, and names
 say which side of it a number is on.
@@ -17,7 +17,7 @@ Frames and conventions pinned here:
   ``atmosphere/psiw-rad`` is that "towards" direction, and ``wind_enu_m_s`` in the state is
   the velocity of the air (ground velocity minus air-relative velocity). A 2 m/s wind from
   45 deg (north-east) is ``wind_enu_m_s = (-1.41, -1.41, 0)``.
-- :class:`~gcs.vehicle.base.InitialCondition` ``v_enu_m_s`` is the ground velocity, like the
+- :class:`~gcs.core.vehicle.InitialCondition` ``v_enu_m_s`` is the ground velocity, like the
   state's; the aircraft starts pointing along the air-relative velocity
   ``v_enu_m_s - wind`` (no sideslip), trimmed at that airspeed.
 """
@@ -37,7 +37,8 @@ import jsbsim
 import numpy as np
 import pymap3d
 
-from .base import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
+
 from .inner_loop import InnerLoop, InnerLoopParams, ThrottleMap
 
 FT_M = 0.3048

@@ -10,7 +10,7 @@ angles: course ``chi`` (from north, clockwise), flight-path angle ``gamma`` and 
     chi_dot = -a_vz sin(mu) / (V cos(gamma)),
 
 the classical point-mass equations. What the paper treats as inputs comes from an inner
-loop and the aerodynamics (Sec. II-A, :mod:`gcs.control.aero`):
+loop and the aerodynamics (Sec. II-A, :mod:`gcs.aircraft.aero`):
 
 - bank ``mu`` follows the roll command to first order (time constant ``tau_roll_s``),
   plus the commanded roll rate as feed-forward, as PX4's attitude loop does;
@@ -32,15 +32,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.control.aero import G_M_S2, AircraftParams, aero_accelerations, trim
-
-from .base import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
-
-_TWO_PI = 2.0 * math.pi
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % _TWO_PI - math.pi
+from gcs.aircraft.aero import AircraftParams, aero_accelerations, trim
+from gcs.core.frames import wrap_pi
+from gcs.core.units import G_M_S2
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
 
 
 @dataclass(frozen=True)
@@ -72,7 +67,7 @@ _State = tuple[float, ...]
 class PointMassVehicle:
     """Coordinated-flight aircraft with first-order roll, pitch and thrust response.
 
-    Implements :class:`gcs.vehicle.base.Vehicle`.
+    Implements :class:`gcs.core.vehicle.Vehicle`.
     """
 
     def __init__(
@@ -227,7 +222,7 @@ class PointMassVehicle:
         par = self.params
         roll_c, _, p_ff, q_ff, _ = self._cmd
         gamma, mu = x[4], x[6]
-        lag = _wrap(roll_c - mu) / par.tau_roll_s
+        lag = wrap_pi(roll_c - mu) / par.tau_roll_s
         if not self._ff:
             return lag
         # Euler-rate form of the commanded body rates, with the yaw rate of turn coordination.
@@ -277,7 +272,7 @@ class PointMassVehicle:
         # Guards of the model's singularities; in flight they never bind.
         y[3] = max(y[3], par.min_airspeed_m_s)
         y[4] = max(-par.max_flight_path_rad, min(par.max_flight_path_rad, y[4]))
-        y[5] = _wrap(y[5])
-        y[6] = _wrap(y[6])
+        y[5] = wrap_pi(y[5])
+        y[6] = wrap_pi(y[6])
         y[8] = max(0.0, min(par.aircraft.thrust_max_n, y[8]))
         return tuple(y)

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from fastapi import APIRouter, HTTPException
 
-from gcs.geodesy import geodetic_from_enu
+from gcs.core.geodesy import geodetic_from_enu
 from gcs.mission import Home
 
 from ..dependencies import FlightsDep, VehiclesDep

@@ -9,6 +9,20 @@ import numpy as np
 
 
 @dataclass(frozen=True)
+class FlatState:
+    """The flat output and its first three time derivatives at one instant, ENU.
+
+    A leg's boundary condition (paper Sec. IV-A: position, velocity, acceleration and
+    jerk at its ends) and the state a replan starts from (Sec. IV-B).
+    """
+
+    p_enu_m: np.ndarray
+    v_enu_m_s: np.ndarray
+    a_enu_m_s2: np.ndarray
+    j_enu_m_s3: np.ndarray
+
+
+@dataclass(frozen=True)
 class ReferenceSample:
     """Flat output and its derivatives at time(s) ``t_s`` in the world frame (ENU).
 
@@ -20,6 +34,10 @@ class ReferenceSample:
     v_enu_m_s: np.ndarray
     a_enu_m_s2: np.ndarray
     j_enu_m_s3: np.ndarray
+
+    def flat_state(self) -> FlatState:
+        """This (single-time) sample as a boundary state."""
+        return FlatState(self.p_enu_m, self.v_enu_m_s, self.a_enu_m_s2, self.j_enu_m_s3)
 
 
 @runtime_checkable

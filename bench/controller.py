@@ -5,7 +5,7 @@ flies the same cases in time and path mode and summarises them, :func:`gain_swee
 compares pole placements (the tables in ``docs/controller.md`` come from these two);
 :func:`step_time_us` times a controller step. For example::
 
-    from gcs.control.benchmark import compare_modes, format_table
+    from bench.controller import compare_modes, format_table
     print(format_table(compare_modes()))
 """
 
@@ -17,13 +17,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from gcs.planner.sample import Reference
-from gcs.vehicle.base import InitialCondition
+from gcs.aircraft.aero import AircraftParams
+from gcs.control.analytic import CircleReference, SCurveReference
+from gcs.control.controller import ControllerParams, FlatnessController
+from gcs.core.reference import Reference
+from gcs.core.vehicle import InitialCondition
 from gcs.vehicle.pointmass import PointMassParams, PointMassVehicle
-
-from .aero import AircraftParams
-from .analytic import CircleReference, SCurveReference
-from .controller import ControllerParams, FlatnessController
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 State comes out in the world frame (local ENU around the vehicle's HOME_POSITION, or a
 home given by the caller); commands go in as :class:`AttitudeCommand` and leave as
 SET_ATTITUDE_TARGET at 50 Hz from this object's own thread. NED and FRD exist only
-between this module and the wire (:mod:`gcs.vehicle.frames`).
+between this module and the wire (:mod:`gcs.core.frames`).
 
 Safety, in order of what can go wrong:
 
@@ -31,7 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.geodesy import enu_from_geodetic
+from gcs.aircraft.thrust import LinearThrustMap, ThrustMap
+from gcs.core.frames import enu_from_ned, euler_from_quat_wxyz, quat_wxyz_from_euler
+from gcs.core.geodesy import enu_from_geodetic
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
 from gcs.mavlink.gcs_link import (
     DEFAULT_TELEMETRY_HZ,
     CommandError,
@@ -42,11 +45,7 @@ from gcs.mavlink.gcs_link import (
 )
 from gcs.mavlink.mission_protocol import MissionTimeouts
 from gcs.mavlink.px4 import Px4Mode
-from gcs.mavlink.thrust import LinearThrustMap, ThrustMap
 from gcs.mission import Home, Mission, MissionSettings, from_mav_items, to_mav_items, validate
-
-from .base import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
-from .frames import enu_from_ned, euler_from_quat_wxyz, quat_wxyz_from_euler
 
 __all__ = ["MavlinkVehicle", "OffboardError", "VehicleEvent"]
 
@@ -75,7 +74,7 @@ class VehicleEvent:
 
 
 class MavlinkVehicle:
-    """A PX4 aircraft (real, PX4 SITL, or :class:`gcs.mavlink.sitl.MavlinkSitl`).
+    """A PX4 aircraft (real, PX4 SITL, or :class:`gcs.vehicle.sitl.MavlinkSitl`).
 
     ``connection`` is a connection string (``udpin:0.0.0.0:14540``,
     ``udpout:127.0.0.1:14560``, ``/dev/ttyUSB0:57600``...). ``home`` fixes the world

@@ -8,8 +8,7 @@ import sys
 from pathlib import Path
 
 from gcs.cli import UsageError
-
-from .config import DEFAULT_VEHICLE, ServerConfig, default_data_dir, is_loopback
+from gcs.server.config import DEFAULT_VEHICLE, ServerConfig, default_data_dir, is_loopback
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -53,9 +52,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from .app import create_app
-    from .security import new_token
-    from .workers import parse_spec
+    from gcs.server.app import create_app
+    from gcs.server.security import new_token
+    from gcs.server.workers import parse_spec
 
     if not 0 < args.port < 65536:
         raise UsageError("gcs serve: --port must be in 1..65535")

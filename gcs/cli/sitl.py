@@ -23,7 +23,7 @@ def _speed(text: str) -> float:
 
 
 def _wind(text: str) -> str:
-    from .sitl import parse_wind
+    from gcs.vehicle.sitl import parse_wind
 
     try:
         parse_wind(text)
@@ -79,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``gcs sitl``: runs until Ctrl-C."""
-    from .sitl import run_sitl
+    from gcs.vehicle.sitl import run_sitl
 
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")

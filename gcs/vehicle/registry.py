@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from gcs.core.vehicle import Vehicle
+from gcs.core.wind import Wind
 from gcs.mission import Home
-from gcs.vehicle import Vehicle
-from gcs.vehicle.wind import Wind
 
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
 
@@ -45,7 +45,7 @@ def make_vehicle(
         return PointMassVehicle(wind_enu_m_s=wind.enu_m_s)
     if spec.startswith("mavlink:"):
         from gcs.mavlink import parse_connection
-        from gcs.vehicle.mavlink_vehicle import MavlinkVehicle
+        from gcs.vehicle.px4.vehicle import MavlinkVehicle
 
         connection = spec.removeprefix("mavlink:")
         parse_connection(connection)  # a bad string fails here, with its reason

@@ -26,10 +26,10 @@ class _Parser(argparse.ArgumentParser):
 #: Subcommands and the modules that define them (imported only when used, so that
 #: `gcs plan` does not pay for the server's or the simulator's imports).
 COMMANDS: dict[str, tuple[str, str]] = {
-    "plan": ("gcs.planner.cli", "plan a mission and print its report"),
-    "fly": ("gcs.flight.cli", "fly a mission on the JSBSim aircraft, the point mass or PX4"),
-    "sitl": ("gcs.mavlink.cli", "serve a simulated PX4 fixed-wing over MAVLink"),
-    "serve": ("gcs.server.cli", "serve the ground station: REST API, telemetry, 3D view"),
+    "plan": ("gcs.cli.plan", "plan a mission and print its report"),
+    "fly": ("gcs.cli.fly", "fly a mission on the JSBSim aircraft, the point mass or PX4"),
+    "sitl": ("gcs.cli.sitl", "serve a simulated PX4 fixed-wing over MAVLink"),
+    "serve": ("gcs.cli.serve", "serve the ground station: REST API, telemetry, 3D view"),
     "bench": ("bench.cli", "run a benchmark (planner, flight, server)"),
 }
 

@@ -9,12 +9,11 @@ import sys
 from pathlib import Path
 
 from gcs.cli import UsageError
+from gcs.core.wind import parse_wind
+from gcs.flight.runner import FlightConfig, FlightRunner
 from gcs.mission import MissionError, load_mission
 from gcs.planner.plan import PlanningError
-from gcs.vehicle.wind import parse_wind
-
-from .runner import FlightConfig, FlightRunner
-from .vehicles import TURBULENCE_LEVELS, make_vehicle
+from gcs.vehicle.registry import TURBULENCE_LEVELS, make_vehicle
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -19,15 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.vehicle.base import AttitudeCommand, VehicleState
+from gcs.core.frames import wrap_pi
+from gcs.core.units import G_M_S2
+from gcs.core.vehicle import AttitudeCommand, VehicleState
 
 __all__ = ["LoiterController", "LoiterGains", "LoiterTarget"]
-
-G_M_S2 = 9.80665
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -90,7 +86,7 @@ class LoiterController:
         # Steady-turn bank, faded out far from the circle where the aircraft flies straight in.
         on_circle = max(0.0, 1.0 - abs(distance - radius) / radius)
         bank_ff = direction * math.atan(ground_speed**2 / (G_M_S2 * radius)) * on_circle
-        roll = bank_ff + g.k_course * _wrap(course_d - course)
+        roll = bank_ff + g.k_course * wrap_pi(course_d - course)
         roll = max(-g.roll_limit_rad, min(g.roll_limit_rad, roll))
 
         alt_error = target.altitude_m - up

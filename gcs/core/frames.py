@@ -1,8 +1,10 @@
-"""Frame changes between the world frame (ENU) and PX4's frames (NED, body FRD) (DESIGN 2).
+"""Frames and rotations: the world frame (ENU), PX4's frames (NED, body FRD), Euler
+angles and quaternions (DESIGN 2).
 
 The ground station works in local East-North-Up; PX4 speaks North-East-Down and body
-Forward-Right-Down. These functions are the only place where one becomes the other, and
-they are used only at the MAVLink boundary.
+Forward-Right-Down. This module is the only place where one becomes the other and where
+an Euler or quaternion convention is written down: the controller, the simulators, the
+scene and the MAVLink boundary all use it.
 
 Conventions, stated once:
 
@@ -26,7 +28,10 @@ __all__ = [
     "Q_ENU_NED",
     "R_ENU_NED",
     "R_enu_frd_from_q_ned_frd",
+    "R_world_from_euler",
     "enu_from_ned",
+    "euler_from_R_world",
+    "euler_from_axes",
     "euler_from_quat_wxyz",
     "euler_from_rotation",
     "ned_from_enu",
@@ -38,6 +43,7 @@ __all__ = [
     "quat_wxyz_from_rotation",
     "rotation_from_euler",
     "rotation_from_quat_wxyz",
+    "wrap_pi",
 ]
 
 #: NED -> ENU (and, being its own inverse, ENU -> NED): swap x and y, negate z.
@@ -202,3 +208,55 @@ def q_ned_frd_from_R_world_vel(R_world_vel: np.ndarray, alpha_rad: float = 0.0) 
     R_vel_frd = np.array([[ca, 0.0, sa], [0.0, 1.0, 0.0], [-sa, 0.0, ca]])
     R_ned_frd = R_ENU_NED @ np.asarray(R_world_vel, dtype=float) @ R_vel_frd
     return quat_wxyz_from_rotation(R_ned_frd)
+
+
+def euler_from_R_world(R_world_frd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Aerospace Euler angles (roll, pitch, yaw in rad) of an FRD frame given in ENU.
+
+    ``R_world_frd`` maps the frame (FRD-like: the velocity frame or the body) to ENU. The
+    angles are ZYX of the same frame relative to local NED, as PX4 and
+    :class:`~gcs.core.vehicle.VehicleState` use them: yaw from north, clockwise.
+    """
+    R = np.asarray(R_world_frd, dtype=float)
+    # R_ned = P R: row n of R_ned is row e of R, row d is minus row u.
+    roll = np.arctan2(-R[..., 2, 1], -R[..., 2, 2])
+    pitch = np.arcsin(np.clip(R[..., 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(R[..., 0, 0], R[..., 1, 0])
+    return roll, pitch, yaw
+
+
+def R_world_from_euler(
+    roll_rad: float | np.ndarray, pitch_rad: float | np.ndarray, yaw_rad: float | np.ndarray
+) -> np.ndarray:
+    """Inverse of :func:`euler_from_R_world`: ``R_enu_frd = P Rz(yaw) Ry(pitch) Rx(roll)``."""
+    cr, sr = np.cos(roll_rad), np.sin(roll_rad)
+    cp, sp = np.cos(pitch_rad), np.sin(pitch_rad)
+    cy, sy = np.cos(yaw_rad), np.sin(yaw_rad)
+    R_ned = np.stack(
+        [
+            np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], axis=-1),
+            np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], axis=-1),
+            np.stack([-sp, cp * sr, cp * cr], axis=-1),
+        ],
+        axis=-2,
+    )
+    return R_ENU_NED @ R_ned
+
+
+def euler_from_axes(
+    r_x: tuple[float, float, float],
+    r_y: tuple[float, float, float],
+    r_z: tuple[float, float, float],
+) -> tuple[float, float, float]:
+    """:func:`euler_from_R_world` for one frame given by its axes in ENU (plain floats:
+    the controller's hot path)."""
+    roll = math.atan2(-r_y[2], -r_z[2])
+    s = r_x[2]
+    pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
+    yaw = math.atan2(r_x[0], r_x[1])
+    return roll, pitch, yaw
+
+
+def wrap_pi(angle_rad: float) -> float:
+    """An angle wrapped into ``[-pi, pi)``."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

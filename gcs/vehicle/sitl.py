@@ -12,7 +12,7 @@ What it does, as PX4 does it (``docs/sitl.md`` lists every known difference):
   SET_MESSAGE_INTERVAL, REQUEST_MESSAGE; anything else is UNSUPPORTED;
 - OFFBOARD accepted only while SET_ATTITUDE_TARGET streams (more than 2 Hz); when the
   stream stops for ``COM_OF_LOSS_T`` the vehicle runs ``COM_OBL_RC_ACT`` (Hold:
-  AUTO.LOITER around where it was, flown by :class:`~gcs.mavlink.loiter.LoiterController`).
+  AUTO.LOITER around where it was, flown by :class:`~gcs.vehicle.hold.LoiterController`).
 
 The simulated aircraft runs at real time times ``speed``; protocol timers and telemetry
 rates run on the wall clock, flight-control timers (offboard loss) on simulated time,
@@ -32,17 +32,17 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from gcs.geodesy import geodetic_from_enu
+from gcs.aircraft.thrust import LinearThrustMap, ThrustMap
+from gcs.core.frames import euler_from_quat_wxyz, ned_from_enu, quat_wxyz_from_euler, wrap_pi
+from gcs.core.geodesy import geodetic_from_enu
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, Vehicle, VehicleState
+from gcs.mavlink.connection import UdpInTransport
+from gcs.mavlink.endpoint import MavlinkEndpoint, Message, mavlink
+from gcs.mavlink.mission_protocol import MissionServer, MissionTimeouts
+from gcs.mavlink.px4 import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, Px4Mode
 from gcs.mission import Home, MavMissionItem
-from gcs.vehicle.base import AttitudeCommand, InitialCondition, Vehicle, VehicleState
-from gcs.vehicle.frames import euler_from_quat_wxyz, ned_from_enu, quat_wxyz_from_euler
 
-from .connection import UdpInTransport
-from .endpoint import MavlinkEndpoint, Message, mavlink
-from .loiter import LoiterController, LoiterGains, LoiterTarget
-from .mission_protocol import MissionServer, MissionTimeouts
-from .px4 import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, Px4Mode
-from .thrust import LinearThrustMap, ThrustMap
+from .hold import LoiterController, LoiterGains, LoiterTarget
 
 __all__ = [
     "PX4_DEFAULT_HOME",
@@ -115,7 +115,7 @@ class _Setpoint:
 
 def parse_wind(text: str) -> np.ndarray:
     """``SPEED@FROM_DEG`` (m/s, direction the wind blows from, clockwise from north) to ENU."""
-    from gcs.vehicle.wind import parse_wind as parse
+    from gcs.core.wind import parse_wind as parse
 
     return parse(text).enu_m_s
 
@@ -147,7 +147,7 @@ class MavlinkSitl:
 
     Ground stations reach it with ``udpout:127.0.0.1:PORT``; it answers whoever sends to
     it. ``gcs_address`` is also sent to from the start (like PX4 SITL sending to 14550).
-    ``vehicle`` is any :class:`~gcs.vehicle.base.Vehicle` whose world origin is
+    ``vehicle`` is any :class:`~gcs.core.vehicle.Vehicle` whose world origin is
     ``params.home``; the default is :func:`default_vehicle`. ``wind_enu_m_s`` is given
     to the default vehicle, or to an injected one through its ``set_wind``.
     ``port=0`` picks a free port (see :attr:`port`).
@@ -576,7 +576,7 @@ class MavlinkSitl:
         v_ned = ned_from_enu(np.asarray(s.v_enu_m_s))
         rates = [float(c) for c in np.asarray(s.omega_frd_rad_s).reshape(3)]
         if name == "ATTITUDE":
-            return mav.attitude_encode(boot_ms, s.roll_rad, s.pitch_rad, _wrap(s.yaw_rad), *rates)
+            return mav.attitude_encode(boot_ms, s.roll_rad, s.pitch_rad, wrap_pi(s.yaw_rad), *rates)
         if name == "ATTITUDE_QUATERNION":
             q = quat_wxyz_from_euler(s.roll_rad, s.pitch_rad, s.yaw_rad)
             return mav.attitude_quaternion_encode(boot_ms, *(float(c) for c in q), *rates)
@@ -646,10 +646,6 @@ def _message_name(msg_id: int) -> str:
         if getattr(mavlink, f"MAVLINK_MSG_ID_{name}") == msg_id:
             return name
     return f"MSG_ID_{msg_id}"
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _clip_int16(value: int) -> int:

@@ -9,9 +9,8 @@ from pathlib import Path
 
 from gcs.cli import UsageError
 from gcs.mission import MissionError, load_mission
-
-from .plan import PlanningError, plan_mission
-from .report import plan_report, replan_legs, samples_document
+from gcs.planner.plan import PlanningError, plan_mission
+from gcs.planner.report import plan_report, replan_legs, samples_document
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

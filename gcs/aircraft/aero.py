@@ -21,7 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-G_M_S2 = 9.80665
+from gcs.core.units import G_M_S2
+
 """Standard gravity (the world frame's gravity is ``[0, 0, -G_M_S2]``, DESIGN 2)."""
 
 
