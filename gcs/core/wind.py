@@ -1,4 +1,8 @@
-"""Steady wind as operators give it: a speed and the direction it blows from."""
+"""Steady wind as operators give it: a speed and the direction it blows from.
+
+The meteorological "from" direction becomes a vector of the air's motion here and only
+here: the air moves towards ``from_deg + 180``, clockwise from north.
+"""
 
 from __future__ import annotations
 
@@ -17,10 +21,20 @@ class Wind:
 
     @property
     def enu_m_s(self) -> np.ndarray:
+        """The air's velocity over the ground, ENU (horizontal)."""
         towards = math.radians(self.from_deg + 180.0)
         return np.array(
             [self.speed_m_s * math.sin(towards), self.speed_m_s * math.cos(towards), 0.0]
         )
+
+    @classmethod
+    def from_enu(cls, wind_enu_m_s: np.ndarray) -> Wind:
+        """The inverse of :attr:`enu_m_s` for the horizontal part of an ENU wind vector."""
+        east, north = float(wind_enu_m_s[0]), float(wind_enu_m_s[1])
+        speed = math.hypot(east, north)
+        if speed == 0.0:
+            return cls(0.0, 0.0)
+        return cls(speed, (math.degrees(math.atan2(east, north)) + 180.0) % 360.0)
 
 
 def parse_wind(text: str) -> Wind:

@@ -38,6 +38,7 @@ import numpy as np
 import pymap3d
 
 from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
+from gcs.core.wind import Wind
 
 from .inner_loop import InnerLoop, InnerLoopParams, ThrottleMap
 
@@ -307,13 +308,8 @@ class JsbsimVehicle:
         self._noise = sensor_noise
         self._seed = int(seed)
         self._base_params = inner_loop_params or InnerLoopParams()
-        # Air moves towards wind_from + 180 deg: ENU components of the air's velocity.
-        towards = math.radians(wind_from_deg + 180.0)
-        self._wind_enu_m_s = (
-            wind_speed_m_s * math.sin(towards),
-            wind_speed_m_s * math.cos(towards),
-            0.0,
-        )
+        wind_enu = Wind(wind_speed_m_s, wind_from_deg).enu_m_s
+        self._wind_enu_m_s = (float(wind_enu[0]), float(wind_enu[1]), 0.0)
         self._throttle_map = measure_throttle_map(round(alt, -2))
         self._fdm: jsbsim.FGFDMExec | None = _new_fdm(self._dt_s)
         self._bind_properties()

@@ -36,6 +36,7 @@ from gcs.aircraft.thrust import LinearThrustMap, ThrustMap
 from gcs.core.frames import euler_from_quat_wxyz, ned_from_enu, quat_wxyz_from_euler, wrap_pi
 from gcs.core.geodesy import geodetic_from_enu
 from gcs.core.vehicle import AttitudeCommand, InitialCondition, Vehicle, VehicleState
+from gcs.core.wind import Wind
 from gcs.mavlink.connection import UdpInTransport
 from gcs.mavlink.endpoint import MavlinkEndpoint, Message, mavlink
 from gcs.mavlink.mission_protocol import MissionServer, MissionTimeouts
@@ -132,13 +133,12 @@ def default_vehicle(
         from gcs.vehicle.pointmass import PointMassVehicle
 
         return PointMassVehicle(wind_enu_m_s=wind)
-    speed = float(math.hypot(wind[0], wind[1]))
     # JSBSim takes the meteorological direction: where the wind blows from.
-    from_deg = math.degrees(math.atan2(wind[0], wind[1])) + 180.0 if speed > 0.0 else 0.0
+    steady = Wind.from_enu(wind)
     return JsbsimVehicle(
         (home.latitude_deg, home.longitude_deg, home.altitude_amsl_m),
-        wind_speed_m_s=speed,
-        wind_from_deg=from_deg % 360.0,
+        wind_speed_m_s=steady.speed_m_s,
+        wind_from_deg=steady.from_deg,
     )
 
 
