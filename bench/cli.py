@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 BENCHES = {
+    "controller": "bench.controller",
     "planner": "bench.planner",
     "flight": "bench.flight",
     "server": "bench.server",

@@ -1,18 +1,21 @@
-"""Closed-loop runs of the controller on the point-mass vehicle: tests, tuning, docs.
+"""Closed-loop runs of the controller on the point-mass vehicle: tuning, docs, and
+``gcs bench controller``.
 
 :func:`fly` flies one reference and returns the logged arrays; :func:`compare_modes`
 flies the same cases in time and path mode and summarises them, :func:`gain_sweep`
 compares pole placements (the tables in ``docs/controller.md`` come from these two);
 :func:`step_time_us` times a controller step. For example::
 
-    from bench.controller import compare_modes, format_table
-    print(format_table(compare_modes()))
+    from bench.controller import compare_modes, mode_table
+    print(mode_table(compare_modes()))
 """
 
 from __future__ import annotations
 
+import platform
 import time
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -279,7 +282,7 @@ def step_time_us(
     return float(np.median(times) * 1e6)
 
 
-def format_table(results: list[ModeResult]) -> str:
+def mode_table(results: list[ModeResult]) -> str:
     """Markdown table of :func:`compare_modes` results."""
     lines = [
         "| case | mode | path RMSE (m) | path max (m) | ref. point RMSE (m) | thrust std (N) "
@@ -294,3 +297,33 @@ def format_table(results: list[ModeResult]) -> str:
             f"| {r.airspeed_range_m_s[0]:.1f}-{r.airspeed_range_m_s[1]:.1f} |"
         )
     return "\n".join(lines)
+
+
+def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
+    """``gcs bench controller``: one controller step's time and both forms' tracking."""
+    del out_dir  # this benchmark draws nothing
+    steps = 1500 if quick else 3000
+    step_us = min(step_time_us(steps=steps) for _ in range(1 if quick else 3))
+    modes = compare_modes()
+    return {
+        "machine": f"{platform.machine()} {platform.python_version()}",
+        "step_median_us": step_us,
+        "modes": [
+            {
+                "case": r.case,
+                "mode": r.mode,
+                "rmse_path_m": r.rmse_path_m,
+                "max_path_m": r.max_path_m,
+                "rmse_ref_point_m": r.rmse_ref_point_m,
+            }
+            for r in modes
+        ],
+        "table": mode_table(modes),
+    }
+
+
+def format_table(result: dict) -> str:
+    return (
+        f"controller step (point mass, circle reference): {result['step_median_us']:.1f} us "
+        f"median ({result['machine']})\n\n{result['table']}\n"
+    )

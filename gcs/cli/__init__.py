@@ -30,7 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "fly": ("gcs.cli.fly", "fly a mission on the JSBSim aircraft, the point mass or PX4"),
     "sitl": ("gcs.cli.sitl", "serve a simulated PX4 fixed-wing over MAVLink"),
     "serve": ("gcs.cli.serve", "serve the ground station: REST API, telemetry, 3D view"),
-    "bench": ("bench.cli", "run a benchmark (planner, flight, server)"),
+    "bench": ("bench.cli", "run a benchmark (controller, planner, flight, server)"),
 }
 
 
