@@ -30,11 +30,14 @@ __all__ = [
     "R_enu_frd_from_q_ned_frd",
     "R_world_from_euler",
     "enu_from_ned",
+    "enu_from_ned_f",
     "euler_from_R_world",
     "euler_from_axes",
     "euler_from_quat_wxyz",
     "euler_from_rotation",
+    "heading_from_enu",
     "ned_from_enu",
+    "ned_from_enu_f",
     "q_ned_frd_from_R_enu_frd",
     "q_ned_frd_from_R_world_vel",
     "quat_conjugate",
@@ -60,6 +63,21 @@ def enu_from_ned(v_ned: np.ndarray) -> np.ndarray:
     """A vector (or an (N, 3) stack) from NED to ENU: ``[n, e, d] -> [e, n, -d]``."""
     v = np.asarray(v_ned, dtype=float)
     return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def enu_from_ned_f(north: float, east: float, down: float) -> tuple[float, float, float]:
+    """:func:`enu_from_ned` for one vector of plain floats (the simulators' hot paths)."""
+    return east, north, -down
+
+
+def ned_from_enu_f(east: float, north: float, up: float) -> tuple[float, float, float]:
+    """:func:`ned_from_enu` for one vector of plain floats."""
+    return north, east, -up
+
+
+def heading_from_enu(east: float, north: float) -> float:
+    """Direction of a horizontal ENU vector as a heading: rad clockwise from north."""
+    return math.atan2(east, north)
 
 
 def ned_from_enu(v_enu: np.ndarray) -> np.ndarray:

@@ -12,12 +12,13 @@ both and cancels in the local frame over mission distances.
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
 import pymap3d
 
-__all__ = ["GeodeticOrigin", "enu_from_geodetic", "geodetic_from_enu"]
+__all__ = ["GeodeticOrigin", "R_enu_ecef", "enu_from_geodetic", "geodetic_from_enu"]
 
 ArrayLike = float | np.ndarray
 
@@ -33,6 +34,24 @@ class GeodeticOrigin(Protocol):
 
     @property
     def altitude_amsl_m(self) -> float: ...
+
+
+def R_enu_ecef(
+    latitude_deg: float, longitude_deg: float
+) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+    """Rotation from ECEF to local ENU at a geodetic point, as rows of plain floats.
+
+    Its rows are the east, north and up unit vectors written in ECEF: ``v_enu = R @
+    v_ecef``. For a simulator that converts every step, a precomputed rotation beside
+    pymap3d's per-call conversions (~30 us each).
+    """
+    sl, cl = math.sin(math.radians(latitude_deg)), math.cos(math.radians(latitude_deg))
+    so, co = math.sin(math.radians(longitude_deg)), math.cos(math.radians(longitude_deg))
+    return (
+        (-so, co, 0.0),
+        (-sl * co, -sl * so, cl),
+        (cl * co, cl * so, sl),
+    )
 
 
 def _as_output(value: np.ndarray) -> float | np.ndarray:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.core.frames import wrap_pi
+from gcs.core.frames import heading_from_enu, wrap_pi
 from gcs.core.units import G_M_S2
 from gcs.core.vehicle import AttitudeCommand, VehicleState
 
@@ -77,12 +77,12 @@ class LoiterController:
         distance = math.hypot(rel_e, rel_n)
         radius = max(target.radius_m, 1.0)
         direction = 1.0 if target.clockwise else -1.0
-        bearing = math.atan2(rel_e, rel_n)  # from the centre, clockwise from north
+        bearing = heading_from_enu(rel_e, rel_n)  # from the centre
         course_d = bearing + direction * (
             math.pi / 2.0 + math.atan(g.k_orbit * (distance - radius) / radius)
         )
         ground_speed = math.hypot(v_e, v_n)
-        course = math.atan2(v_e, v_n) if ground_speed > 1.0 else state.yaw_rad
+        course = heading_from_enu(v_e, v_n) if ground_speed > 1.0 else state.yaw_rad
         # Steady-turn bank, faded out far from the circle where the aircraft flies straight in.
         on_circle = max(0.0, 1.0 - abs(distance - radius) / radius)
         bank_ff = direction * math.atan(ground_speed**2 / (G_M_S2 * radius)) * on_circle

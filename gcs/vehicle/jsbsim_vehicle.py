@@ -37,6 +37,14 @@ import jsbsim
 import numpy as np
 import pymap3d
 
+from gcs.core.frames import (
+    enu_from_ned_f,
+    heading_from_enu,
+    ned_from_enu,
+    ned_from_enu_f,
+    rotation_from_euler,
+)
+from gcs.core.geodesy import R_enu_ecef
 from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
 from gcs.core.wind import Wind
 
@@ -232,20 +240,6 @@ def measure_throttle_map(altitude_m: float) -> ThrottleMap:
     return ThrottleMap(_THROTTLE_MAP_AIRSPEEDS_M_S, _THROTTLE_MAP_THROTTLES, tuple(rows))
 
 
-def _R_body_ned(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
-    """Rotation from local NED to body FRD for aerospace Euler angles (ZYX)."""
-    cf, sf = math.cos(phi_rad), math.sin(phi_rad)
-    ct, st = math.cos(theta_rad), math.sin(theta_rad)
-    cp, sp = math.cos(psi_rad), math.sin(psi_rad)
-    return np.array(
-        [
-            [ct * cp, ct * sp, -st],
-            [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
-            [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
-        ]
-    )
-
-
 class JsbsimVehicle:
     """JSBSim Bixler-3 with a PX4-like inner loop, implementing the Vehicle Protocol.
 
@@ -295,14 +289,7 @@ class JsbsimVehicle:
             )
         self._home = (lat, lon, alt)
         self._home_ecef_m = tuple(float(c) for c in pymap3d.geodetic2ecef(lat, lon, alt))
-        # Rows: east, north, up unit vectors in ECEF (the ENU rotation at home).
-        sl, cl = math.sin(math.radians(lat)), math.cos(math.radians(lat))
-        so, co = math.sin(math.radians(lon)), math.cos(math.radians(lon))
-        self._R_enu_ecef = (
-            (-so, co, 0.0),
-            (-sl * co, -sl * so, cl),
-            (cl * co, cl * so, sl),
-        )
+        self._R_enu_ecef = R_enu_ecef(lat, lon)
         self._dt_s = float(dt_s)
         self._turbulence: TurbulenceLevel = turbulence
         self._noise = sensor_noise
@@ -369,7 +356,7 @@ class JsbsimVehicle:
                 f"initial airspeed |v - wind| = {airspeed:.1f} m/s is outside 9.5..22 m/s "
                 "(just above stall to beyond the maximum level-flight speed)"
             )
-        heading = math.atan2(v_air[0], v_air[1])
+        heading = heading_from_enu(v_air[0], v_air[1])
         gamma = math.asin(max(-1.0, min(1.0, v_air[2] / airspeed)))
         lat, lon, alt = pymap3d.enu2geodetic(p_enu[0], p_enu[1], p_enu[2], *self._home, deg=True)
 
@@ -496,8 +483,8 @@ class JsbsimVehicle:
         ):
             raise VehicleDiverged(f"JSBSim state is not finite at t = {t_s:.3f} s")
         p_enu = np.array((e, n, u))
-        v_enu = np.array((ve * FT_M, vn * FT_M, -vd * FT_M))
-        wind_enu = np.array((we * FT_M, wn * FT_M, -wd * FT_M))
+        v_enu = np.array(enu_from_ned_f(vn * FT_M, ve * FT_M, vd * FT_M))
+        wind_enu = np.array(enu_from_ned_f(wn * FT_M, we * FT_M, wd * FT_M))
         omega = np.array((p, q, r))
         yaw = math.remainder(psi, 2.0 * math.pi)
         airspeed = vt_fps * FT_M
@@ -561,9 +548,10 @@ class JsbsimVehicle:
             raise ValueError(f"wind must be finite, got {wind_enu_m_s}")
         self._wind_enu_m_s = (float(w[0]), float(w[1]), float(w[2]))
         if self._fdm is not None and self._trim is not None:
-            self._fdm["atmosphere/wind-north-fps"] = float(w[1]) / FT_M
-            self._fdm["atmosphere/wind-east-fps"] = float(w[0]) / FT_M
-            self._fdm["atmosphere/wind-down-fps"] = -float(w[2]) / FT_M
+            north, east, down = ned_from_enu_f(float(w[0]), float(w[1]), float(w[2]))
+            self._fdm["atmosphere/wind-north-fps"] = north / FT_M
+            self._fdm["atmosphere/wind-east-fps"] = east / FT_M
+            self._fdm["atmosphere/wind-down-fps"] = down / FT_M
 
     @property
     def physics_dt_s(self) -> float:
@@ -787,8 +775,9 @@ class JsbsimVehicle:
         uvw_fps = np.array(
             [fdm["velocities/u-fps"], fdm["velocities/v-fps"], fdm["velocities/w-fps"]]
         )
-        wind_ned_fps = np.array([wind_enu_m_s[1], wind_enu_m_s[0], -wind_enu_m_s[2]]) / FT_M
-        uvw_ground_fps = uvw_fps + _R_body_ned(phi, theta, psi) @ wind_ned_fps
+        wind_ned_fps = ned_from_enu(np.asarray(wind_enu_m_s, dtype=float)) / FT_M
+        R_frd_ned = rotation_from_euler(phi, theta, psi).T
+        uvw_ground_fps = uvw_fps + R_frd_ned @ wind_ned_fps
         lat = fdm["position/lat-geod-deg"]
         lon = fdm["position/long-gc-deg"]
         h_ft = fdm["position/h-sl-ft"]

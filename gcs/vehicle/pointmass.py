@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.aircraft.aero import AircraftParams, aero_accelerations, trim
-from gcs.core.frames import wrap_pi
+from gcs.core.frames import heading_from_enu, wrap_pi
 from gcs.core.units import G_M_S2
 from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
 
@@ -121,7 +121,7 @@ class PointMassVehicle:
         speed = max(math.sqrt(ve * ve + vn * vn + vu * vu), par.min_airspeed_m_s)
         gamma = math.asin(max(-1.0, min(1.0, vu / speed)))
         gamma = max(-par.max_flight_path_rad, min(par.max_flight_path_rad, gamma))
-        chi = math.atan2(ve, vn) if ve * ve + vn * vn > 0.0 else 0.0
+        chi = heading_from_enu(ve, vn) if ve * ve + vn * vn > 0.0 else 0.0
         roll0 = float(initial.roll_rad) if math.isfinite(initial.roll_rad) else 0.0
         mu = max(-par.roll_limit_rad, min(par.roll_limit_rad, roll0))
         tr = trim(par.aircraft, speed, gamma, mu)
