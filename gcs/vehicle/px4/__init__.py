@@ -1,5 +1,10 @@
-"""A PX4 aircraft over MAVLink behind the :class:`~gcs.core.vehicle.Vehicle` interface."""
+"""A PX4 aircraft over MAVLink behind the :class:`~gcs.core.vehicle.Vehicle` interface.
 
+Cut by capability, as MAVSDK cuts a vehicle: :mod:`.telemetry` (messages to state),
+:mod:`.offboard` (the setpoint stream and its watchdogs), :mod:`.action` (arming, Hold,
+Return), :mod:`.mission` (push and pull), composed by :mod:`.vehicle`.
+"""
+
+from .offboard import OffboardError as OffboardError
+from .system import VehicleEvent as VehicleEvent
 from .vehicle import MavlinkVehicle as MavlinkVehicle
-from .vehicle import OffboardError as OffboardError
-from .vehicle import VehicleEvent as VehicleEvent
