@@ -1,0 +1,195 @@
+"""PX4's mode logic for the simulated fixed-wing: arming, mode switches, OFFBOARD and its
+loss failsafe, and what each mode flies.
+
+As PX4's commander does it (``docs/sitl.md`` lists the differences):
+
+- OFFBOARD is accepted only while SET_ATTITUDE_TARGET streams faster than
+  ``offboard_min_rate_hz``; in OFFBOARD the aircraft flies the latest setpoint.
+- No setpoint for ``COM_OF_LOSS_T`` (simulated time) in OFFBOARD: ``COM_OBL_RC_ACT``,
+  Hold by default, with a STATUSTEXT.
+- Hold (AUTO.LOITER) circles where the aircraft is, Return (AUTO.RTL) circles over home,
+  both flown by :class:`~gcs.vehicle.hold.LoiterController`.
+- Manual modes are refused (no RC); disarming is refused in the air unless forced.
+
+Not thread-safe: the simulated PX4 calls it under its one lock.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.aircraft.thrust import ThrustMap
+from gcs.core.vehicle import AttitudeCommand, VehicleState
+from gcs.mavlink.endpoint import mavlink
+from gcs.mavlink.px4 import Px4Mode
+from gcs.vehicle.hold import LoiterController, LoiterTarget
+
+from .params import SitlParams
+
+__all__ = ["MANUAL_MODES", "Commander", "Setpoint", "StatusSink", "loiter_target"]
+
+_log = logging.getLogger(__name__)
+
+#: ``statustext(severity, text)``: how the commander tells the ground station why.
+StatusSink = Callable[[int, str], None]
+
+#: Modes that need an RC transmitter, which the simulated PX4 has not.
+MANUAL_MODES = frozenset(
+    {Px4Mode.MANUAL, Px4Mode.STABILIZED, Px4Mode.ALTCTL, Px4Mode.POSCTL, Px4Mode.ACRO}
+)
+
+# PX4 judges the setpoint stream's rate over the last second.
+_OFFBOARD_RATE_WINDOW_S = 1.0
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """An OFFBOARD attitude setpoint (SET_ATTITUDE_TARGET, decoded) and when it came.
+
+    ``throttle`` is None when the setpoint leaves thrust alone (the ignore bit).
+    """
+
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    roll_rate_rad_s: float
+    pitch_rate_rad_s: float
+    throttle: float | None
+    received_sim_s: float
+
+
+def loiter_target(mode: Px4Mode, p_enu_m: np.ndarray, params: SitlParams) -> LoiterTarget:
+    """Hold: a clockwise NAV_LOITER_RAD circle around ``p_enu_m`` at its altitude.
+    Return: the same circle over home, at least RTL_RETURN_ALT high."""
+    east, north, up = (float(c) for c in np.asarray(p_enu_m).reshape(3))
+    if mode is Px4Mode.AUTO_RTL:
+        centre, altitude = (0.0, 0.0), max(up, params.rtl_return_alt_m)
+    else:
+        centre, altitude = (east, north), up
+    return LoiterTarget(centre, params.nav_loiter_rad_m, True, altitude, params.cruise_airspeed_m_s)
+
+
+class Commander:
+    """Arming state, the current mode and what it flies."""
+
+    def __init__(self, params: SitlParams, thrust_map: ThrustMap, statustext: StatusSink) -> None:
+        self.params = params
+        self.thrust_map = thrust_map
+        self._statustext = statustext
+        self._loiter = LoiterController(params.loiter_gains)
+        self.mode = Px4Mode.AUTO_LOITER
+        self.armed = True
+        self.target: LoiterTarget | None = None
+        self.setpoint: Setpoint | None = None
+        self._setpoint_times: deque[float] = deque(maxlen=200)
+        #: Everything the sim switched modes for, newest last: (sim time, mode, reason).
+        self.mode_log: list[tuple[float, str, str]] = []
+
+    # -- modes -------------------------------------------------------------------------
+
+    def set_mode(self, mode: Px4Mode, sim_s: float, reason: str) -> None:
+        if mode is not self.mode or not self.mode_log:
+            self.mode_log.append((sim_s, mode.value, reason))
+            _log.info("mode %s (%s)", mode.value, reason)
+        self.mode = mode
+
+    def enter_hold(self, mode: Px4Mode, state: VehicleState, sim_s: float, reason: str) -> None:
+        """Hold (circle where the aircraft is) or Return (circle over home)."""
+        self.target = loiter_target(mode, state.p_enu_m, self.params)
+        self._loiter.reset()
+        self.set_mode(mode, sim_s, reason)
+
+    def request_mode(self, mode: Px4Mode, state: VehicleState, sim_s: float) -> int:
+        """A DO_SET_MODE to ``mode``: the MAV_RESULT, with a STATUSTEXT when refused."""
+        if mode is Px4Mode.OFFBOARD:
+            if not self.offboard_signal_ok(sim_s):
+                self._statustext(
+                    mavlink.MAV_SEVERITY_CRITICAL,
+                    "Switching to Offboard is currently not available",
+                )
+                return mavlink.MAV_RESULT_DENIED
+            self.set_mode(Px4Mode.OFFBOARD, sim_s, "commanded")
+            return mavlink.MAV_RESULT_ACCEPTED
+        if mode in (Px4Mode.AUTO_LOITER, Px4Mode.AUTO_RTL):
+            if mode is not self.mode:
+                self.enter_hold(mode, state, sim_s, "commanded")
+            return mavlink.MAV_RESULT_ACCEPTED
+        if mode in MANUAL_MODES:
+            self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "No manual control input")
+            return mavlink.MAV_RESULT_DENIED
+        self._statustext(mavlink.MAV_SEVERITY_CRITICAL, f"{mode.value} is not simulated")
+        return mavlink.MAV_RESULT_DENIED
+
+    # -- arming ------------------------------------------------------------------------
+
+    def request_arming(self, arm: bool, forced: bool) -> int:
+        """COMPONENT_ARM_DISARM: the MAV_RESULT."""
+        if arm:
+            self.armed = True
+            return mavlink.MAV_RESULT_ACCEPTED
+        if not forced:
+            # The aircraft is always airborne here; PX4 refuses to disarm in the air.
+            self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
+            return mavlink.MAV_RESULT_DENIED
+        self.armed = False
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    # -- offboard ----------------------------------------------------------------------
+
+    def receive_setpoint(self, setpoint: Setpoint) -> None:
+        self.setpoint = setpoint
+        self._setpoint_times.append(setpoint.received_sim_s)
+
+    def offboard_signal_ok(self, sim_s: float) -> bool:
+        """PX4's offboard availability: a setpoint stream faster than the minimum rate."""
+        p = self.params
+        window = _OFFBOARD_RATE_WINDOW_S
+        recent = [t for t in self._setpoint_times if sim_s - t <= window]
+        fresh = bool(recent) and sim_s - recent[-1] <= p.com_of_loss_t_s
+        return fresh and len(recent) > p.offboard_min_rate_hz * window
+
+    def check_offboard_loss(self, state: VehicleState, sim_s: float) -> None:
+        """COM_OF_LOSS_T without a setpoint in OFFBOARD: run COM_OBL_RC_ACT."""
+        if self.mode is not Px4Mode.OFFBOARD:
+            return
+        last = self.setpoint.received_sim_s if self.setpoint else -math.inf
+        if sim_s - last > self.params.com_of_loss_t_s:
+            action = self.params.com_obl_rc_act
+            self.enter_hold(action, state, sim_s, "offboard setpoints lost")
+            what = "Return" if action is Px4Mode.AUTO_RTL else "Hold"
+            self._statustext(
+                mavlink.MAV_SEVERITY_WARNING, f"Failsafe: offboard lost, switching to {what}"
+            )
+
+    # -- what the current mode flies ----------------------------------------------------
+
+    @property
+    def loiter_target(self) -> LoiterTarget | None:
+        """The circle Hold or Return flies; None in OFFBOARD."""
+        return self.target if self.mode is not Px4Mode.OFFBOARD else None
+
+    def command(self, state: VehicleState, dt_s: float) -> AttitudeCommand:
+        """The attitude command for the next ``dt_s``: motor off when disarmed, the
+        setpoint in OFFBOARD, else the loiter controller on the current target."""
+        if not self.armed:
+            return AttitudeCommand(state.t_s, 0.0, 0.0, 0.0, 0.0, 0.0)
+        if self.mode is Px4Mode.OFFBOARD and self.setpoint is not None:
+            sp = self.setpoint
+            throttle = sp.throttle if sp.throttle is not None else state.throttle
+            return AttitudeCommand(
+                t_s=state.t_s,
+                roll_rad=sp.roll_rad,
+                pitch_rad=sp.pitch_rad,
+                roll_rate_rad_s=sp.roll_rate_rad_s,
+                pitch_rate_rad_s=sp.pitch_rate_rad_s,
+                thrust_n=self.thrust_map.thrust_from_throttle(throttle),
+                yaw_rad=sp.yaw_rad,
+            )
+        assert self.target is not None, "enter_hold() first"
+        return self._loiter.command(state, self.target, dt_s)
