@@ -13,15 +13,16 @@ from gcs.core.wind import parse_wind
 from gcs.flight.runner import FlightConfig, FlightRunner
 from gcs.mission import MissionError, load_mission
 from gcs.planner.plan import PlanningError
-from gcs.vehicle.registry import TURBULENCE_LEVELS, make_vehicle
+from gcs.vehicle.registry import DEFAULT_SPEC, TURBULENCE_LEVELS, make_vehicle, spec_help
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="a .plan, .waypoints or project JSON mission file")
     p.add_argument(
         "--vehicle",
-        default="jsbsim",
-        help="jsbsim (default), pointmass, or mavlink:CONNECTION (mavlink:udpin:0.0.0.0:14540)",
+        default=DEFAULT_SPEC,
+        metavar="SPEC",
+        help=spec_help(DEFAULT_SPEC),
     )
     p.add_argument("--wind", default="0@0", metavar="SPEED@FROM_DEG", help="steady wind, e.g. 2@45")
     p.add_argument("--turbulence", default="none", choices=TURBULENCE_LEVELS)

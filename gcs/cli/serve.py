@@ -9,6 +9,7 @@ from pathlib import Path
 
 from gcs.cli import UsageError
 from gcs.server.config import DEFAULT_VEHICLE, ServerConfig, default_data_dir, is_loopback
+from gcs.vehicle.registry import parse_spec, spec_help
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -17,7 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--vehicle",
         default=DEFAULT_VEHICLE,
-        help="jsbsim (default), pointmass or mavlink:CONNECTION",
+        metavar="SPEC",
+        help=spec_help(DEFAULT_VEHICLE),
     )
     p.add_argument(
         "--data",
@@ -54,7 +56,6 @@ def run(args: argparse.Namespace) -> int:
 
     from gcs.server.app import create_app
     from gcs.server.security import new_token
-    from gcs.server.workers import parse_spec
 
     if not 0 < args.port < 65536:
         raise UsageError("gcs serve: --port must be in 1..65535")

@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import logging
 
+from gcs.vehicle.registry import KINDS
+
 __all__ = ["add_arguments", "run"]
+
+#: The kinds `gcs sitl` can put behind its MAVLink port: those simulated in this process.
+SIMULATED = tuple(k.name for k in KINDS if k.simulated)
 
 
 def _port(text: str) -> int:
@@ -23,7 +28,7 @@ def _speed(text: str) -> float:
 
 
 def _wind(text: str) -> str:
-    from gcs.vehicle.sitl import parse_wind
+    from gcs.core.wind import parse_wind
 
     try:
         parse_wind(text)
@@ -53,6 +58,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--port", type=_port, default=14560, help="UDP port (default 14560)")
     parser.add_argument(
+        "--vehicle",
+        choices=SIMULATED,
+        default=None,
+        help="the simulated aircraft (default: the simulated PX4's own, the JSBSim aircraft)",
+    )
+    parser.add_argument(
         "--speed", type=_speed, default=1.0, help="simulated seconds per second (default 1)"
     )
     parser.add_argument(
@@ -79,16 +90,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``gcs sitl``: runs until Ctrl-C."""
-    from gcs.vehicle.sitl import run_sitl
+    from gcs.vehicle.sitl import PX4_DEFAULT_HOME, run_sitl
 
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     gcs_address = ("127.0.0.1", args.gcs_port) if args.gcs_port else None
+    vehicle = wind = None
+    if args.vehicle is None:
+        wind = args.wind  # the simulated PX4 builds its default aircraft in this wind
+    else:
+        from gcs.cli import UsageError
+        from gcs.core.wind import parse_wind
+        from gcs.vehicle.registry import make_vehicle
+
+        # The aircraft's world origin is the home the simulated PX4 reports.
+        home = args.home or PX4_DEFAULT_HOME
+        steady = parse_wind(args.wind) if args.wind else None
+        try:
+            vehicle = make_vehicle(args.vehicle, home, steady)
+        except ValueError as exc:
+            raise UsageError(f"gcs sitl: --vehicle: {exc}") from None
     run_sitl(
         port=args.port,
         speed=args.speed,
-        wind=args.wind,
+        wind=wind,
         gcs_address=gcs_address,
+        vehicle=vehicle,
         home=args.home,
     )
     return 0

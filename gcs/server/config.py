@@ -7,8 +7,10 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gcs.vehicle.registry import DEFAULT_SPEC
+
 #: The vehicle a fresh server offers before anyone connects another one.
-DEFAULT_VEHICLE = "jsbsim"
+DEFAULT_VEHICLE = DEFAULT_SPEC
 
 
 def default_data_dir() -> Path:

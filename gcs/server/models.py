@@ -12,9 +12,11 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import Path, Query
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic_core import PydanticCustomError
 
-from gcs.mission import MAX_ITEMS
+from gcs.mission import MAX_ITEMS, MissionSettings
+from gcs.vehicle import registry
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -78,17 +80,25 @@ class LoiterModel(BaseModel):
 ItemModel = Annotated[WaypointModel | LoiterModel, Field(discriminator="kind")]
 
 
+#: The one source of the settings' defaults; the schema and ``GET /api/server`` show them.
+_DEFAULTS = MissionSettings()
+
+
 class SettingsModel(BaseModel):
     """How the mission is planned and flown (see :class:`gcs.mission.MissionSettings`)."""
 
     model_config = _STRICT
-    cruise_airspeed_m_s: float = 14.0
-    bank_limit_deg: float = 35.0
-    kappa_max: float = Field(0.02, description="1/m, bound on |horizontal curvature|")
-    degree: int = 9
-    replan_rate_hz: float = 10.0
-    loop_to: int | None = Field(None, description="item flown after the last one; null: no loop")
-    loop_repeat: int = -1
+    cruise_airspeed_m_s: float = Field(default=_DEFAULTS.cruise_airspeed_m_s, description="m/s")
+    bank_limit_deg: float = Field(default=_DEFAULTS.bank_limit_deg, description="deg")
+    kappa_max: float = Field(
+        default=_DEFAULTS.kappa_max, description="1/m, bound on |horizontal curvature|"
+    )
+    degree: int = Field(default=_DEFAULTS.degree, description="Bernstein degree per segment")
+    replan_rate_hz: float = Field(default=_DEFAULTS.replan_rate_hz, description="Hz")
+    loop_to: int | None = Field(
+        default=_DEFAULTS.loop_to, description="item flown after the last one; null: no loop"
+    )
+    loop_repeat: int = Field(default=_DEFAULTS.loop_repeat, description="-1: forever")
 
 
 class MissionBody(BaseModel):
@@ -160,20 +170,42 @@ class PreviewOut(BaseModel):
 
 
 class BackendOut(BaseModel):
-    id: str
+    """A kind of vehicle (:class:`gcs.vehicle.registry.VehicleKind`)."""
+
+    id: str = Field(description="its name: the backend of a connect request")
+    label: str = Field(description="what the operator is shown")
     simulated: bool
     description: str
     needs_connection: bool = False
-    example: str | None = None
+    example: str | None = Field(None, description="a connection string, if it needs one")
+
+
+def _known_backend(name: str) -> str:
+    if name not in registry.BY_NAME:
+        # The error an enum (Literal) gives, so the 422 is the one it always was.
+        names = [repr(k) for k in registry.BY_NAME]
+        expected = names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+        raise PydanticCustomError(
+            "literal_error", "Input should be {expected}", {"expected": expected}
+        )
+    return name
+
+
+#: A kind's name, checked against the registry; the schema lists the names as an enum.
+BackendName = Annotated[
+    str,
+    AfterValidator(_known_backend),
+    Field(json_schema_extra={"enum": list(registry.BY_NAME)}),
+]
 
 
 class ConnectRequest(BaseModel):
-    """``backend`` jsbsim, pointmass or mavlink; ``connection`` for mavlink only."""
+    """``backend`` a kind of vehicle; ``connection`` for a kind that needs one."""
 
     model_config = ConfigDict(extra="forbid")
-    backend: Literal["jsbsim", "pointmass", "mavlink"]
+    backend: BackendName
     connection: Annotated[str | None, Field(max_length=200)] = Field(
-        None, description="MAVLink connection string, e.g. udpin:0.0.0.0:14540"
+        None, description="connection string, e.g. udpin:0.0.0.0:14540 for mavlink"
     )
 
 
@@ -203,7 +235,7 @@ class VehicleStateOut(BaseModel):
 
 
 class VehicleStatus(BaseModel):
-    spec: str | None = Field(description="jsbsim, pointmass, mavlink:CONNECTION or null")
+    spec: str | None = Field(description=f"{registry.spec_forms()}, or null for none")
     backend: str | None
     simulated: bool | None
     connected: bool
@@ -287,3 +319,7 @@ class ServerInfo(BaseModel):
     scene_url: str | None
     telemetry_url: str
     tiles: TileSource | None = None
+    settings_defaults: SettingsModel = Field(
+        description="what a new mission starts with (gcs.mission.MissionSettings)"
+    )
+    gravity_m_s2: float = Field(description="standard gravity, for the page's bank/curvature")

@@ -26,6 +26,7 @@ import numpy as np
 
 from gcs.core.vehicle import Vehicle
 from gcs.mission import Mission
+from gcs.vehicle.registry import kind_of, make_vehicle
 
 from .storage import FlightRecord, Store, utc_now
 
@@ -41,12 +42,6 @@ __all__ = [
 ]
 
 _log = logging.getLogger(__name__)
-
-SIMULATED_BACKENDS = {
-    "jsbsim": "JSBSim Bixler-3-class aircraft with a PX4-like inner loop",
-    "pointmass": "coordinated-flight point mass (fast, for planning and tests)",
-}
-MAVLINK_EXAMPLE = "udpin:0.0.0.0:14540"
 
 
 class FlightBusyError(RuntimeError):
@@ -123,9 +118,9 @@ def real_runner(request: FlightRequest, vehicle: Vehicle, log_path: Path) -> Fli
 
 
 def real_vehicle(spec: str, request: FlightRequest) -> Vehicle:
-    """A vehicle by name, its world frame at the mission's home, connected."""
+    """A vehicle by spec (:mod:`gcs.vehicle.registry`), its world frame at the mission's
+    home, connected."""
     from gcs.core.wind import Wind
-    from gcs.vehicle.registry import make_vehicle
 
     vehicle = make_vehicle(
         spec,
@@ -138,28 +133,13 @@ def real_vehicle(spec: str, request: FlightRequest) -> Vehicle:
     return vehicle
 
 
-def parse_spec(backend: str, connection: str | None) -> str:
-    """A vehicle spec (``jsbsim``, ``pointmass``, ``mavlink:CONNECTION``) or ValueError."""
-    if backend in SIMULATED_BACKENDS:
-        if connection:
-            raise ValueError(f"the {backend} simulator takes no connection string")
-        return backend
-    if backend == "mavlink":
-        if not connection:
-            raise ValueError(f"a MAVLink vehicle needs a connection string, e.g. {MAVLINK_EXAMPLE}")
-        from gcs.mavlink import parse_connection
-
-        parse_connection(connection)  # raises ValueError with the reason
-        return f"mavlink:{connection}"
-    raise ValueError(f"unknown backend {backend!r}: jsbsim, pointmass or mavlink")
-
-
 class VehicleManager:
-    """The vehicle the next flight flies: a simulator by name, or a MAVLink link.
+    """The vehicle the next flight flies: a spec of :mod:`gcs.vehicle.registry`.
 
-    A simulator is "connected" at once; a fresh aircraft is built for each flight at the
-    mission's home. A MAVLink vehicle keeps its link between flights so that its
-    status shows; a flight reopens it with the mission's home as world origin.
+    A simulated kind is "connected" at once; a fresh aircraft is built for each flight
+    at the mission's home. Any other kind (an aircraft over MAVLink) keeps its link
+    between flights so that its status shows; a flight reopens it with the mission's
+    home as world origin.
     """
 
     def __init__(self, spec: str | None) -> None:
@@ -168,28 +148,28 @@ class VehicleManager:
         self.error = ""
         self._link: Vehicle | None = None
         if spec:
-            backend, _, connection = spec.partition(":")
-            self.spec = parse_spec(backend, connection or None)
+            kind_of(spec)  # ValueError for a spec no kind accepts
+            self.spec = spec
 
     @property
     def simulated(self) -> bool | None:
         if self.spec is None:
             return None
-        return not self.spec.startswith("mavlink:")
+        return kind_of(self.spec).simulated
 
     @property
     def connected(self) -> bool:
-        """A simulator is always there; a MAVLink vehicle once its link is open."""
+        """A simulator is always there; any other vehicle once its link is open."""
         return self.spec is not None and (bool(self.simulated) or self._link is not None)
 
     @property
     def link(self) -> Vehicle | None:
-        """The open MAVLink vehicle, if any."""
+        """The open link to a vehicle that is not simulated, if any."""
         return self._link
 
     def start(self) -> None:
-        """Open the MAVLink link chosen at start, in the background: the server must not
-        wait for an aircraft to answer before it serves the operator."""
+        """Open the link chosen at start, in the background: the server must not wait for
+        an aircraft to answer before it serves the operator."""
         if self.spec is not None and not self.simulated:
             spec = self.spec
             threading.Thread(
@@ -199,7 +179,7 @@ class VehicleManager:
     def _open_quietly(self, spec: str) -> None:
         # Not under the lock: an aircraft that never answers must not block a switch.
         try:
-            link = _open_mavlink(spec)
+            link = _open_link(spec)
         except Exception as exc:
             if self.spec == spec:
                 self.error = f"cannot connect: {exc}"
@@ -211,13 +191,14 @@ class VehicleManager:
         link.close()  # switched meanwhile
 
     def connect(self, spec: str) -> None:
-        """Switch vehicle; a MAVLink link is opened here (blocks up to its timeout)."""
+        """Switch vehicle; a link is opened here (blocks up to its timeout)."""
+        simulated = kind_of(spec).simulated  # ValueError before anything changes
         with self._lock:
             self._close_link()
             self.spec, self.error = spec, ""
-            if spec.startswith("mavlink:"):
+            if not simulated:
                 try:
-                    self._link = _open_mavlink(spec)
+                    self._link = _open_link(spec)
                 except Exception as exc:
                     self.spec, self.error = None, f"cannot connect: {exc}"
                     raise ConnectionError(self.error) from exc
@@ -259,10 +240,10 @@ class VehicleManager:
             self._close_link()
 
 
-def _open_mavlink(spec: str) -> Vehicle:
-    from gcs.vehicle.px4.vehicle import MavlinkVehicle
-
-    vehicle = MavlinkVehicle(spec.removeprefix("mavlink:"))
+def _open_link(spec: str) -> Vehicle:
+    """The status link of a vehicle that is not simulated, connected: no home is given,
+    so its world origin is the vehicle's own home until a flight reopens it."""
+    vehicle = make_vehicle(spec, None)
     try:
         vehicle.connect()
     except BaseException:

@@ -1,11 +1,16 @@
-"""`/api/server`: what this server is and where its live parts are."""
+"""`/api/server`: what this server is, where its live parts are, and the defaults and
+constants the page uses (served, so the page keeps no copy of them)."""
 
 from __future__ import annotations
 
+import dataclasses
 from importlib import metadata
 from typing import Any
 
 from fastapi import APIRouter
+
+from gcs.core.units import G_M_S2
+from gcs.mission import MissionSettings
 
 from ..dependencies import ServicesDep
 from ..migrations import MIGRATIONS
@@ -22,7 +27,7 @@ def _version(package: str) -> str:
         return "unknown"
 
 
-@router.get("/server", response_model=ServerInfo, summary="Versions and live endpoints")
+@router.get("/server", response_model=ServerInfo, summary="Versions, live endpoints, defaults")
 def server_info(services: ServicesDep) -> dict[str, Any]:
     return {
         "version": _version("gcs"),
@@ -31,6 +36,8 @@ def server_info(services: ServicesDep) -> dict[str, Any]:
         "token_required": services.config.token_required,
         "scene_url": "/viser/" if services.scene is not None else None,
         "telemetry_url": "/ws/telemetry",
+        "settings_defaults": dataclasses.asdict(MissionSettings()),
+        "gravity_m_s2": G_M_S2,
         # The tile proxy, when it has an upstream or tiles cached from an earlier one.
         "tiles": (
             {"url": "/tiles/{z}/{x}/{y}.png", "attribution": services.config.tile_attribution}

@@ -1,4 +1,5 @@
-"""`/api/vehicle`: the backends on offer, connect/disconnect, status."""
+"""`/api/vehicle`: the backends on offer (the kinds of :mod:`gcs.vehicle.registry`),
+connect/disconnect, status."""
 
 from __future__ import annotations
 
@@ -9,30 +10,29 @@ from fastapi import APIRouter, HTTPException
 
 from gcs.core.geodesy import geodetic_from_enu
 from gcs.mission import Home
+from gcs.vehicle.registry import KINDS, kind_of, parse_spec
 
 from ..dependencies import FlightsDep, VehiclesDep
 from ..models import BackendOut, ConnectRequest, ErrorResponse, ProblemResponse, VehicleStatus
-from ..workers import MAVLINK_EXAMPLE, SIMULATED_BACKENDS, FlightManager, VehicleManager, parse_spec
+from ..workers import FlightManager, VehicleManager
 
 router = APIRouter(prefix="/api/vehicle", tags=["vehicle"])
 
 
 @router.get("/backends", response_model=list[BackendOut], summary="Vehicles on offer")
 def backends() -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = [
-        {"id": name, "simulated": True, "description": text}
-        for name, text in SIMULATED_BACKENDS.items()
-    ]
-    out.append(
+    """Every kind of vehicle, in the registry's order: what the page's vehicle list shows."""
+    return [
         {
-            "id": "mavlink",
-            "simulated": False,
-            "description": "PX4 over MAVLink (real aircraft or SITL)",
-            "needs_connection": True,
-            "example": MAVLINK_EXAMPLE,
+            "id": kind.name,
+            "label": kind.label,
+            "simulated": kind.simulated,
+            "description": kind.description,
+            "needs_connection": kind.needs_connection,
+            "example": kind.example,
         }
-    )
-    return out
+        for kind in KINDS
+    ]
 
 
 @router.get("/status", response_model=VehicleStatus, summary="Link, mode, state")
@@ -99,7 +99,7 @@ def status_of(vehicles: VehicleManager, flights: FlightManager) -> dict[str, Any
             error = error or f"no state yet: {exc}"
     out: dict[str, Any] = {
         "spec": vehicles.spec,
-        "backend": vehicles.spec.split(":", 1)[0] if vehicles.spec else None,
+        "backend": kind_of(vehicles.spec).name if vehicles.spec else None,
         "simulated": vehicles.simulated,
         "connected": vehicles.connected,
         "flying": active is not None,
