@@ -273,10 +273,10 @@ class TelemetrySchedule:
             self._due[name] = max(previous + self._intervals_s[name], now_s)
         due.extend(self._requested)
         self._requested.clear()
-        previous = self._next_heartbeat
-        heartbeat = previous is None or now_s >= previous
+        next_heartbeat = self._next_heartbeat
+        heartbeat = next_heartbeat is None or now_s >= next_heartbeat
         if heartbeat:
             # As the streams: keep the 1 Hz cadence, never catch up a backlog.
-            start = now_s if previous is None else previous
+            start = now_s if next_heartbeat is None else next_heartbeat
             self._next_heartbeat = max(start + _HEARTBEAT_PERIOD_S, now_s)
         return heartbeat, due
