@@ -6,23 +6,25 @@
 // while dragging, `end()`: one undo step). Listeners get a "change" event with
 // `detail.live` true during gestures, and "select" when the selection moves.
 
-import { roundDeg } from "./geo.js";
+import { kappaOfBank, roundDeg } from "./geo.js";
 
 const UNDO_LIMIT = 200;
 
 export const DEFAULT_HOME = { latitude_deg: 40.592, longitude_deg: -73.999, altitude_amsl_m: 3.0 };
 export const DEFAULT_ALTITUDE_M = 50;
 
+// The settings a new mission starts with are the server's (GET /api/server
+// `settings_defaults`, built from gcs.mission.MissionSettings), given once at startup by
+// useSettingsDefaults. Until then, or without a server, a mission starts with none and
+// the server fills in its own defaults when it is saved.
+let settingsDefaults = {};
+
+export function useSettingsDefaults(defaults) {
+  settingsDefaults = { ...(defaults || {}) };
+}
+
 export function defaultSettings() {
-  return {
-    cruise_airspeed_m_s: 14.0,
-    bank_limit_deg: 35.0,
-    kappa_max: 0.02,
-    degree: 9,
-    replan_rate_hz: 10.0,
-    loop_to: null,
-    loop_repeat: -1,
-  };
+  return { ...settingsDefaults };
 }
 
 export function emptyMission(home = DEFAULT_HOME, name = "new mission") {
@@ -33,8 +35,7 @@ const clone = (x) => JSON.parse(JSON.stringify(x));
 
 /** Smallest loiter radius (m) the bank limit allows at cruise: V^2 / (g tan(phi)). */
 export function minLoiterRadiusM(settings) {
-  const phi = (settings.bank_limit_deg * Math.PI) / 180;
-  return settings.cruise_airspeed_m_s ** 2 / (9.80665 * Math.tan(phi));
+  return 1 / kappaOfBank(settings.bank_limit_deg, settings.cruise_airspeed_m_s);
 }
 
 /** A loiter radius comfortably above the bank limit's minimum, in whole 5 m. */

@@ -98,6 +98,8 @@ export class FlyView {
   }
 
   // ----------------------------------------------------------------- vehicle
+  // The kinds of vehicle, their labels and whether they need a connection string are
+  // the server's (GET /api/vehicle/backends, from its registry): none is named here.
   async loadBackends() {
     try {
       this.backends = await api.get("/api/vehicle/backends");
@@ -105,11 +107,14 @@ export class FlyView {
       this.backends = [];
       this.showError("#vehicle-error", err.message);
     }
-    const names = { jsbsim: "JSBSim simulator", pointmass: "Point-mass simulator", mavlink: "MAVLink vehicle (PX4)" };
     fill($("#backend-select"),
-      ...this.backends.map((b) => h("option", { value: b.id, title: b.description }, names[b.id] || b.id)),
+      ...this.backends.map((b) => h("option", { value: b.id, title: b.description }, b.label || b.id)),
     );
     this.syncBackendSelect();
+  }
+
+  backendOf(id) {
+    return this.backends.find((b) => b.id === id);
   }
 
   syncBackendSelect() {
@@ -117,22 +122,25 @@ export class FlyView {
     if (!v || !v.backend || !this.backends.length) return;
     if (!this.choosing) {
       $("#backend-select").value = v.backend;
-      if (v.backend === "mavlink" && v.spec) $("#connection-input").value = v.spec.slice("mavlink:".length);
+      const b = this.backendOf(v.backend);
+      // A spec is NAME:CONNECTION for a kind that needs a connection.
+      if (b && b.needs_connection && v.spec) $("#connection-input").value = v.spec.slice(v.backend.length + 1);
     }
     this.showConnectionField();
   }
 
   showConnectionField() {
-    const b = this.backends.find((x) => x.id === $("#backend-select").value);
+    const b = this.backendOf($("#backend-select").value);
     const needs = Boolean(b && b.needs_connection);
     $("#connection-field").hidden = !needs;
-    if (needs && !$("#connection-input").value) $("#connection-input").placeholder = b.example || "udpin:0.0.0.0:14540";
+    if (needs && !$("#connection-input").value) $("#connection-input").placeholder = b.example || "";
   }
 
   async connect() {
     const backend = $("#backend-select").value;
     const body = { backend };
-    if (backend === "mavlink") body.connection = $("#connection-input").value.trim() || $("#connection-input").placeholder;
+    const b = this.backendOf(backend);
+    if (b && b.needs_connection) body.connection = $("#connection-input").value.trim() || $("#connection-input").placeholder;
     const button = $("#btn-connect");
     button.disabled = true;
     button.textContent = "Connecting…";

@@ -72,7 +72,13 @@ export function roundDeg(x) {
   return Math.round(x * 1e7) / 1e7;
 }
 
-export const GRAVITY_M_S2 = 9.80665;
+// Standard gravity is the server's (GET /api/server `gravity_m_s2`, gcs.core.units),
+// given once at startup by useGravity: the page keeps no copy of it.
+export let GRAVITY_M_S2 = NaN;
+
+export function useGravity(g_m_s2) {
+  if (Number.isFinite(g_m_s2) && g_m_s2 > 0) GRAVITY_M_S2 = g_m_s2;
+}
 
 /** Bank angle (deg) of a coordinated turn of curvature `kappa` (1/m) at airspeed `v`. */
 export function bankDeg(kappa, v) {

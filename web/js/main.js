@@ -1,10 +1,10 @@
 // The ground station's page: Plan (mission editor), Fly, History. Wires the parts.
 
 import { api } from "./api.js";
-import { Draft, minLoiterRadiusM } from "./draft.js";
+import { Draft, minLoiterRadiusM, useSettingsDefaults } from "./draft.js";
 import { Editor, renderInspector } from "./editor.js";
 import { FlyView } from "./fly.js";
-import { kappaOfBank } from "./geo.js";
+import { kappaOfBank, useGravity } from "./geo.js";
 import { HistoryView } from "./history.js";
 import { Library } from "./library.js";
 import { MapView } from "./mapview.js";
@@ -22,6 +22,8 @@ async function boot() {
   } catch (err) {
     toast(err.message, "error");
   }
+  useSettingsDefaults(serverInfo.settings_defaults);
+  useGravity(serverInfo.gravity_m_s2);
   const mapView = new MapView($("#map"), { serverTiles: serverInfo.tiles || null });
   const draft = new Draft();
   const editor = new Editor(mapView, draft);
