@@ -77,6 +77,15 @@ def _port(text: str, original: str, allow_zero: bool) -> int:
     return port
 
 
+#: Network schemes and the kind each names (bare ``udp`` listens: pymavlink's meaning).
+_NETWORK_KINDS: dict[str, Kind] = {
+    "udpin": "udpin",
+    "udp": "udpin",
+    "udpout": "udpout",
+    "tcp": "tcp",
+}
+
+
 def parse_connection(text: str) -> ConnectionSpec:
     """Parse a connection string; :class:`ConnectionStringError` says what is wrong.
 
@@ -88,11 +97,11 @@ def parse_connection(text: str) -> ConnectionSpec:
         raise ConnectionStringError(f"empty connection string; use {_FORMS}")
     scheme, sep, rest = text.partition(":")
     scheme_lower = scheme.lower()
-    if sep and scheme_lower in ("udpin", "udp", "udpout", "tcp"):
+    kind = _NETWORK_KINDS.get(scheme_lower)
+    if sep and kind is not None:
         host, sep2, port_text = rest.rpartition(":")
         if not sep2 or not host:
             raise ConnectionStringError(f"{original!r}: expected {scheme_lower}:HOST:PORT")
-        kind: Kind = "udpin" if scheme_lower == "udp" else scheme_lower  # type: ignore[assignment]
         port = _port(port_text, original, allow_zero=kind == "udpin")
         return ConnectionSpec(kind=kind, host=host, port=port)
     if scheme_lower == "serial" and sep:
@@ -123,7 +132,9 @@ class Transport(Protocol):
 
 
 def _resolve(host: str, port: int) -> tuple[str, int]:
-    return socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4][:2]
+    # AF_INET: the address is an IPv4 (host, port) pair, never IPv6's 4-tuple.
+    address = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4]
+    return str(address[0]), int(address[1])
 
 
 def _receive(

@@ -20,6 +20,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Collection, Iterator
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -29,8 +30,28 @@ __all__ = ["LinkStatistics", "MavlinkEndpoint", "Message", "Subscription", "mavl
 
 _log = logging.getLogger(__name__)
 
-#: A parsed MAVLink message (pymavlink's generated classes).
-Message = mavlink.MAVLink_message
+
+class Message(Protocol):
+    """A parsed MAVLink message, as pymavlink's generated classes are.
+
+    pymavlink ships no type information: the header accessors every layer uses are typed
+    here, and the payload fields (``msg.command``, ``msg.lat``) are ``Any``, one attribute
+    per field of the message definition.
+    """
+
+    def get_type(self) -> str: ...
+
+    def get_msgId(self) -> int: ...
+
+    def get_srcSystem(self) -> int: ...
+
+    def get_srcComponent(self) -> int: ...
+
+    def get_seq(self) -> int: ...
+
+    def __getattr__(self, name: str) -> Any: ...
+
+
 Source = tuple[int, int]
 
 _STATS_WINDOW_S = 5.0

@@ -124,6 +124,15 @@ def _item_message(
     )  # fmt: skip
 
 
+def _item_numbered(seq: int) -> Callable[[Message], bool]:
+    """Accepts the mission item ``seq`` (either message kind) and nothing else."""
+
+    def accept(msg: Message) -> bool:
+        return msg.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and int(msg.seq) == seq
+
+    return accept
+
+
 def _mission_type(msg: Message) -> int:
     return int(getattr(msg, "mission_type", MISSION_TYPE_MISSION))
 
@@ -243,9 +252,7 @@ class MissionClient:
                     sub,
                     request,
                     t.item_s,
-                    lambda m, seq=seq: (
-                        m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and int(m.seq) == seq
-                    ),
+                    _item_numbered(seq),
                     f"MISSION_REQUEST_INT {seq} (of {count})",
                 )
                 items.append(item_from_message(item_msg))
