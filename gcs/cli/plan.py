@@ -6,10 +6,12 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from gcs.cli import UsageError
 from gcs.mission import MissionError, load_mission
 from gcs.planner.plan import PlanningError, plan_mission
+from gcs.planner.replanner import ReplanDiagnostics
 from gcs.planner.report import plan_report, replan_legs, samples_document
 
 
@@ -37,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
         plan = plan_mission(mission)
     except (MissionError, PlanningError) as exc:
         raise UsageError(f"gcs plan: {exc}") from None
-    ref, replans = plan.reference(), {}
+    ref = plan.reference()
+    replans: dict[int, list[ReplanDiagnostics]] = {}
     if args.replan_iterations:
         ref, replans = replan_legs(plan, args.replan_iterations)
     report = plan_report(plan, ref, replans, args.replan_iterations)
@@ -54,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def format_report(r: dict) -> str:
+def format_report(r: dict[str, Any]) -> str:
     lines = [
         f"mission {r['mission']!r}: {r['length_m']:.1f} m per lap, {r['duration_s']:.1f} s at "
         f"{r['cruise_airspeed_m_s']:.1f} m/s, kappa_max {r['kappa_max']:.4f} 1/m "

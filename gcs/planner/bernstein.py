@@ -56,7 +56,9 @@ def derivative_control_points(ctrl: np.ndarray, r: int = 1, duration_s: float = 
     return derivative_matrix(n, r) @ ctrl / duration_s**r
 
 
-def evaluate(ctrl: np.ndarray, u: np.ndarray | float, r: int = 0, duration_s: float = 1.0):
+def evaluate(
+    ctrl: np.ndarray, u: np.ndarray | float, r: int = 0, duration_s: float = 1.0
+) -> np.ndarray:
     """Value of the curve (``r = 0``) or of its r-th time derivative at ``u``.
 
     Returns shape ``(len(u), d)`` for control points of shape ``(n + 1, d)``.

@@ -69,9 +69,16 @@ class _Solver:
         needed = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
         self._ext = ext if ext is not None and all(hasattr(ext, a) for a in needed) else None
 
-    def update(self, q, l, u, Px, Ax=None) -> None:
+    def update(
+        self,
+        q: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+        Px: np.ndarray,
+        Ax: np.ndarray | None = None,
+    ) -> None:
         if self._ext is None:
-            kwargs = {"q": q, "l": l, "u": u, "Px": Px}
+            kwargs: dict[str, np.ndarray] = {"q": q, "l": l, "u": u, "Px": Px}
             if Ax is not None:
                 kwargs["Ax"] = Ax
             self._prob.update(**kwargs)
@@ -159,6 +166,9 @@ class LegQP:
 
     Not thread-safe (one OSQP workspace): :class:`~gcs.planner.legs.LegSolver` serialises.
     """
+
+    #: None when both ends' states fix every control point (nothing to solve).
+    _solver: _Solver | None
 
     def __init__(
         self,
@@ -310,7 +320,7 @@ class LegQP:
         self._Z[:, d:, :] = np.eye(3)
         self._x_pad = np.zeros(self.nz + 1)
         axis = np.arange(3)
-        padded = self.nz_axis == self._D
+        padded = np.equal(self._D, self.nz_axis)
         self._Z_idx = np.where(
             padded[:, :, None], self.nz, self._D[:, :, None] + axis * self.nz_axis
         )
@@ -341,9 +351,9 @@ class LegQP:
                 for axis in range(3):
                     q_src.append((j * d + a) * width + d + axis)
                     q_dst.append(axis * self.nz_axis + za)
-        rows, cols = np.array(rows), np.array(cols)
         # Entries shared by two segments' blocks are summed: find unique (row, col).
-        uniq, inverse = np.unique(rows * self.nz_axis + cols, return_inverse=True)
+        flat = np.array(rows) * self.nz_axis + np.array(cols)
+        uniq, inverse = np.unique(flat, return_inverse=True)
         self._P_axis_rows = uniq // self.nz_axis
         self._P_axis_cols = uniq % self.nz_axis
         self._P_nnz_axis = uniq.size
@@ -385,18 +395,21 @@ class LegQP:
         self._G_rows = np.zeros((M, 2 * S, 2 * S))
         self._C = np.empty((M, 2 * S, d + 5))
         g = np.arange(self.n_kappa)
-        j, s_loc = g // S, g % S
-        k, axis = np.meshgrid([0, 1], [0, 1], indexing="ij")  # grad's float layout: (k, axis)
+        seg, s_loc = g // S, g % S
+        # The gradient's float layout is (k, axis).
+        k_grid, axis_grid = np.meshgrid([0, 1], [0, 1], indexing="ij")
         self._G_idx = (
-            j[:, None, None] * (2 * S) ** 2
-            + (2 * s_loc[:, None, None] + axis) * (2 * S)
-            + (2 * s_loc[:, None, None] + k)
+            seg[:, None, None] * (2 * S) ** 2
+            + (2 * s_loc[:, None, None] + axis_grid) * (2 * S)
+            + (2 * s_loc[:, None, None] + k_grid)
         ).ravel()
         self._minus_inf_kappa = np.full(self.n_kappa, -OSQP_INFINITY)
         self._plus_inf_kappa = np.full(self.n_kappa, OSQP_INFINITY)
 
     @staticmethod
-    def _csc_permutation(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
+    def _csc_permutation(
+        rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
+    ) -> tuple[sp.csc_matrix, np.ndarray]:
         """CSC matrix with a fixed pattern, and where each COO entry lands in its data."""
         marker = np.arange(1, rows.size + 1, dtype=float)
         mat = sp.csc_matrix((marker, (rows, cols)), shape=shape)

@@ -92,7 +92,7 @@ class LegSolver:
         # structure per waypoint; each holds its OSQP workspace and bases (about 17 MB
         # at 200 segments), so only the recent ones are kept.
         self._problems: OrderedDict[int, LegQP] = OrderedDict()
-        self._constants: dict[tuple, np.ndarray] = {}
+        self._constants: dict[tuple[tuple[int, ...], float], np.ndarray] = {}
         # One OSQP workspace per structure: the replanner's thread and a resume on the
         # control thread may both plan with this solver.
         self._lock = threading.Lock()

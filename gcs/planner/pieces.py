@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from math import comb, sqrt
-from typing import Protocol, TypeVar
+from typing import Any, Protocol, TypeVar, overload
 
 import numpy as np
 
@@ -62,7 +63,7 @@ class Circle:
     def rate_rad_s(self) -> float:
         return self.speed_m_s / self.radius_m
 
-    def state(self, theta_rad: np.ndarray) -> FlatState:
+    def state(self, theta_rad: float | np.ndarray) -> FlatState:
         """Flat state on the circle at polar angles ``theta_rad`` (arrays of shape (N, 3))."""
         theta = np.atleast_1d(np.asarray(theta_rad, dtype=float))
         c, s = np.cos(theta), np.sin(theta)
@@ -120,10 +121,17 @@ class LoiterPiece:
     def length_m(self) -> float:
         return self.duration_s * self.circle.speed_m_s
 
-    def angle_at(self, tau_s: np.ndarray) -> np.ndarray:
+    @overload
+    def angle_at(self, tau_s: float) -> float: ...
+
+    @overload
+    def angle_at(self, tau_s: np.ndarray) -> np.ndarray: ...
+
+    def angle_at(self, tau_s: float | np.ndarray) -> float | np.ndarray:
+        """Polar angle (rad) at local times ``tau_s``: a float for a float, else an array."""
         return self.theta0_rad + self.circle.sign * self.circle.rate_rad_s * np.asarray(tau_s)
 
-    def evaluate(self, tau_s: np.ndarray):
+    def evaluate(self, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         st = self.circle.state(self.angle_at(tau_s))
         return st.p_enu_m, st.v_enu_m_s, st.a_enu_m_s2, st.j_enu_m_s3
 
@@ -180,7 +188,7 @@ class PolyLeg:
 
     ctrl: np.ndarray
     durations_s: np.ndarray
-    _dctrl: list = field(default_factory=list, repr=False, compare=False)
+    _dctrl: list[np.ndarray] = field(default_factory=list, repr=False, compare=False)
 
     @property
     def dctrl(self) -> list[np.ndarray]:
@@ -218,7 +226,9 @@ class PolyLeg:
             out.append(B @ self.dctrl[r][seg])
         return out
 
-    def derivatives(self, seg: np.ndarray, u: np.ndarray, orders=(0, 1, 2, 3)) -> list[np.ndarray]:
+    def derivatives(
+        self, seg: np.ndarray, u: np.ndarray, orders: Sequence[int] = (0, 1, 2, 3)
+    ) -> list[np.ndarray]:
         """Derivatives with respect to polynomial time at ``(seg, u)`` pairs, each (N, 3)."""
         n = self.degree
         N = u.shape[0]
@@ -263,7 +273,7 @@ class LegPiece:
     end: FlatState
     points_enu_m: np.ndarray
     nodes_per_segment: int = 48
-    _table: dict = field(default_factory=dict, repr=False, compare=False)
+    _table: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         M, K = self.poly.n_segments, self.nodes_per_segment
@@ -358,7 +368,7 @@ class LegPiece:
         j = w3 * sigma**3 + 3.0 * w2 * (sigma * sigma_dot) + w1 * sigma_ddot
         return p, v, a, j
 
-    def evaluate(self, tau_s: np.ndarray):
+    def evaluate(self, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Flat state at local times, by the chain rule through ``sigma = dt_poly/dt``."""
         V = self.speed_m_s
         seg, u = self.locate(V * np.atleast_1d(np.asarray(tau_s, dtype=float)))

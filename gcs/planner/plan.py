@@ -280,7 +280,9 @@ def _terminal_loiter(leg: LegPiece, number: int, kappa_max: float, V: float) -> 
     return PlannedPiece(piece, PieceInfo("loiter", number, ()))
 
 
-def terminal_state(point_enu_m: np.ndarray, direction: np.ndarray, kappa_max: float, V: float):
+def terminal_state(
+    point_enu_m: np.ndarray, direction: np.ndarray, kappa_max: float, V: float
+) -> FlatState:
     """Flat state entering a clockwise circle of radius 1/kappa_max at ``point``."""
     d = np.asarray(direction[:2], dtype=float)
     d = d / max(float(np.hypot(d[0], d[1])), 1e-9)

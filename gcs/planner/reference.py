@@ -120,13 +120,13 @@ class MissionReference:
             sample = ReferenceSample(t, p, v, a, j)
             self._last_sample = sample
             return sample
-        t = np.asarray(t_s, dtype=float)
-        out = np.empty((4, t.size, 3))
-        for entry, idx in self.entries_at(t):
-            tau = np.maximum(t[idx], 0.0) - entry.t0_s
-            p, v, a, j = entry.piece.evaluate(tau)
+        times = np.asarray(t_s, dtype=float)
+        out = np.empty((4, times.size, 3))
+        for entry, idx in self.entries_at(times):
+            taus = np.maximum(times[idx], 0.0) - entry.t0_s
+            p, v, a, j = entry.piece.evaluate(taus)
             out[0, idx], out[1, idx], out[2, idx], out[3, idx] = p, v, a, j
-        return ReferenceSample(t, out[0], out[1], out[2], out[3])
+        return ReferenceSample(times, out[0], out[1], out[2], out[3])
 
     def entries_at(self, t_s: np.ndarray) -> list[tuple[Scheduled, np.ndarray]]:
         """The scheduled pieces flown at many times, with the indices of their times.

@@ -140,12 +140,22 @@ class Replanner:
         first = ctrl[k - 1] if whole else bernstein.split(ctrl[k - 1], u)[1]
         return np.concatenate([first[None], ctrl[k:]], axis=0)
 
-    def _skip(self, ref, t_s, t_switch, info: PieceInfo, t_wall, reason) -> ReplanResult:
+    def _skip(
+        self,
+        ref: MissionReference,
+        t_s: float,
+        t_switch: float,
+        info: PieceInfo,
+        t_wall: float,
+        reason: str,
+    ) -> ReplanResult:
         return ReplanResult(
             ref, _no_solve(t_s, t_switch, info.leg, t_wall, "skipped", "skipped", reason)
         )
 
-    def _keep_or_loiter(self, ref, t_s, t_switch, t_wall, reason: str) -> ReplanResult:
+    def _keep_or_loiter(
+        self, ref: MissionReference, t_s: float, t_switch: float, t_wall: float, reason: str
+    ) -> ReplanResult:
         """Keep flying the last plan if it is usable, else loiter where the reference is."""
         action = "kept"
         out = ref

@@ -7,8 +7,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+from gcs.core.reference import ReferenceSample
 
 from .pieces import TWO_PI, LoiterPiece, horizontal_curvature
 from .plan import MissionPlan, bank_angle_deg
@@ -84,7 +87,9 @@ def replan_legs(
     return ref, log
 
 
-def sample_window(reference: MissionReference, t0_s: float, t1_s: float, dt_s: float):
+def sample_window(
+    reference: MissionReference, t0_s: float, t1_s: float, dt_s: float
+) -> tuple[np.ndarray, ReferenceSample]:
     """Samples of a reference on ``[t0, t1]`` every ``dt_s`` (end included)."""
     n = max(math.floor((t1_s - t0_s) / dt_s + 1e-9) + 1, 2)
     t = t0_s + dt_s * np.arange(n)
@@ -96,13 +101,13 @@ def plan_report(
     reference: MissionReference | None = None,
     replans: dict[int, list[ReplanDiagnostics]] | None = None,
     replan_iterations: int = 0,
-) -> dict:
+) -> dict[str, Any]:
     """The report of `gcs plan --json` (keys are relied on by scripts)."""
     s = plan.mission.settings
     V = s.cruise_airspeed_m_s
     ref = reference or plan.reference()
     replans = replans or {}
-    legs = []
+    legs: list[dict[str, Any]] = []
     total_length = 0.0
     for w in leg_windows(plan, ref):
         _, smp = sample_window(ref, w.t0_s, w.t1_s, METRIC_DT_S)
@@ -112,7 +117,7 @@ def plan_report(
         length = (w.t1_s - w.t0_s) * V
         total_length += length
         pp = next(p for p in plan.legs() if p.info.leg == w.number)
-        entry = {
+        entry: dict[str, Any] = {
             "index": len(legs),
             "kind": w.kind,
             "items": list(w.items),
@@ -189,7 +194,7 @@ def plan_report(
 
 def samples_document(
     plan: MissionPlan, reference: MissionReference | None = None, dt_s: float = 0.05
-) -> dict:
+) -> dict[str, Any]:
     """Samples of the first lap (from t = 0) for `gcs plan --samples`."""
     ref = reference or plan.reference()
     windows = leg_windows(plan, ref)
@@ -200,7 +205,6 @@ def samples_document(
     for entry, idx in ref.entries_at(t):
         legs[idx] = entry.info.leg
         kinds[idx] = entry.info.kind
-    kinds = kinds.tolist()
     home = plan.mission.home
     items = plan.mission.items
     return {
@@ -212,7 +216,7 @@ def samples_document(
         "j": smp.j_enu_m_s3.tolist(),
         "kappa": horizontal_curvature(smp.v_enu_m_s, smp.a_enu_m_s2).tolist(),
         "leg": legs.tolist(),
-        "kind": kinds,
+        "kind": kinds.tolist(),
         "home": {
             "latitude_deg": home.latitude_deg,
             "longitude_deg": home.longitude_deg,
