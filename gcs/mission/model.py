@@ -18,7 +18,7 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import ClassVar
+from typing import ClassVar, TypedDict, Unpack
 
 import numpy as np
 
@@ -133,7 +133,7 @@ class Loiter:
         altitude_m: float,
         radius_m: float,
         altitude_frame: AltitudeFrame = AltitudeFrame.RELATIVE,
-        **fields: object,
+        **fields: Unpack[LoiterOptions],
     ) -> Loiter:
         """A loiter centred ``e_m``, ``n_m`` east and north of home (see Waypoint.at_enu)."""
         lat, lon = _lat_lon_at(home, e_m, n_m, altitude_m, altitude_frame)
@@ -143,8 +143,18 @@ class Loiter:
             altitude_m,
             radius_m,
             altitude_frame=altitude_frame,
-            **fields,  # type: ignore[arg-type]
+            **fields,
         )
+
+
+class LoiterOptions(TypedDict, total=False):
+    """The optional fields of :class:`Loiter`, as keywords of :meth:`Loiter.at_enu`."""
+
+    clockwise: bool
+    exit: LoiterExit
+    turns: float
+    time_s: float
+    heading_required: bool
 
 
 def _lat_lon_at(
@@ -190,6 +200,18 @@ class MissionSettings:
         return self.cruise_airspeed_m_s**2 / (G_M_S2 * math.tan(math.radians(self.bank_limit_deg)))
 
 
+class SettingsChanges(TypedDict, total=False):
+    """Fields of :class:`MissionSettings`, as keywords of :meth:`Mission.with_settings`."""
+
+    cruise_airspeed_m_s: float
+    bank_limit_deg: float
+    kappa_max: float
+    degree: int
+    replan_rate_hz: float
+    loop_to: int | None
+    loop_repeat: int
+
+
 @dataclass(frozen=True)
 class Mission:
     """A named mission: home, items in flight order, and settings."""
@@ -209,7 +231,7 @@ class Mission:
         """The same mission with other items."""
         return dataclasses.replace(self, items=tuple(items))
 
-    def with_settings(self, **changes: object) -> Mission:
+    def with_settings(self, **changes: Unpack[SettingsChanges]) -> Mission:
         """The same mission with some settings changed, e.g. ``with_settings(loop_to=0)``."""
         return dataclasses.replace(self, settings=dataclasses.replace(self.settings, **changes))
 

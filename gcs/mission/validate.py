@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable
+from typing import TypeGuard
 
 import numpy as np
 
@@ -70,12 +71,13 @@ def find_problems(mission: Mission) -> list[Problem]:
 # --- numbers ---------------------------------------------------------------------------
 
 
-def _is_number(value: object) -> bool:
+def _is_number(value: object) -> TypeGuard[float]:
+    # A real number of any kind (int, float, a numpy scalar) is a float to the checks.
     # bool is an int in Python, but True as an altitude is a bug, not a number.
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
-def _is_int(value: object) -> bool:
+def _is_int(value: object) -> TypeGuard[int]:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
@@ -104,7 +106,7 @@ def _number(
     field: str,
     problems: list[Problem],
     kind: str | None = None,
-) -> bool:
+) -> TypeGuard[float]:
     """Check that ``value`` is a finite real number; report and return False if not."""
     name = _bare(field)
     if not _is_number(value):
@@ -112,7 +114,7 @@ def _number(
             Problem(item, field, f"{name} must be a number, not {type(value).__name__}", kind)
         )
         return False
-    if not math.isfinite(float(value)):  # type: ignore[arg-type]
+    if not math.isfinite(float(value)):
         problems.append(Problem(item, field, f"{name} is {value}, not a finite number", kind))
         return False
     return True
@@ -268,7 +270,7 @@ def _check_lat_lon(
     ok = True
     if _number(lat, item, f"{prefix}latitude_deg", problems, kind):
         ok &= _range(
-            lat,  # type: ignore[arg-type]
+            lat,
             lambda v: -90.0 <= v <= 90.0,
             "[-90, 90] deg",
             item,
@@ -281,7 +283,7 @@ def _check_lat_lon(
         ok = False
     if _number(lon, item, f"{prefix}longitude_deg", problems, kind):
         ok &= _range(
-            lon,  # type: ignore[arg-type]
+            lon,
             lambda v: -180.0 <= v <= 180.0,
             "[-180, 180] deg",
             item,
@@ -361,8 +363,8 @@ def _check_items(mission: Mission, settings_ok: bool, problems: list[Problem]) -
 def _check_non_negative(
     value: object, index: int, field: str, unit: str, problems: list[Problem], kind: str
 ) -> None:
-    if _number(value, index, field, problems, kind) and value < 0:  # type: ignore[operator]
-        shown = f"{_g(value)} {unit}".rstrip()  # type: ignore[arg-type]
+    if _number(value, index, field, problems, kind) and value < 0:
+        shown = f"{_g(value)} {unit}".rstrip()
         problems.append(Problem(index, field, f"{field} {shown} must not be negative", kind))
 
 
@@ -430,8 +432,8 @@ def _check_loiter(
 def _loop_index(mission: Mission) -> int | None:
     """``loop_to`` when it is a usable index, else None (reported by _check_loop)."""
     loop_to = getattr(mission.settings, "loop_to", None)
-    if _is_int(loop_to) and 0 <= loop_to < len(mission.items):  # type: ignore[operator]
-        return int(loop_to)  # type: ignore[arg-type]
+    if _is_int(loop_to) and 0 <= loop_to < len(mission.items):
+        return int(loop_to)
     return None
 
 

@@ -118,13 +118,19 @@ def _g(value: float) -> str:
     return f"{value:g}"
 
 
-def _unset(value: float | None) -> bool:
-    """QGroundControl writes NaN (JSON null) for a parameter it leaves to the autopilot."""
-    return value is None or (isinstance(value, float) and math.isnan(value))
+def _given(value: float | None) -> float | None:
+    """A parameter as a float, None when unset.
+
+    QGroundControl writes NaN (JSON null) for a parameter it leaves to the autopilot.
+    """
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return None
+    return float(value)
 
 
 def _or(value: float | None, default: float) -> float:
-    return default if _unset(value) else float(value)  # type: ignore[arg-type]
+    given = _given(value)
+    return default if given is None else given
 
 
 def unsupported_command(index: int, command: int) -> Problem:
@@ -173,14 +179,16 @@ def item_from_command(
             problems.append(Problem(index, name, f"{name} is missing", kind))
     if problems:
         raise MissionError(problems)
+    # Narrowing only: a missing coordinate is one of the problems raised above.
+    assert latitude_deg is not None and longitude_deg is not None and altitude_m is not None
     # p4 (yaw, xtrack location) has no meaning for the planner.
     p1, p2, p3, _yaw = (list(params) + [None] * 4)[:4]
     altitude_frame = _FRAMES_IN[frame]
     if command == NAV_WAYPOINT:
         return Waypoint(
-            latitude_deg=float(latitude_deg),  # type: ignore[arg-type]
-            longitude_deg=float(longitude_deg),  # type: ignore[arg-type]
-            altitude_m=float(altitude_m),  # type: ignore[arg-type]
+            latitude_deg=float(latitude_deg),
+            longitude_deg=float(longitude_deg),
+            altitude_m=float(altitude_m),
             altitude_frame=altitude_frame,
             hold_s=_or(p1, 0.0),
             acceptance_radius_m=_or(p2, 0.0),
@@ -188,11 +196,11 @@ def item_from_command(
     exit_ = _LOITER_COMMANDS[command]
     signed_radius = p2 if command == NAV_LOITER_TO_ALT else p3
     param = "param2" if command == NAV_LOITER_TO_ALT else "param3"
-    if _unset(signed_radius):
+    radius = _given(signed_radius)
+    if radius is None:
         raise MissionError(
             [Problem(index, "radius_m", f"the loiter radius ({param}) is not set", kind)]
         )
-    radius = float(signed_radius)  # type: ignore[arg-type]
     if command == NAV_LOITER_TO_ALT:
         heading_required = _or(p1, 0.0) != 0.0
     elif command in (NAV_LOITER_TURNS, NAV_LOITER_TIME):
@@ -200,9 +208,9 @@ def item_from_command(
     else:
         heading_required = False
     return Loiter(
-        latitude_deg=float(latitude_deg),  # type: ignore[arg-type]
-        longitude_deg=float(longitude_deg),  # type: ignore[arg-type]
-        altitude_m=float(altitude_m),  # type: ignore[arg-type]
+        latitude_deg=float(latitude_deg),
+        longitude_deg=float(longitude_deg),
+        altitude_m=float(altitude_m),
         radius_m=abs(radius),
         # MAVLink: positive radius = clockwise; a zero radius keeps the default.
         clockwise=not radius < 0.0,
@@ -250,13 +258,14 @@ def jump_not_last_problem(index: int) -> Problem:
 
 def repeat_count(index: int, value: float | None) -> int:
     """DO_JUMP's repeat count (param2) as an integer; -1 (forever) when unset."""
-    if _unset(value):
+    count = _given(value)
+    if count is None:
         return -1
-    if not math.isfinite(value) or value != int(value):  # type: ignore[arg-type]
+    if not math.isfinite(count) or count != int(count):
         raise MissionError(
             [Problem(index, "param2", f"DO_JUMP repeat count {value} is not a whole number")]
         )
-    return int(value)  # type: ignore[arg-type]
+    return int(count)
 
 
 @dataclass(frozen=True)
