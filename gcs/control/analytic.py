@@ -63,15 +63,15 @@ class CircleReference:
                 j_enu_m_s3=np.array((r * w**3 * s, -r * w**3 * c, 0.0)),
             )
         t = np.asarray(t_s, dtype=float)
-        th = self.phase_rad + w * t
-        c, s = np.cos(th), np.sin(th)
+        theta = self.phase_rad + w * t
+        cos_t, sin_t = np.cos(theta), np.sin(theta)
         zero = np.zeros_like(t)
         return ReferenceSample(
             t_s=t_s,
-            p_enu_m=_stack(cx + r * c, cy + r * s, cz + vz * t),
-            v_enu_m_s=_stack(-r * w * s, r * w * c, vz + zero),
-            a_enu_m_s2=_stack(-r * w * w * c, -r * w * w * s, zero),
-            j_enu_m_s3=_stack(r * w**3 * s, -r * w**3 * c, zero),
+            p_enu_m=_stack(cx + r * cos_t, cy + r * sin_t, cz + vz * t),
+            v_enu_m_s=_stack(-r * w * sin_t, r * w * cos_t, vz + zero),
+            a_enu_m_s2=_stack(-r * w * w * cos_t, -r * w * w * sin_t, zero),
+            j_enu_m_s3=_stack(r * w**3 * sin_t, -r * w**3 * cos_t, zero),
         )
 
 

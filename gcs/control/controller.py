@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -127,10 +127,13 @@ class ControllerParams:
             raise ValueError("s^3 + k2 s^2 + k1 s + k0 is not Hurwitz")
 
     @classmethod
-    def from_pole(cls, lam_rad_s: float, **kwargs: object) -> ControllerParams:
-        """Gains of ``(s + lam)^3``: ``k2 = 3 lam``, ``k1 = 3 lam^2``, ``k0 = lam^3``."""
+    def from_pole(cls, lam_rad_s: float, **kwargs: Any) -> ControllerParams:
+        """Gains of ``(s + lam)^3``: ``k2 = 3 lam``, ``k1 = 3 lam^2``, ``k0 = lam^3``.
+
+        ``kwargs`` are the other fields, passed on to the constructor.
+        """
         lam = float(lam_rad_s)
-        return cls(k0=lam**3, k1=3 * lam**2, k2=3 * lam, **kwargs)  # type: ignore[arg-type]
+        return cls(k0=lam**3, k1=3 * lam**2, k2=3 * lam, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -485,8 +488,8 @@ class FlatnessController:
                 )
                 mu = math.copysign(par.bank_limit_rad, roll)
                 cm, sm = math.cos(mu), math.sin(mu)
-                r_y = tuple(cm * y0[i] + sm * z0[i] for i in range(3))
-                r_z = tuple(-sm * y0[i] + cm * z0[i] for i in range(3))
+                r_y = (cm * y0[0] + sm * z0[0], cm * y0[1] + sm * z0[1], cm * y0[2] + sm * z0[2])
+                r_z = (-sm * y0[0] + cm * z0[0], -sm * y0[1] + cm * z0[1], -sm * y0[2] + cm * z0[2])
                 a_vz = min(a_vz * math.cos(roll) / cm, -par.a_vz_min_m_s2)
                 roll = mu
                 saturated = shaped = True

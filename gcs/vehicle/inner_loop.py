@@ -265,10 +265,11 @@ class ThrottleMap:
             raise ValueError("thrust_n must have one row per airspeed, one column per throttle")
         if not all(math.isfinite(t) for row in self.thrust_n for t in row):
             raise ValueError("thrust_n must be finite")
-        inverse = []
+        inverse: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
         for row in self.thrust_n:
             k = min(range(len(row)), key=row.__getitem__)
             thrust: list[float] = []
+            throttle: tuple[float, ...]
             for t in row[k:]:
                 thrust.append(t if not thrust or t > thrust[-1] else thrust[-1])
             if len(thrust) < 2:

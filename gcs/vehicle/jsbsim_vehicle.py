@@ -248,6 +248,9 @@ class JsbsimVehicle:
     :class:`VehicleDiverged` rather than ever returning NaN.
     """
 
+    #: The JSBSim properties read and written every step, by name (bound once).
+    _nodes: dict[str, jsbsim.FGPropertyNode]
+
     def __init__(
         self,
         home: tuple[float, float, float],
@@ -603,7 +606,7 @@ class JsbsimVehicle:
             "position/ecef-y-ft",
             "position/ecef-z-ft",
         )
-        nodes = {}
+        nodes: dict[str, jsbsim.FGPropertyNode] = {}
         for name in names:
             node = pm.get_node(name)
             if node is None:
