@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from gcs.core.frames import R_world_from_euler
-from gcs.mission import Mission
+from gcs.core.reference import Reference
+from gcs.mission import Loiter, Mission
 from gcs.planner.pieces import horizontal_curvature
 
 from .workers import ActiveFlight, FlightManager
@@ -241,7 +242,7 @@ class Scene3D:
         self.updates[name] = self.updates.get(name, 0) + 1
 
     # ------------------------------------------------------------------ mission
-    def show_mission(self, mission: Mission, reference: Any | None = None) -> None:
+    def show_mission(self, mission: Mission, reference: Reference | None = None) -> None:
         """Draw a mission's waypoints and loiters, and its planned path if given."""
         with self._lock:
             self._draw_mission(mission)
@@ -262,7 +263,7 @@ class Scene3D:
         circles = [
             polyline_segments(circle_points(p, item.radius_m))
             for p, item in zip(enu, mission.items, strict=True)
-            if item.kind == "loiter"
+            if isinstance(item, Loiter)
         ]
         h["loiters"].points = np.concatenate(circles) if circles else polyline_segments(enu[:1])
         self._frame(enu, mission)
@@ -270,7 +271,7 @@ class Scene3D:
 
     def _frame(self, enu: np.ndarray, mission: Mission) -> None:
         """Point the camera at the mission: it lies hundreds of metres from the origin."""
-        radii = [item.radius_m for item in mission.items if item.kind == "loiter"]
+        radii = [item.radius_m for item in mission.items if isinstance(item, Loiter)]
         lo = enu.min(axis=0) - max(radii, default=0.0)
         hi = enu.max(axis=0) + max(radii, default=0.0)
         centre = 0.5 * (lo + hi)
@@ -285,7 +286,7 @@ class Scene3D:
                 client.camera.look_at = centre
                 client.camera.position = position
 
-    def _draw_planned(self, reference: Any, t0_s: float, lap_s: float | None) -> None:
+    def _draw_planned(self, reference: Reference, t0_s: float, lap_s: float | None) -> None:
         span = lap_s if lap_s and math.isfinite(lap_s) else _reference_span(reference)
         t = t0_s + np.arange(0.0, max(span, 1.0), _PLANNED_DT_S)
         s = reference.sample(t)
@@ -427,7 +428,7 @@ class Scene3D:
         self._count("strips")
 
 
-def _reference_span(reference: Any) -> float:
+def _reference_span(reference: Reference) -> float:
     cycle = float(getattr(reference, "cycle_s", 0.0) or 0.0)
     end = float(getattr(reference, "concrete_end_s", 0.0) or 0.0)
     span = cycle if cycle > 0 else end

@@ -48,7 +48,9 @@ EXPORT_FORMATS: dict[str, tuple[str, str]] = {
     "waypoints": (".waypoints", "text/plain; charset=utf-8"),
     "json": (".json", "application/json"),
 }
-_422 = {422: {"model": ProblemResponse, "description": "The item and the reason"}}
+_422: dict[int | str, dict[str, Any]] = {
+    422: {"model": ProblemResponse, "description": "The item and the reason"}
+}
 
 
 def mission_from_body(body: MissionBody) -> Mission:
@@ -139,7 +141,7 @@ async def import_mission(
         str, Query(max_length=255, description="the file's name: picks format and name")
     ] = "",
     name: Annotated[str | None, Query(min_length=1, max_length=200)] = None,
-) -> dict[str, Any]:
+) -> dict[str, Any] | Response:
     """The request body is the file's content; ``filename`` picks the format."""
     raw = await request.body()
     if len(raw) > MAX_IMPORT_BYTES:
@@ -158,7 +160,7 @@ async def import_mission(
         # API would refuse (and then fail to serve back).
         MissionBody.model_validate(body_of(dumps_json(mission)))
     except ValidationError as err:
-        return problem_response(validation_problems(err.errors()))  # type: ignore[return-value]
+        return problem_response(validation_problems(err.errors()))
     return mission_out(store.create_mission(mission, source=f"import:{hint or 'upload'}"))
 
 

@@ -14,7 +14,6 @@ import logging
 import urllib.error
 import urllib.parse
 import urllib.request
-from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request, Response, WebSocket, status
 from fastapi.responses import RedirectResponse
@@ -99,7 +98,7 @@ async def viser_socket(websocket: WebSocket) -> None:
     try:
         upstream = await websockets.asyncio.client.connect(
             f"ws://127.0.0.1:{scene.port}/",
-            subprotocols=wanted or None,  # type: ignore[arg-type]
+            subprotocols=wanted or None,
             max_size=_MAX_MESSAGE_BYTES,
             compression=None,
             open_timeout=5.0,
@@ -119,7 +118,7 @@ async def viser_socket(websocket: WebSocket) -> None:
 
     async def up() -> None:
         while True:
-            message: dict[str, Any] = await websocket.receive()
+            message = await websocket.receive()
             if message["type"] == "websocket.disconnect":
                 return
             if message.get("bytes") is not None:
