@@ -16,6 +16,7 @@ import platform
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -78,7 +79,7 @@ def fly(
     )
     ctrl.reset(0.0, state, reference)
     n = round(duration_s / dt_s)
-    rows: dict[str, list] = {k: [] for k in FlightLog.__dataclass_fields__}
+    rows: dict[str, list[Any]] = {k: [] for k in FlightLog.__dataclass_fields__}
     for _ in range(n):
         seen = state
         if noisy:
@@ -172,7 +173,7 @@ class Case:
     """One benchmark flight: a reference, :func:`fly` arguments, and when scoring starts."""
 
     reference: Reference
-    fly_kwargs: dict
+    fly_kwargs: dict[str, Any]
     settle_s: float = 10.0
 
 
@@ -299,7 +300,7 @@ def mode_table(results: list[ModeResult]) -> str:
     return "\n".join(lines)
 
 
-def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
+def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict[str, Any]:
     """``gcs bench controller``: one controller step's time and both forms' tracking."""
     del out_dir  # this benchmark draws nothing
     steps = 1500 if quick else 3000
@@ -322,7 +323,7 @@ def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
     }
 
 
-def format_table(result: dict) -> str:
+def format_table(result: dict[str, Any]) -> str:
     return (
         f"controller step (point mass, circle reference): {result['step_median_us']:.1f} us "
         f"median ({result['machine']})\n\n{result['table']}\n"

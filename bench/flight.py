@@ -2,7 +2,8 @@
 
 One lap of the paper mission on the JSBSim aircraft in 2 m/s of wind from the north-east,
 as fast as possible, with 10 Hz replanning: the wall time of every controller step
-(``FlatnessController.update``, reference sampling included) and of the whole flight.
+(``FlatnessController.update``, reference sampling included) and of the whole flight;
+and the JSBSim aircraft alone, a minute of trimmed flight hands-off at the runner's step.
 """
 
 from __future__ import annotations
@@ -10,39 +11,61 @@ from __future__ import annotations
 import platform
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from gcs.control.controller import ControllerParams, FlatnessController
+from gcs.core.reference import Reference
+from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleState
 from gcs.core.wind import parse_wind
 from gcs.flight import FlightConfig, FlightRunner
 from gcs.mission import load_mission
+from gcs.vehicle.jsbsim_vehicle import JsbsimVehicle
 from gcs.vehicle.registry import make_vehicle
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_mission.plan"
 
 
-def _flight(controller_mode: str, laps: int) -> tuple[dict, np.ndarray]:
+class _TimedController(FlatnessController):
+    """The flight's controller, recording the wall time of every update."""
+
+    def __init__(self, params: ControllerParams) -> None:
+        super().__init__(params)
+        self.steps_s: list[float] = []
+
+    def update(self, t_s: float, state: VehicleState, reference: Reference) -> AttitudeCommand:
+        t0 = time.perf_counter()
+        out = super().update(t_s, state, reference)
+        self.steps_s.append(time.perf_counter() - t0)
+        return out
+
+
+def _flight(controller_mode: str, laps: int) -> tuple[dict[str, Any], np.ndarray]:
     mission = load_mission(PAPER)
     vehicle = make_vehicle("jsbsim", mission.home, parse_wind("2@45"))
     runner = FlightRunner(
         mission, vehicle, FlightConfig(laps=laps, controller_mode=controller_mode)
     )
-    controller = runner._controller
-    update = controller.update
-    steps: list[float] = []
-
-    def timed(t_s, state, reference):
-        t0 = time.perf_counter()
-        out = update(t_s, state, reference)
-        steps.append(time.perf_counter() - t0)
-        return out
-
-    controller.update = timed  # type: ignore[method-assign]
+    # The runner's own parameters, in a controller that times its steps.
+    controller = runner._controller = _TimedController(runner._controller.params)
     report = runner.run().report
-    return report, np.array(steps) * 1e6
+    return report, np.array(controller.steps_s) * 1e6
 
 
-def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
+def _vehicle_realtime_factor(seconds: float = 60.0, dt_s: float = 0.02) -> float:
+    """Simulated seconds per wall second of the JSBSim aircraft alone, trimmed, hands-off."""
+    vehicle = JsbsimVehicle((47.3977, 8.5456, 488.0))
+    vehicle.reset(InitialCondition(np.array([0.0, 0.0, 100.0]), np.array([0.0, 14.0, 0.0])))
+    t0 = time.perf_counter()
+    for _ in range(round(seconds / dt_s)):
+        vehicle.step(dt_s)
+    wall = time.perf_counter() - t0
+    vehicle.close()
+    return seconds / wall
+
+
+def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict[str, Any]:
     rows = []
     for mode in ("path", "time"):
         report, steps_us = _flight(mode, 1)
@@ -65,10 +88,11 @@ def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
         "rows": rows,
         "controller_step_median_us": rows[0]["step_median_us"],
         "realtime_factor": rows[0]["realtime_factor"],
+        "vehicle_realtime_factor": _vehicle_realtime_factor(10.0 if quick else 60.0),
     }
 
 
-def format_table(result: dict) -> str:
+def format_table(result: dict[str, Any]) -> str:
     lines = [
         f"{'controller':<10} {'step med us':>11} {'p95 us':>7} {'x real time':>11} "
         f"{'flight s':>8} {'wall s':>7} {'replan ms':>9} {'RMSE m':>7}"
@@ -79,4 +103,7 @@ def format_table(result: dict) -> str:
             f"{r['realtime_factor']:>11.1f} {r['flight_s']:>8.1f} {r['wall_s']:>7.2f} "
             f"{r['replan_mean_ms']:>9.2f} {r['rmse_pos_m']:>7.2f}"
         )
+    lines.append(
+        f"JSBSim aircraft alone, hands-off: {result['vehicle_realtime_factor']:.0f} x real time"
+    )
     return "\n".join(lines) + "\n"

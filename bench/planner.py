@@ -16,11 +16,12 @@ from __future__ import annotations
 import platform
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gcs.core.geodesy import geodetic_from_enu
-from gcs.mission import Home, Loiter, Mission, MissionSettings, Waypoint, load_mission
+from gcs.mission import Home, Item, Loiter, Mission, MissionSettings, Waypoint, load_mission
 from gcs.planner.plan import plan_mission
 from gcs.planner.replanner import Replanner
 
@@ -46,13 +47,13 @@ def s_curve_mission(n_waypoints: int, spacing_m: float) -> Mission:
         lat, lon, _ = geodetic_from_enu(HOME, e, n, 50.0)
         return float(lat), float(lon)
 
-    items: list = [Loiter(*geo(0.0, 0.0), 50.0, r)]
+    items: list[Item] = [Loiter(*geo(0.0, 0.0), 50.0, r)]
     items += [Waypoint(*geo(float(e), float(n)), 50.0) for e, n in zip(x, y, strict=True)]
     items.append(Loiter(*geo(float(x[-1] + spacing_m + r + 40.0), 0.0), 50.0, r))
     return Mission(f"bench-{n_waypoints}-{spacing_m:g}", HOME, tuple(items), MissionSettings())
 
 
-def time_replans(mission: Mission, leg_index: int, replans: int) -> dict:
+def time_replans(mission: Mission, leg_index: int, replans: int) -> dict[str, Any]:
     plan = plan_mission(mission)
     ref = plan.reference().extended(10.0 * plan.lap_duration_s() + 100.0)
     entry = next(e for e in ref.entries if e.info.kind == "bernstein" and e.info.leg == leg_index)
@@ -85,7 +86,7 @@ def time_replans(mission: Mission, leg_index: int, replans: int) -> dict:
     }
 
 
-def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
+def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict[str, Any]:
     replans = 8 if quick else 30
     rows = []
     for n in WAYPOINT_COUNTS:
@@ -115,7 +116,7 @@ def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict:
     return result
 
 
-def _plot(rows: list[dict], path: Path) -> Path:
+def _plot(rows: list[dict[str, Any]], path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -145,7 +146,7 @@ def _plot(rows: list[dict], path: Path) -> Path:
     return path
 
 
-def format_table(result: dict) -> str:
+def format_table(result: dict[str, Any]) -> str:
     lines = [
         f"{'series':<10} {'wps':>4} {'length m':>9} {'replan ms':>10} {'osqp ms':>8} "
         f"{'full ms':>8} {'iters':>6}"

@@ -125,11 +125,12 @@ class _Reader(threading.Thread):
 
     def run(self) -> None:
         import websockets.sync.client
+        from websockets.typing import Subprotocol
 
         try:
             with websockets.sync.client.connect(
                 self.url,
-                subprotocols=[self.protocol] if self.protocol else None,  # type: ignore[list-item]
+                subprotocols=[Subprotocol(self.protocol)] if self.protocol else None,
                 max_size=None,
             ) as ws:
                 while not self.stop.is_set():
