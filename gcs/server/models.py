@@ -12,11 +12,14 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import Path, Query
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 from pydantic_core import PydanticCustomError
 
 from gcs.mission import MAX_ITEMS, MissionSettings
 from gcs.vehicle import registry
+
+from .messages import FlightLive
+from .storage import FlightBase, FlightFile
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -280,30 +283,36 @@ class Confirm(BaseModel):
     confirm: bool = False
 
 
+def flight_file_url(file: FlightFile) -> str:
+    """Where the API serves a flight's file."""
+    base = f"/api/flights/{file.flight_id}"
+    if file.kind == "log":
+        return f"{base}/log"
+    if file.kind == "replans":
+        return f"{base}/log?kind=replans"
+    return f"{base}/plots/{file.name}"
+
+
 class FlightFileOut(BaseModel):
+    """A file of a flight, validated from the stored :class:`FlightFile` (its URL added)."""
+
     kind: str
     name: str
     url: str
 
+    @model_validator(mode="before")
+    @classmethod
+    def _from_file(cls, data: Any) -> Any:
+        if isinstance(data, FlightFile):
+            return {"kind": data.kind, "name": data.name, "url": flight_file_url(data)}
+        return data
 
-class FlightOut(BaseModel):
-    id: int
-    mission_id: int | None
-    mission_revision: int | None
-    mission_name: str
-    vehicle: str
-    simulated: bool
-    speed: float | None
-    laps: int | None
-    duration_s: float | None
-    state: Literal["starting", "flying", "paused", "completed", "aborted", "failed", "interrupted"]
-    error: str
-    created_at: str
-    started_at: str | None
-    ended_at: str | None
-    metrics: dict[str, Any] | None
+
+class FlightOut(FlightBase):
+    """A flight over HTTP: validated from a :class:`FlightRecord`'s attributes."""
+
     files: list[FlightFileOut]
-    live: dict[str, Any] | None = Field(None, description="progress while in the air")
+    live: FlightLive | None = Field(None, description="progress while in the air")
 
 
 class TileSource(BaseModel):

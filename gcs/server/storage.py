@@ -9,6 +9,10 @@ by rows of ``flight_files`` with paths relative to the data directory.
 
 Every write is one transaction: a mission that fails validation never reaches this
 module, and a write that fails half-way leaves nothing behind.
+
+A flight is described once, by :class:`FlightBase`: the stored record adds its files,
+the HTTP response (:class:`gcs.server.models.FlightOut`) their URLs and the progress of
+a flight in the air, and is validated from the record's attributes.
 """
 
 from __future__ import annotations
@@ -24,7 +28,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict
 
 from gcs.mission import Mission, MissionError, dumps_json, load_mission, loads_json
 
@@ -33,8 +39,10 @@ from .migrations import migrate
 __all__ = [
     "ACTIVE_FLIGHT_STATES",
     "ConflictError",
+    "FlightBase",
     "FlightFile",
     "FlightRecord",
+    "FlightState",
     "MissionRecord",
     "NotFoundError",
     "RevisionRecord",
@@ -44,6 +52,10 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 DB_NAME = "gcs.sqlite3"
+#: A flight's state: in the air (the first three), then how it ended.
+FlightState = Literal[
+    "starting", "flying", "paused", "completed", "aborted", "failed", "interrupted"
+]
 #: Flight states of a flight still in the air; on open, such a flight was cut short.
 ACTIVE_FLIGHT_STATES = ("starting", "flying", "paused")
 _EXAMPLE_SUFFIXES = (".plan", ".waypoints", ".json")
@@ -105,16 +117,20 @@ class RevisionRecord:
 
 @dataclass(frozen=True)
 class FlightFile:
-    """A file of a flight: ``kind`` is ``log``, ``replans`` or ``plot``."""
+    """A file of flight ``flight_id``: ``kind`` is ``log``, ``replans`` or ``plot``."""
 
+    flight_id: int
     kind: str
     name: str
     path: str  # relative to the data directory
 
 
-@dataclass(frozen=True)
-class FlightRecord:
-    """A flight: what flew, on what, how it went."""
+class FlightBase(BaseModel):
+    """A flight: what flew, on what, how it went (one row of ``flights``).
+
+    ``speed`` is simulated seconds per real second (null: as fast as possible);
+    ``laps`` or ``duration_s`` ended it; ``metrics`` is the flight report, once filed.
+    """
 
     id: int
     mission_id: int | None
@@ -125,12 +141,18 @@ class FlightRecord:
     speed: float | None
     laps: int | None
     duration_s: float | None
-    state: str
+    state: FlightState
     error: str
     created_at: str
     started_at: str | None
     ended_at: str | None
     metrics: dict[str, Any] | None
+
+
+class FlightRecord(FlightBase):
+    """A stored flight and its files (a value: frozen, and every column accounted for)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
     files: tuple[FlightFile, ...] = ()
 
     def file(self, kind: str, name: str | None = None) -> FlightFile | None:
@@ -442,7 +464,8 @@ def _flight(row: sqlite3.Row, files: list[sqlite3.Row]) -> FlightRecord:
     data["simulated"] = bool(data["simulated"])
     data["metrics"] = json.loads(data["metrics"]) if data["metrics"] else None
     return FlightRecord(
-        **data, files=tuple(FlightFile(f["kind"], f["name"], f["path"]) for f in files)
+        **data,
+        files=tuple(FlightFile(f["flight_id"], f["kind"], f["name"], f["path"]) for f in files),
     )
 
 
@@ -462,5 +485,5 @@ def finite_json(value: Any) -> Any:
 def _jsonable(value: object) -> object:
     """numpy scalars and paths in a metrics report, as JSON values."""
     if hasattr(value, "item"):
-        return value.item()  # type: ignore[attr-defined]
+        return value.item()
     return str(value)

@@ -25,9 +25,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from gcs.core.vehicle import Vehicle
+from gcs.flight import FlightSnapshot
 from gcs.mission import Mission
 from gcs.vehicle.registry import kind_of, make_vehicle
 
+from .messages import FlightEventKind, FlightLive, flight_live
 from .storage import FlightRecord, Store, utc_now
 
 __all__ = [
@@ -59,7 +61,7 @@ class FlightRun(Protocol):
 
     def start(self) -> Any: ...
 
-    def snapshot(self) -> Any | None: ...
+    def snapshot(self) -> FlightSnapshot | None: ...
 
     def reference(self) -> Any: ...
 
@@ -267,23 +269,9 @@ class ActiveFlight:
     replan_seq: int = 0
     generation: int = 0  # bumped on every change the scene should redraw
 
-    def live(self) -> dict[str, Any]:
-        snap = self.run.snapshot() if self.run is not None else None
-        out: dict[str, Any] = {"state": self.state}
-        if snap is not None:
-            st = snap.status
-            out.update(
-                t_s=float(snap.t_s),
-                lap=st.lap,
-                laps_completed=st.laps_completed,
-                leg=st.leg,
-                kind=st.kind,
-                paused=st.paused,
-                replan_count=snap.replan_count,
-                ticks=snap.ticks,
-                late_ticks=snap.late_ticks,
-            )
-        return out
+    def live(self) -> FlightLive:
+        """Its progress: a flight's ``live`` over HTTP, the ``flight`` of a status message."""
+        return flight_live(self.state, self.run.snapshot() if self.run is not None else None)
 
 
 class FlightManager:
@@ -307,7 +295,7 @@ class FlightManager:
         self._supervisors: list[threading.Thread] = []
         self._closing = False
         #: Called (from worker threads) with ("started"|"state"|"done", flight id).
-        self.listeners: list[Callable[[str, int], None]] = []
+        self.listeners: list[Callable[[FlightEventKind, int], None]] = []
         #: Called from the runner thread with each replan diagnostics.
         self.replan_listeners: list[Callable[[int, Any], None]] = []
 
@@ -406,7 +394,7 @@ class FlightManager:
         self._notify("state", active.id)
         return record
 
-    def _notify(self, kind: str, flight_id: int) -> None:
+    def _notify(self, kind: FlightEventKind, flight_id: int) -> None:
         for callback in list(self.listeners):
             try:
                 callback(kind, flight_id)

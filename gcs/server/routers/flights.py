@@ -22,50 +22,27 @@ from ..models import (
     RevisionDetail,
 )
 from ..preview import plan_checked
-from ..storage import FlightRecord, NotFoundError, Store
+from ..storage import FlightFile, FlightRecord, NotFoundError, Store
 from ..workers import FlightManager, FlightRequest
 from .missions import revision_detail
 
 router = APIRouter(prefix="/api/flights", tags=["flights"], responses=REFUSALS)
 
-_BUSY = {409: {"model": ErrorResponse, "description": "Another flight, or not in the air"}}
-_422 = {422: {"model": ProblemResponse, "description": "The field and the reason"}}
+_BUSY: dict[int | str, dict[str, Any]] = {
+    409: {"model": ErrorResponse, "description": "Another flight, or not in the air"}
+}
+_422: dict[int | str, dict[str, Any]] = {
+    422: {"model": ProblemResponse, "description": "The field and the reason"}
+}
 
 
-def file_url(record: FlightRecord, kind: str, name: str) -> str:
-    base = f"/api/flights/{record.id}"
-    if kind == "log":
-        return f"{base}/log"
-    if kind == "replans":
-        return f"{base}/log?kind=replans"
-    return f"{base}/plots/{name}"
-
-
-def flight_out(record: FlightRecord, flights: FlightManager) -> dict[str, Any]:
+def flight_out(record: FlightRecord, flights: FlightManager) -> FlightOut:
+    """The record as the API shows it, with its progress if it is the one in the air."""
+    out = FlightOut.model_validate(record, from_attributes=True)
     active = flights.active
-    live = active.live() if active is not None and active.id == record.id else None
-    return {
-        "id": record.id,
-        "mission_id": record.mission_id,
-        "mission_revision": record.mission_revision,
-        "mission_name": record.mission_name,
-        "vehicle": record.vehicle,
-        "simulated": record.simulated,
-        "speed": record.speed,
-        "laps": record.laps,
-        "duration_s": record.duration_s,
-        "state": record.state,
-        "error": record.error,
-        "created_at": record.created_at,
-        "started_at": record.started_at,
-        "ended_at": record.ended_at,
-        "metrics": record.metrics,
-        "files": [
-            {"kind": f.kind, "name": f.name, "url": file_url(record, f.kind, f.name)}
-            for f in record.files
-        ],
-        "live": live,
-    }
+    if active is not None and active.id == record.id:
+        out = out.model_copy(update={"live": active.live()})
+    return out
 
 
 @router.post(
@@ -75,7 +52,7 @@ def flight_out(record: FlightRecord, flights: FlightManager) -> dict[str, Any]:
     responses={**_BUSY, **_422},
     summary="Start a mission on the connected vehicle",
 )
-def start_flight(body: FlightStart, store: StoreDep, flights: FlightsDep) -> dict[str, Any]:
+def start_flight(body: FlightStart, store: StoreDep, flights: FlightsDep) -> FlightOut:
     """The flight starts in the background (state ``starting``, then ``flying``)."""
     record = store.get_mission(body.mission_id)
     revision = body.revision or record.revision
@@ -104,25 +81,25 @@ def start_flight(body: FlightStart, store: StoreDep, flights: FlightsDep) -> dic
 
 
 @router.get("", response_model=list[FlightOut], summary="Flights, with their metrics")
-def list_flights(store: StoreDep, flights: FlightsDep) -> list[dict[str, Any]]:
+def list_flights(store: StoreDep, flights: FlightsDep) -> list[FlightOut]:
     return [flight_out(r, flights) for r in store.list_flights()]
 
 
 @router.get("/current", response_model=FlightOut | None, summary="The flight in the air")
-def current_flight(store: StoreDep, flights: FlightsDep) -> dict[str, Any] | None:
+def current_flight(store: StoreDep, flights: FlightsDep) -> FlightOut | None:
     active = flights.active
     return None if active is None else flight_out(store.get_flight(active.id), flights)
 
 
 @router.get("/{flight_id}", response_model=FlightOut, summary="One flight")
-def get_flight(flight_id: FlightIdPath, store: StoreDep, flights: FlightsDep) -> dict[str, Any]:
+def get_flight(flight_id: FlightIdPath, store: StoreDep, flights: FlightsDep) -> FlightOut:
     return flight_out(store.get_flight(flight_id), flights)
 
 
 @router.post(
     "/{flight_id}/pause", response_model=FlightOut, responses=_BUSY, summary="Loiter where it is"
 )
-def pause_flight(flight_id: FlightIdPath, flights: FlightsDep) -> dict[str, Any]:
+def pause_flight(flight_id: FlightIdPath, flights: FlightsDep) -> FlightOut:
     return flight_out(flights.pause(flight_id), flights)
 
 
@@ -134,7 +111,7 @@ def pause_flight(flight_id: FlightIdPath, flights: FlightsDep) -> dict[str, Any]
 )
 def resume_flight(
     flight_id: FlightIdPath, flights: FlightsDep, body: Annotated[Confirm | None, Body()] = None
-) -> dict[str, Any]:
+) -> FlightOut:
     return flight_out(flights.resume(flight_id, bool(body and body.confirm)), flights)
 
 
@@ -144,7 +121,7 @@ def resume_flight(
     responses=_BUSY,
     summary="Abort: loiter where it is, end the flight",
 )
-def abort_flight(flight_id: FlightIdPath, flights: FlightsDep) -> dict[str, Any]:
+def abort_flight(flight_id: FlightIdPath, flights: FlightsDep) -> FlightOut:
     return flight_out(flights.abort(flight_id), flights)
 
 
@@ -178,13 +155,9 @@ def flight_log(
 
 
 @router.get("/{flight_id}/plots", response_model=list[FlightFileOut], summary="Report plots")
-def flight_plots(flight_id: FlightIdPath, store: StoreDep) -> list[dict[str, Any]]:
+def flight_plots(flight_id: FlightIdPath, store: StoreDep) -> list[FlightFileOut]:
     record = store.get_flight(flight_id)
-    return [
-        {"kind": f.kind, "name": f.name, "url": file_url(record, f.kind, f.name)}
-        for f in record.files
-        if f.kind == "plot"
-    ]
+    return [FlightFileOut.model_validate(f) for f in record.files if f.kind == "plot"]
 
 
 @router.get(
@@ -198,7 +171,7 @@ def flight_plot(flight_id: FlightIdPath, name: str, store: StoreDep) -> FileResp
     return _file(store, entry, f"plot {name!r} of flight {flight_id}", "image/png")
 
 
-def _file(store: Store, entry: Any, what: str, media_type: str) -> FileResponse:
+def _file(store: Store, entry: FlightFile | None, what: str, media_type: str) -> FileResponse:
     if entry is None:
         raise NotFoundError(what)
     path = store.resolve(entry.path)

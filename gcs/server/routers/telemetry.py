@@ -1,18 +1,36 @@
-"""`/ws/telemetry`: vehicle state, reference and replans at 25 Hz; status every second."""
+"""`/ws/telemetry`: vehicle state, reference and replans at 25 Hz; status every second.
+
+The messages are the models of :mod:`gcs.server.messages`; `/api/telemetry/schema` serves
+their JSON Schema, which the browser pages' field list is tested against.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from ..messages import TELEMETRY_SCHEMA
 
 router = APIRouter(tags=["telemetry"])
 
 
+@router.get(
+    "/api/telemetry/schema",
+    response_model=dict[str, Any],
+    summary="JSON Schema of the /ws/telemetry messages",
+)
+def telemetry_schema() -> dict[str, Any]:
+    """One of status, state, replan, flight, told apart by ``type`` (JSON Schema 2020-12)."""
+    return TELEMETRY_SCHEMA
+
+
 @router.websocket("/ws/telemetry")
 async def telemetry(websocket: WebSocket) -> None:
-    """JSON text messages, one object each, ``type`` one of status, state, replan, flight.
+    """JSON text messages, one object each, ``type`` one of status, state, replan, flight
+    (their schema: ``GET /api/telemetry/schema``).
 
     The server ignores what the client sends; closing the socket unsubscribes.
     """
