@@ -3,6 +3,28 @@
 import { api } from "./api.js";
 import { $, fill, fmt, fmtDuration, fmtTime, h, toast } from "./ui.js";
 
+// The fields of a flight (GET /api/flights, the server's FlightOut) this page reads; a
+// test checks each against the OpenAPI document. `metrics` is the flight report, whose
+// keys the report defines (a missing one shows as "—").
+export const FLIGHT_READS = [
+  "id",
+  "mission_name",
+  "mission_revision",
+  "vehicle",
+  "simulated",
+  "state",
+  "error",
+  "speed",
+  "created_at",
+  "started_at",
+  "ended_at",
+  "metrics",
+  "files",
+  "files.kind",
+  "files.name",
+  "files.url",
+];
+
 function shortTime(iso) {
   if (!iso) return "—";
   const d = new Date(iso);

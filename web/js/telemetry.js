@@ -3,8 +3,52 @@
 //
 // `serverAge()` and `stateAge()` say how old the newest messages are, so that the
 // pages can show stale data as stale rather than as a frozen picture.
+//
+// The messages' shape is the server's (gcs/server/messages.py), served as JSON Schema
+// at /api/telemetry/schema. TELEMETRY_READS lists, per message type, every field the
+// pages read (dotted for nested objects); a test checks each against that schema, and
+// the message handlers of fly.js against this list, so a field renamed on either side
+// fails the test instead of showing "—" in flight.
 
 const RECONNECT_MAX_MS = 5000;
+
+export const TELEMETRY_READS = {
+  // fly.js onStatus and renderLive (a flight's `live`), main.js's top bar
+  status: [
+    "vehicle",
+    "vehicle.spec",
+    "vehicle.connected",
+    "vehicle.error",
+    "flight",
+    "flight.id",
+    "flight.state",
+    "flight.t_s",
+    "flight.lap",
+    "flight.leg",
+    "flight.kind",
+    "flight.replan_count",
+    "flight.ticks",
+    "flight.late_ticks",
+  ],
+  // fly.js onState and renderLive
+  state: [
+    "flight_id",
+    "t_s",
+    "p_enu_m",
+    "yaw_rad",
+    "airspeed_m_s",
+    "wind_enu_m_s",
+    "mode",
+    "armed",
+    "reference",
+    "reference.p_enu_m",
+    "tracking_error_m",
+  ],
+  // fly.js renderLive (the last replan)
+  replan: ["solve_ms", "status"],
+  // fly.js onFlightEvent
+  flight: ["event", "flight_id"],
+};
 
 export class Telemetry extends EventTarget {
   constructor(url = "/ws/telemetry") {
