@@ -19,15 +19,15 @@ from typing import Any
 import pytest
 from playwright.sync_api import Page, WebSocketRoute, sync_playwright
 
-from tests.test_browser_support import (
+from tests.support.browser import (
     HostGuard,
     PageErrors,
     Server,
     artifact,
     chromium,
     gcs_serve,
-    wait_until,
 )
+from tests.support.wait import wait_until
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
 
@@ -135,15 +135,22 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
     )
     page.locator(".gcs-icon.aircraft").wait_for(timeout=15_000)
     first = aircraft_xy(page)
+    assert first is not None
     frames_before = frames.frames
     scene_before = page.locator("#scene-frame").screenshot()
-    page.wait_for_timeout(1500)
-    second = aircraft_xy(page)
-    assert first is not None and second is not None
-    assert abs(second[0] - first[0]) + abs(second[1] - first[1]) > 5, "the aircraft moves"
-    trail_points = page.evaluate("() => gcs.fly.trail.length")
-    assert trail_points > 10
-    assert frames.frames > frames_before + 10, "viser streams the flight to the 3D view"
+
+    def moved() -> bool:
+        second = aircraft_xy(page)
+        return second is not None and abs(second[0] - first[0]) + abs(second[1] - first[1]) > 5
+
+    wait_until(moved, 30.0, "the aircraft to move on the map")
+    wait_until(lambda: page.evaluate("() => gcs.fly.trail.length") > 10, 30.0, "a trail")
+
+    def streamed() -> bool:
+        page.evaluate("() => 0")  # a call into the page lets Playwright deliver frame events
+        return frames.frames > frames_before + 10
+
+    wait_until(streamed, 30.0, "viser to stream the flight to the 3D view")
     assert page.locator("#scene-frame").screenshot() != scene_before, "the 3D view changes"
     assert page.locator("#link-pill").get_attribute("data-state") == "live"
     airspeed = page.locator("#status-grid dd[data-field=airspeed]").inner_text()
@@ -153,18 +160,18 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
     # Telemetry that stops is shown as stale, then lost; it comes back as live.
     tap.hold = True
     page.wait_for_function(
-        "() => document.querySelector('#link-pill').dataset.state === 'stale'", timeout=5_000
+        "() => document.querySelector('#link-pill').dataset.state === 'stale'", timeout=30_000
     )
     assert page.locator("#telemetry-banner").inner_text().startswith("Telemetry stale")
     assert page.locator(".gcs-icon.aircraft.stale").count() == 1
     page.wait_for_function(
-        "() => document.querySelector('#link-pill').dataset.state === 'lost'", timeout=8_000
+        "() => document.querySelector('#link-pill').dataset.state === 'lost'", timeout=30_000
     )
     assert "LOST" in page.locator("#telemetry-banner").inner_text()
     page.screenshot(path=artifact("fly-telemetry-lost.png"))
     tap.hold = False
     page.wait_for_function(
-        "() => document.querySelector('#link-pill').dataset.state === 'live'", timeout=5_000
+        "() => document.querySelector('#link-pill').dataset.state === 'live'", timeout=30_000
     )
 
     # Pause: the flight loiters where it is; resume; abort.
@@ -185,7 +192,7 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
         "() => document.querySelector('#flight-pill').dataset.state === 'aborted'", timeout=20_000
     )
     done = wait_until(
-        lambda: (f := server.get(f"/api/flights/{flight_id}"))["metrics"] and f, 20.0, "metrics"
+        lambda: (f := server.get(f"/api/flights/{flight_id}"))["metrics"] and f, 60.0, "metrics"
     )
     assert done["state"] == "aborted"
     assert page.locator("#btn-start").is_enabled()

@@ -20,7 +20,7 @@ from playwright.sync_api import Page, Route, sync_playwright
 
 from gcs.mission import MissionSettings
 from gcs.vehicle.registry import KINDS
-from tests.test_browser_support import HostGuard, PageErrors, Server, chromium, gcs_serve
+from tests.support.browser import HostGuard, PageErrors, Server, chromium, gcs_serve
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 

@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 
 from gcs.mission import dumps_json, dumps_plan
-
-from .conftest import enu_mission
+from tests.support.missions import enu_mission
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER = EXAMPLES / "paper_mission.plan"

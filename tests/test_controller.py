@@ -1,4 +1,7 @@
-"""Flatness controller and aero model: fixed cases, closed loop on the point mass, limits."""
+"""Flatness controller and aero model: fixed cases, closed loop on the point mass, limits.
+
+What a step costs (tens of microseconds in CPython) is `gcs bench controller`'s figure.
+"""
 
 from __future__ import annotations
 
@@ -15,7 +18,6 @@ from bench.controller import (
     fly,
     path_distance_m,
     standard_cases,
-    step_time_us,
 )
 from gcs.aircraft.aero import (
     G_M_S2,
@@ -325,12 +327,6 @@ def test_a_circle_too_tight_for_the_bank_limit(mode: str) -> None:
     assert np.max(np.abs(ctrl_log.roll_cmd_rad)) <= par.bank_limit_rad + 1e-9
     assert np.max(np.abs(ctrl_log.p_enu_m[:, 2] - 100.0)) < 1.0
     assert np.min(ctrl_log.airspeed_m_s) > 1.25 * AC.stall_speed_m_s
-
-
-def test_step_is_cheap() -> None:
-    """Median update (reference sample included) of at most 100 us in CPython."""
-    best = min(step_time_us(steps=1500) for _ in range(3))
-    assert best < 100.0
 
 
 def test_update_without_reset_and_with_a_replaced_reference() -> None:

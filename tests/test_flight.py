@@ -6,18 +6,18 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gcs.core.wind import parse_wind
-from gcs.flight import FlightConfig, FlightRunner
+from gcs.flight import FlightConfig, FlightRunner, FlightSnapshot
 from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS
 from gcs.mission import load_mission
 from gcs.planner.legs import LegSolver
 from gcs.vehicle.registry import make_vehicle
+from tests.support.wait import wait_until
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER = EXAMPLES / "paper_mission.plan"
@@ -100,43 +100,46 @@ def test_planner_exception_keeps_the_last_plan(paper, tmp_path):
 
 def test_pause_resume_and_abort_in_real_time(paper):
     vehicle = make_vehicle("pointmass", paper.home)
-    runner = FlightRunner(paper, vehicle, FlightConfig(speed=20.0, laps=1))
+    # Laps to spare: the checks wait for conditions, and a loaded machine may take its
+    # time; the flight ends with the abort.
+    runner = FlightRunner(paper, vehicle, FlightConfig(speed=20.0, laps=3))
     runner.start()
     try:
-        deadline = time.monotonic() + 20
-        while (
-            runner.snapshot() is None or runner.snapshot().t_s < 30.0
-        ) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert runner.snapshot().status.leg >= 0
+
+        def flown(t_s: float) -> FlightSnapshot | None:
+            snap = runner.snapshot()
+            return snap if snap is not None and snap.t_s >= t_s else None
+
+        assert wait_until(lambda: flown(30.0), 60.0, "30 s of flight").status.leg >= 0
         runner.pause()
-        time.sleep(0.5)
-        snap = runner.snapshot()
-        assert snap.status.paused and snap.status.kind == "hold"
+        snap = wait_until(
+            lambda: (s := runner.snapshot()).status.paused and s, 60.0, "the runner to pause"
+        )
+        assert snap.status.kind == "hold"
         # Loitering where it was: the reference stays within a circle of 1/kappa_max.
         p0 = snap.reference.p_enu_m
-        time.sleep(1.0)
-        assert (
-            np.linalg.norm(runner.snapshot().reference.p_enu_m - p0)
-            <= 2 / paper.settings.kappa_max + 1
-        )
+        later = wait_until(lambda: flown(snap.t_s + 20.0), 60.0, "20 s of loiter")
+        assert later.status.paused
+        assert np.linalg.norm(later.reference.p_enu_m - p0) <= 2 / paper.settings.kappa_max + 1
         runner.resume()
-        time.sleep(0.5)
-        snap = runner.snapshot()
-        assert not snap.status.paused and snap.status.leg >= 0
+        snap = wait_until(
+            lambda: not (s := runner.snapshot()).status.paused and s, 60.0, "the runner to resume"
+        )
+        assert snap.status.leg >= 0
         # Back on the mission: the rejoining leg takes the aircraft to the reference.
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline:
-            snap = runner.snapshot()
-            if np.linalg.norm(snap.state.p_enu_m - snap.reference.p_enu_m) < 5.0:
-                break
-            time.sleep(0.05)
-        assert np.linalg.norm(snap.state.p_enu_m - snap.reference.p_enu_m) < 5.0
+        wait_until(
+            lambda: (
+                np.linalg.norm((s := runner.snapshot()).state.p_enu_m - s.reference.p_enu_m) < 5.0
+            ),
+            60.0,
+            "the aircraft back within 5 m of the reference",
+        )
+        assert not runner.done
         runner.abort()
-        assert runner.join(timeout=10)
+        assert runner.join(timeout=60)
     finally:
         runner.stop()
-        runner.join(timeout=10)
+        runner.join(timeout=60)
     r = runner.result().report
     assert r["aborted"] and not r["completed"]
 

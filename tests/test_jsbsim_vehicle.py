@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pymap3d
@@ -387,14 +386,18 @@ def test_quiet_and_no_output_files(tmp_path, capfd, monkeypatch) -> None:
     assert done.stdout == "" and done.stderr == ""
 
 
-def test_real_time_factor_of_a_60_s_hands_off_flight(record_property) -> None:
+def test_a_60_s_hands_off_flight_stays_level_and_finite() -> None:
+    """A minute of trimmed flight, untouched: the integration neither drifts nor blows up.
+
+    How much faster than real time it runs (hundreds of times) is `gcs bench flight`'s
+    figure ("vehicle x real time"), not a test's.
+    """
     v = JsbsimVehicle(HOME)
     v.reset(START)
-    t0 = time.perf_counter()
     states = _fly(v, 60.0)
-    wall = time.perf_counter() - t0
-    rtf = 60.0 / wall
-    record_property("real_time_factor", round(rtf))
-    assert _finite(states[-1])
-    # DESIGN 6 saw ~500x; the threshold is loose because the test machine is shared.
-    assert rtf > 50.0
+    assert all(_finite(s) for s in states)
+    end = states[-1]
+    assert end.t_s == pytest.approx(60.0)
+    assert end.airspeed_m_s == pytest.approx(14.0, abs=0.2)
+    assert end.p_enu_m[2] == pytest.approx(100.0, abs=1.0)
+    assert end.p_enu_m[1] == pytest.approx(14.0 * 60.0, rel=0.02)  # north, as it started

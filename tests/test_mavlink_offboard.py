@@ -1,37 +1,45 @@
-"""Modes, OFFBOARD, link loss and state over real UDP on loopback against the simulator."""
+"""Modes, OFFBOARD, link loss and state over real UDP on loopback against the simulator.
+
+The tests wait for what must happen (with deadlines long enough for a loaded machine)
+and check the order of events and where things ended up; how quickly the ground station
+notices a lost link or PX4 falls back to Hold is a matter of its timeouts and of the
+machine, not something a test on a shared machine can pin down.
+"""
 
 from __future__ import annotations
 
 import math
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
 
 from gcs.core.frames import euler_from_quat_wxyz, quat_wxyz_from_euler
-from gcs.core.vehicle import AttitudeCommand, Vehicle
+from gcs.core.vehicle import AttitudeCommand, Vehicle, VehicleState
 from gcs.mavlink import CommandError, GcsLink, Px4Mode
 from gcs.mavlink.endpoint import mavlink
 from gcs.mavlink.relay import UdpRelay
 from gcs.vehicle.pointmass import PointMassVehicle
+from gcs.vehicle.px4.system import VehicleEvent
 from gcs.vehicle.px4.vehicle import MavlinkVehicle, OffboardError
 from gcs.vehicle.sitl import MavlinkSitl, SitlParams
+from tests.support.wait import wait_until
 
 pytestmark = pytest.mark.timeout(120)
 
 WIND_ENU = np.array([3.0, -2.0, 0.0])
+#: For what must come: a hang fails, a slow machine does not.
+DEADLINE_S = 30.0
+#: Ground speed bound for the aircraft at 14 m/s airspeed in WIND_ENU (3.6 m/s).
+GROUND_SPEED_MAX_M_S = 18.0
 
 
-def wait_until(condition: Callable[[], bool], timeout_s: float, poll_s: float = 0.01) -> float:
-    """Seconds until ``condition()`` held; fails the test after ``timeout_s``."""
-    start = time.monotonic()
-    while not condition():
-        if time.monotonic() - start > timeout_s:
-            pytest.fail(f"condition not met within {timeout_s} s")
-        time.sleep(poll_s)
-    return time.monotonic() - start
+def mode_change(sim: MavlinkSitl, mode: Px4Mode) -> tuple[float, str]:
+    """Simulated time and reason of the simulator's latest switch to ``mode``."""
+    t_s, _, reason = next(entry for entry in reversed(sim.mode_log) if entry[1] == mode.value)
+    return t_s, reason
 
 
 @pytest.fixture
@@ -67,13 +75,13 @@ class Feeder:
 
 def test_mode_changes_are_acked(sitl: MavlinkSitl) -> None:
     with GcsLink(sitl.connection_string).open() as link:
-        vehicle = link.wait_for_vehicle(5.0)
+        vehicle = link.wait_for_vehicle(DEADLINE_S)
         assert vehicle.is_px4 and vehicle.is_fixed_wing
         assert (vehicle.system_id, vehicle.component_id) == (1, 1)
-        link.wait_mode(Px4Mode.AUTO_LOITER)
+        link.wait_mode(Px4Mode.AUTO_LOITER, timeout_s=DEADLINE_S)
         link.set_mode(Px4Mode.AUTO_RTL)
         assert sitl.mode is Px4Mode.AUTO_RTL
-        link.wait_mode("AUTO.RTL", timeout_s=2.0)  # the next HEARTBEAT shows it
+        link.wait_mode("AUTO.RTL", timeout_s=DEADLINE_S)  # the next HEARTBEAT shows it
         link.set_mode("hold")
         assert sitl.mode is Px4Mode.AUTO_LOITER
         # No setpoint stream: PX4 refuses OFFBOARD and says why.
@@ -95,12 +103,14 @@ def test_mode_changes_are_acked(sitl: MavlinkSitl) -> None:
 
 def test_commands_to_a_silent_vehicle_time_out(sitl: MavlinkSitl) -> None:
     with UdpRelay(sitl.port) as relay, GcsLink(relay.connection_string).open() as link:
-        link.wait_for_vehicle(5.0)
+        link.wait_for_vehicle(DEADLINE_S)
         relay.block()
         start = time.monotonic()
         with pytest.raises(CommandError, match="no COMMAND_ACK after 2 retries"):
             link.command_long(mavlink.MAV_CMD_DO_SET_MODE, (1, 4, 3), timeout_s=0.2, retries=2)
-        assert time.monotonic() - start < 1.0
+        # It gave each of its three tries the time it was told (a hang fails the
+        # module's timeout instead).
+        assert time.monotonic() - start >= 3 * 0.2
 
 
 def test_state_is_enu_around_home(sitl: MavlinkSitl) -> None:
@@ -109,13 +119,21 @@ def test_state_is_enu_around_home(sitl: MavlinkSitl) -> None:
     vehicle.connect()
     try:
         assert vehicle.home == sitl.params.home
-        wait_until(lambda: vehicle.link.latest("WIND_COV") is not None, 3.0)
-        time.sleep(1.5)  # rates are measured over the last seconds
-        state, truth = vehicle.state(), sitl.vehicle_state()
-        # 14 m/s and a few tens of ms of telemetry age: within a metre or two.
-        assert np.linalg.norm(state.p_enu_m - truth.p_enu_m) < 2.0
+        wait_until(lambda: vehicle.link.latest("WIND_COV") is not None, DEADLINE_S, "WIND_COV")
+
+        def agreeing() -> tuple[VehicleState, VehicleState] | None:
+            state, truth = vehicle.state(), sitl.vehicle_state()
+            close = (
+                np.linalg.norm(state.p_enu_m - truth.p_enu_m) < 2.0
+                and np.linalg.norm(state.v_enu_m_s - truth.v_enu_m_s) < 1.0
+            )
+            return (state, truth) if close else None
+
+        # 14 m/s and a few tens of ms of telemetry age: within a metre or two. The two are
+        # read one after the other, and a loaded machine can put time between the reads:
+        # wait for a pair read close together (a wrong frame or sign never agrees).
+        state, truth = wait_until(agreeing, DEADLINE_S, "the estimate to agree with the truth")
         assert state.p_enu_m[2] == pytest.approx(100.0, abs=5.0)
-        assert np.linalg.norm(state.v_enu_m_s - truth.v_enu_m_s) < 1.0
         assert state.roll_rad == pytest.approx(truth.roll_rad, abs=0.05)
         assert state.pitch_rad == pytest.approx(truth.pitch_rad, abs=0.05)
         assert math.remainder(state.yaw_rad - truth.yaw_rad, 2 * math.pi) == pytest.approx(
@@ -126,9 +144,13 @@ def test_state_is_enu_around_home(sitl: MavlinkSitl) -> None:
         assert state.mode == "AUTO.LOITER" and state.armed
         assert state.battery_fraction is not None and 0.9 < state.battery_fraction <= 1.0
         assert state.link.connected and state.link.loss_fraction == 0.0
-        assert state.link.messages_per_s > 50.0
-        rates = vehicle.link.report().rates_hz
-        assert rates["ATTITUDE_QUATERNION"] > 25.0  # asked for 50 Hz
+        # The vehicle asked for ATTITUDE_QUATERNION at 50 Hz (PX4's default is 10 Hz): by
+        # the simulator's own clock, the stamps of what arrives are 20 ms apart, not 100.
+        with vehicle.link.endpoint.subscription(("ATTITUDE_QUATERNION",)) as sub:
+            received = [sub.get(DEADLINE_S) for _ in range(21)]
+        assert all(m is not None for m in received)
+        interval_ms = np.median(np.diff([m.time_boot_ms for m in received]))
+        assert interval_ms < 50.0, interval_ms
         assert vehicle.step(0.02).t_s >= state.t_s  # step never blocks, returns the estimate
     finally:
         vehicle.close()
@@ -141,26 +163,42 @@ def test_offboard_flies_the_commanded_attitude_and_close_holds(sitl: MavlinkSitl
         with Feeder(vehicle, roll_rad=0.3):
             vehicle.start_offboard()
             assert sitl.mode is Px4Mode.OFFBOARD and vehicle.offboard_active
-            wait_until(lambda: abs(sitl.vehicle_state().roll_rad - 0.3) < 0.02, 3.0)
+            wait_until(
+                lambda: abs(sitl.vehicle_state().roll_rad - 0.3) < 0.02,
+                DEADLINE_S,
+                "the commanded bank",
+            )
             vehicle.close()
         assert sitl.mode is Px4Mode.AUTO_LOITER
     finally:
         vehicle.close()
 
 
-def test_stale_commands_hand_the_aircraft_to_hold(sitl: MavlinkSitl) -> None:
-    vehicle = MavlinkVehicle(sitl.connection_string, command_timeout_s=0.5)
-    vehicle.connect()
-    try:
-        with Feeder(vehicle) as feeder:
-            vehicle.start_offboard()
-            feeder.running.clear()  # the flight loop hangs
-            took = wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 3.0)
-            assert took < 0.5 + 0.5
-            assert "command_timeout" in [e.kind for e in vehicle.events()]
-            assert not vehicle.offboard_active
-    finally:
-        vehicle.close()
+def test_stale_commands_hand_the_aircraft_to_hold() -> None:
+    """The ground station's watchdog asks for Hold itself, before PX4's own failsafe (here
+    set far off, so that the Hold seen can only be the ground station's)."""
+    params = SitlParams(com_of_loss_t_s=60.0)
+    with MavlinkSitl(PointMassVehicle(), port=0, params=params) as sitl:
+        vehicle = MavlinkVehicle(sitl.connection_string, command_timeout_s=0.5)
+        vehicle.connect()
+        try:
+            with Feeder(vehicle) as feeder:
+                vehicle.start_offboard()
+                feeder.running.clear()  # the flight loop hangs
+                wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, DEADLINE_S, "Hold")
+                assert mode_change(sitl, Px4Mode.AUTO_LOITER)[1] == "commanded"
+                events: list[VehicleEvent] = []
+                wait_until(
+                    lambda: (
+                        events.extend(vehicle.events())
+                        or any(e.kind == "command_timeout" for e in events)
+                    ),
+                    DEADLINE_S,
+                    "command_timeout",
+                )
+                assert not vehicle.offboard_active
+        finally:
+            vehicle.close()
 
 
 def test_arming_needs_confirmation(sitl: MavlinkSitl) -> None:
@@ -185,39 +223,54 @@ def test_radio_cut_for_3_s(sitl: MavlinkSitl) -> None:
         try:
             with Feeder(vehicle):
                 vehicle.start_offboard()
-                time.sleep(1.0)
+                wait_until(
+                    lambda: abs(sitl.vehicle_state().roll_rad - 0.2) < 0.02,
+                    DEADLINE_S,
+                    "the commanded bank",
+                )
                 at_cut = sitl.vehicle_state().p_enu_m.copy()
+                cut_sim_s = sitl.sim_time_s
                 cut = time.monotonic()
                 relay.block()
-                detect = wait_until(lambda: not vehicle.state().link.connected, 2.5)
-                assert detect <= 1.5
-                sitl_left = wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 2.5)
-                assert sitl_left <= 1.5  # COM_OF_LOSS_T (simulated time) plus ticks
+                wait_until(lambda: not vehicle.state().link.connected, DEADLINE_S, "the link lost")
+                wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, DEADLINE_S, "PX4 in Hold")
+                hold_sim_s, reason = mode_change(sitl, Px4Mode.AUTO_LOITER)
+                assert reason == "offboard setpoints lost"  # PX4's failsafe: nobody asked
                 # The worker raises the events at its next check (every 20 ms), which can
                 # come just after state() has already seen the silence.
-                events = []
+                events: list[VehicleEvent] = []
                 wait_until(
                     lambda: (
                         events.extend(vehicle.events())
                         or {"link_lost", "offboard_lost"} <= {e.kind for e in events}
                     ),
-                    0.5,
+                    DEADLINE_S,
+                    "link_lost and offboard_lost",
                 )
-                kinds = [e.kind for e in events]
-                assert "link_lost" in kinds and "offboard_lost" in kinds
                 lost_at = next(e.t_s for e in events if e.kind == "link_lost")
-                assert lost_at - cut <= 1.5
+                assert lost_at > cut  # not before the cut: it is the silence it saw
                 assert not vehicle.offboard_active and not vehicle.streaming
-                # Hold circles around where the aircraft was when PX4 gave up.
+                # Hold circles around where the aircraft was when PX4 gave up: no further
+                # from the cut than it flew before the failsafe (in simulated time).
                 target = sitl.loiter_target
                 assert target is not None
-                assert math.dist(target.centre_enu_m, at_cut[:2]) < 25.0
-                assert target.altitude_m == pytest.approx(at_cut[2], abs=3.0)
-                time.sleep(max(0.0, cut + 3.0 - time.monotonic()))
+                flown_s = hold_sim_s - cut_sim_s
+                assert math.dist(target.centre_enu_m, at_cut[:2]) <= (
+                    GROUND_SPEED_MAX_M_S * flown_s + 2.0
+                )
+                assert target.altitude_m == pytest.approx(at_cut[2], abs=3.0 + flown_s)
+                time.sleep(max(0.0, cut + 3.0 - time.monotonic()))  # the cut lasts 3 s
                 relay.unblock()
-                wait_until(lambda: vehicle.state().link.connected, 2.0)
+                wait_until(lambda: vehicle.state().link.connected, DEADLINE_S, "the link back")
                 assert vehicle.state().mode == "AUTO.LOITER"
-                assert "link_restored" in [e.kind for e in vehicle.events()]
+                wait_until(
+                    lambda: (
+                        events.extend(vehicle.events())
+                        or "link_restored" in {e.kind for e in events}
+                    ),
+                    DEADLINE_S,
+                    "link_restored",
+                )
                 # On request, OFFBOARD again.
                 vehicle.start_offboard()
                 assert sitl.mode is Px4Mode.OFFBOARD
@@ -235,17 +288,29 @@ def test_setpoint_stream_cut_for_3_s(sitl: MavlinkSitl) -> None:
         try:
             with Feeder(vehicle):
                 vehicle.start_offboard()
-                time.sleep(0.5)
+                wait_until(
+                    lambda: abs(sitl.vehicle_state().roll_rad - 0.2) < 0.02,
+                    DEADLINE_S,
+                    "the commanded bank",
+                )
                 relay.block(message_ids=[mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET])
                 cut = time.monotonic()
-                wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, 2.5)
-                sitl_left = time.monotonic()
-                assert sitl_left - cut <= 1.5
-                reported = wait_until(lambda: not vehicle.offboard_active, 2.5)
-                assert reported <= 1.5  # the next heartbeat (1 Hz) carries the mode
+                wait_until(lambda: sitl.mode is Px4Mode.AUTO_LOITER, DEADLINE_S, "PX4 in Hold")
+                assert mode_change(sitl, Px4Mode.AUTO_LOITER)[1] == "offboard setpoints lost"
+                # The next heartbeat carries the mode.
+                wait_until(lambda: not vehicle.offboard_active, DEADLINE_S, "the GCS to see it")
                 assert vehicle.state().link.connected
-                lost = [e for e in vehicle.events() if e.kind == "offboard_lost"]
-                assert lost and "AUTO.LOITER" in lost[0].detail
+                events: list[VehicleEvent] = []
+                wait_until(
+                    lambda: (
+                        events.extend(vehicle.events())
+                        or any(e.kind == "offboard_lost" for e in events)
+                    ),
+                    DEADLINE_S,
+                    "offboard_lost",
+                )
+                lost = [e for e in events if e.kind == "offboard_lost"]
+                assert "AUTO.LOITER" in lost[0].detail
                 time.sleep(max(0.0, cut + 3.0 - time.monotonic()))
                 relay.unblock()
                 vehicle.start_offboard()
@@ -275,7 +340,7 @@ def test_hold_circles_where_it_was() -> None:
         sim.vehicle.set_wind(WIND_ENU)  # type: ignore[attr-defined]
         target = sim.loiter_target
         assert target is not None and target.centre_enu_m == (0.0, 0.0)
-        wait_until(lambda: sim.sim_time_s > 60.0, 20.0, poll_s=0.05)
+        wait_until(lambda: sim.sim_time_s > 60.0, 120.0, "a minute of Hold", poll_s=0.05)
         radii, altitudes = [], []
         end = sim.sim_time_s + 40.0
         while sim.sim_time_s < end:
@@ -289,8 +354,11 @@ def test_hold_circles_where_it_was() -> None:
 
 @pytest.mark.slow
 def test_short_radio_cut_while_px4_stays_in_offboard_ends_in_hold() -> None:
-    """A cut shorter than COM_OF_LOSS_T: when the link returns, the GCS hands over to Hold."""
-    params = SitlParams(com_of_loss_t_s=5.0)
+    """A cut shorter than COM_OF_LOSS_T: when the link returns, the GCS hands over to Hold.
+
+    COM_OF_LOSS_T is a minute here, so that however long a loaded machine takes to see
+    the cut, PX4 is still in OFFBOARD when the link comes back."""
+    params = SitlParams(com_of_loss_t_s=60.0)
     with (
         MavlinkSitl(PointMassVehicle(), port=0, params=params) as sim,
         UdpRelay(sim.port) as relay,
@@ -301,10 +369,11 @@ def test_short_radio_cut_while_px4_stays_in_offboard_ends_in_hold() -> None:
             with Feeder(vehicle):
                 vehicle.start_offboard()
                 relay.block()
-                wait_until(lambda: not vehicle.state().link.connected, 2.0)
+                wait_until(lambda: not vehicle.state().link.connected, DEADLINE_S, "the link lost")
                 assert sim.mode is Px4Mode.OFFBOARD  # PX4 has not given up yet
                 relay.unblock()
-                wait_until(lambda: sim.mode is Px4Mode.AUTO_LOITER, 3.0)
+                wait_until(lambda: sim.mode is Px4Mode.AUTO_LOITER, DEADLINE_S, "Hold")
+                assert mode_change(sim, Px4Mode.AUTO_LOITER)[1] == "commanded"  # by the GCS
                 assert not vehicle.offboard_active
         finally:
             vehicle.close()
@@ -321,7 +390,11 @@ def test_offboard_on_the_jsbsim_aircraft() -> None:
         try:
             with Feeder(vehicle, roll_rad=0.35):
                 vehicle.start_offboard()
-                wait_until(lambda: abs(sim.vehicle_state().roll_rad - 0.35) < 0.05, 5.0)
+                wait_until(
+                    lambda: abs(sim.vehicle_state().roll_rad - 0.35) < 0.05,
+                    DEADLINE_S,
+                    "the commanded bank",
+                )
                 assert vehicle.state().roll_rad == pytest.approx(0.35, abs=0.08)
             vehicle.hold()
             assert sim.mode is Px4Mode.AUTO_LOITER
@@ -331,7 +404,8 @@ def test_offboard_on_the_jsbsim_aircraft() -> None:
 
 def test_setpoints_on_the_wire(sitl: MavlinkSitl) -> None:
     """SET_ATTITUDE_TARGET: quaternion from roll, pitch and the current yaw (FRD w.r.t. NED),
-    body rates, normalised thrust from the thrust map, yaw rate ignored, 50 Hz."""
+    body rates, normalised thrust from the thrust map, yaw rate ignored, streamed (50 Hz:
+    how steadily, on a loaded machine, is not the test's to say)."""
     vehicle = MavlinkVehicle(sitl.connection_string)
     vehicle.connect()
     try:
@@ -340,12 +414,8 @@ def test_setpoints_on_the_wire(sitl: MavlinkSitl) -> None:
         with sitl.endpoint.subscription(("SET_ATTITUDE_TARGET",)) as sub:
             yaw_before = vehicle.state().yaw_rad
             vehicle.start_setpoints()
-            first = sub.get(1.0)
-            start = time.monotonic()
-            count = 0
-            while time.monotonic() - start < 1.0:
-                if sub.get(0.1) is not None:
-                    count += 1
+            first = sub.get(DEADLINE_S)
+            following = [sub.get(DEADLINE_S) for _ in range(20)]
             vehicle.send(command)  # keep the watchdog fed
         assert first is not None
         assert first.type_mask == 4  # ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
@@ -357,7 +427,11 @@ def test_setpoints_on_the_wire(sitl: MavlinkSitl) -> None:
         np.testing.assert_allclose(first.q, quat_wxyz_from_euler(0.3, 0.05, yaw), atol=1e-6)
         assert (first.body_roll_rate, first.body_pitch_rate) == pytest.approx((0.1, -0.02))
         assert first.thrust == pytest.approx(2.15 / 4.3)  # default linear map, 4.3 N max
-        assert 40 <= count <= 55
+        # A stream, in order, of the same setpoint.
+        assert all(m is not None for m in following)
+        stamps = [m.time_boot_ms for m in (first, *following)]
+        assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
+        assert all(m.thrust == first.thrust for m in following)
     finally:
         vehicle.stop_setpoints()
         vehicle.close()

@@ -17,7 +17,7 @@ from hypothesis.errors import Unsatisfiable
 from schemathesis.checks import not_a_server_error
 from schemathesis.generation import GenerationMode
 
-from .test_server_support import LiveServer, fake_runner, test_config
+from tests.support.server import LiveServer, fake_runner, server_config
 
 pytestmark = pytest.mark.slow
 
@@ -26,7 +26,7 @@ EXAMPLES_PER_OPERATION = 30
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    config = test_config(tmp_path_factory.mktemp("fuzz"))
+    config = server_config(tmp_path_factory.mktemp("fuzz"))
     with LiveServer(config, runner_factory=fake_runner()) as server:
         yield server
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import json
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -13,8 +12,7 @@ import httpx
 import pytest
 
 from gcs.mission import dumps_json, load_mission, loads_mission
-
-from .test_server_support import DATA, EXAMPLES, LiveServer, mission_body, test_config
+from tests.support.server import DATA, EXAMPLES, LiveServer, mission_body, server_config
 
 MISSION_FILES = sorted(
     [p for p in EXAMPLES.iterdir() if p.suffix in (".plan", ".waypoints", ".json")]
@@ -24,7 +22,7 @@ MISSION_FILES = sorted(
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    config = test_config(tmp_path_factory.mktemp("missions"), preview_workers=1)
+    config = server_config(tmp_path_factory.mktemp("missions"), preview_workers=1)
     with LiveServer(config) as live:
         yield live
 
@@ -203,22 +201,21 @@ def test_bad_import_is_422_and_nothing_is_saved(client: httpx.Client) -> None:
     assert _stored_state(client) == before
 
 
-def test_preview_is_fast_complete_and_writes_nothing(
+def test_preview_is_complete_repeatable_and_writes_nothing(
     server: LiveServer, client: httpx.Client
 ) -> None:
+    """What an edit gets back. How long it takes (a fraction of a second, planning about
+    20 ms) is the server benchmark's figure (`gcs bench server`, "preview")."""
     data_dir = server.config.data_dir
     files_before = {p: p.stat().st_mtime_ns for p in data_dir.rglob("*") if p.is_file()}
     body = mission_body(EXAMPLES / "paper_mission.plan")
-    client.post("/api/missions/preview", json=body)  # warm the solver's caches
-    elapsed = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        r = client.post("/api/missions/preview", json=body, params={"dt_s": 0.1})
-        elapsed.append(time.perf_counter() - t0)
-        assert r.status_code == 200, r.text
+    first = client.post("/api/missions/preview", json=body, params={"dt_s": 0.1})
+    assert first.status_code == 200, first.text
+    # Again, with the solver's caches warm: the same trajectory.
+    r = client.post("/api/missions/preview", json=body, params={"dt_s": 0.1})
+    assert r.status_code == 200, r.text
     preview = r.json()
-    # On every edit: a fraction of a second including the samples' JSON (planning ~20 ms).
-    assert min(elapsed) < 0.5, elapsed
+    assert preview["samples"] == first.json()["samples"]
     report = preview["report"]
     assert report["mission"] == "paper_mission" and len(report["legs"]) == 4
     assert {leg["kind"] for leg in report["legs"]} == {"loiter", "bernstein"}

@@ -13,7 +13,6 @@ import pytest
 from gcs.core.units import G_M_S2
 from gcs.mission import MissionSettings
 from gcs.vehicle.registry import KINDS
-
 from tests.support.server import EXAMPLES, LiveServer, mission_body, server_config
 
 

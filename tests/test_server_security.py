@@ -13,22 +13,21 @@ import websockets.sync.client
 from gcs.cli import main
 from gcs.server import ServerConfig
 from gcs.server.config import is_loopback
-
-from .test_server_support import LiveServer, test_config
+from tests.support.server import LiveServer, server_config
 
 TOKEN = "s3cret-token"
 
 
 @pytest.fixture(scope="module")
 def guarded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    config = test_config(tmp_path_factory.mktemp("guarded"), token=TOKEN, viser=True)
+    config = server_config(tmp_path_factory.mktemp("guarded"), token=TOKEN, viser=True)
     with LiveServer(config) as live:
         yield live
 
 
 @pytest.fixture(scope="module")
 def open_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    with LiveServer(test_config(tmp_path_factory.mktemp("open"))) as live:
+    with LiveServer(server_config(tmp_path_factory.mktemp("open"))) as live:
         yield live
 
 
@@ -101,7 +100,7 @@ def test_changes_from_another_origin_are_refused(open_server: LiveServer) -> Non
 
 
 def test_an_allowed_origin_may_change_things(tmp_path: Path) -> None:
-    config = test_config(tmp_path, allowed_origins=("http://localhost:5173",))
+    config = server_config(tmp_path, allowed_origins=("http://localhost:5173",))
     with LiveServer(config) as live, live.client() as c:
         ok = c.post("/api/vehicle/disconnect", headers={"Origin": "http://localhost:5173"})
         assert ok.status_code == 200

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from .test_server_support import LiveServer, test_config
+from tests.support.server import LiveServer, server_config
 
 PNG = b"\x89PNG\r\n\x1a\n" + b"\x00" * 64  # enough of a PNG for a cache
 
@@ -53,7 +53,7 @@ class Upstream:
 
 def test_tiles_are_cached_and_served_offline(tmp_path: Path) -> None:
     with Upstream() as upstream:
-        config = test_config(tmp_path / "data", tile_url=upstream.url + "/{z}/{x}/{y}.png")
+        config = server_config(tmp_path / "data", tile_url=upstream.url + "/{z}/{x}/{y}.png")
         with LiveServer(config) as live, live.client() as http:
             info = http.get("/api/server").json()
             assert info["tiles"]["url"] == "/tiles/{z}/{x}/{y}.png"
@@ -64,19 +64,19 @@ def test_tiles_are_cached_and_served_offline(tmp_path: Path) -> None:
             assert upstream.requests == ["/15/9650/12340.png"]  # fetched once
             assert http.get("/tiles/3/99/0.png").status_code == 404  # not a tile
     # Offline: the upstream is gone, the server restarts on the same data directory.
-    config = test_config(tmp_path / "data", tile_url="http://127.0.0.1:9/{z}/{x}/{y}.png")
+    config = server_config(tmp_path / "data", tile_url="http://127.0.0.1:9/{z}/{x}/{y}.png")
     with LiveServer(config) as live, live.client() as http:
         assert http.get("/tiles/15/9650/12340.png").content == PNG
         missing = http.get("/tiles/15/9651/12340.png")
         assert missing.status_code == 404  # unreachable upstream: no tile, no 500
     # No upstream at all: what was seen is still there, and advertised.
-    with LiveServer(test_config(tmp_path / "data")) as live, live.client() as http:
+    with LiveServer(server_config(tmp_path / "data")) as live, live.client() as http:
         assert http.get("/api/server").json()["tiles"] is not None
         assert http.get("/tiles/15/9650/12340.png").status_code == 200
 
 
 def test_no_tiles_without_upstream_or_cache(tmp_path: Path) -> None:
-    with LiveServer(test_config(tmp_path)) as live, live.client() as http:
+    with LiveServer(server_config(tmp_path)) as live, live.client() as http:
         assert http.get("/api/server").json()["tiles"] is None
         assert http.get("/tiles/1/0/0.png").status_code == 404
 

@@ -1,6 +1,6 @@
-"""Helpers of the browser tests: `gcs serve`, headless Chromium, a guard on every request.
+"""The browser tests' helpers: `gcs serve`, headless Chromium, a guard on every request.
 
-No tests here. The browser tests drive Debian's Chromium through Playwright's Python API
+The browser tests drive Debian's Chromium through Playwright's Python API
 against `gcs serve` started on a free loopback port with a temporary data directory.
 Every request the page makes goes through :class:`HostGuard`, which lets through only
 the server's own origin and remembers anything else (a CDN, a tile server, a font
@@ -13,8 +13,7 @@ import contextlib
 import json
 import shutil
 import tempfile
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from urllib.parse import urlsplit
 
 import httpx
 
-from tests.test_server_support import EXAMPLES, ROOT, spawn_server
+from tests.support.server import EXAMPLES, ROOT, spawn_server
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_FLAGS = [
@@ -164,18 +163,6 @@ class PageErrors:
 
     def assert_clean(self) -> None:
         assert not self.errors, f"errors in the page: {self.errors[:10]}"
-
-
-def wait_until(predicate: Callable[[], Any], timeout_s: float = 15.0, what: str = "") -> Any:
-    """Poll ``predicate`` (from Python) until truthy; its value."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what or predicate}")
-        time.sleep(0.05)
 
 
 def open_page(context: Any, url: str) -> Any:

@@ -1,6 +1,6 @@
-"""Helpers of the server tests: a live server on a free port, a fake flight runner.
+"""The server tests' helpers: a live server on a free port, a fake flight runner.
 
-No tests here. :class:`LiveServer` runs the real app on uvicorn in a thread (real HTTP
+:class:`LiveServer` runs the real app on uvicorn in a thread (real HTTP
 and websockets on 127.0.0.1); :func:`spawn_server` runs `gcs serve` as a process, for
 the tests that kill it. :class:`FakeRun` flies the planned reference perfectly, with
 the runner's interface, for the tests that need a flight but not its physics.
@@ -31,10 +31,11 @@ from gcs.mission import dumps_json, load_mission
 from gcs.planner.plan import plan_mission
 from gcs.server import ServerConfig, create_app
 from gcs.server.workers import FlightRequest, RunnerFactory, real_runner
+from tests.support.wait import wait_until
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
-DATA = Path(__file__).resolve().parent / "data" / "missions"
+DATA = ROOT / "tests" / "data" / "missions"
 
 
 def free_port() -> int:
@@ -81,11 +82,13 @@ class LiveServer:
 
     def __enter__(self) -> LiveServer:
         self._thread.start()
-        deadline = time.monotonic() + 30.0
-        while not self._server.started:
-            if not self._thread.is_alive() or time.monotonic() > deadline:
-                raise RuntimeError("the server did not start")
-            time.sleep(0.02)
+
+        def started() -> bool:
+            if not self._thread.is_alive():
+                raise RuntimeError("the server's thread ended before it started serving")
+            return bool(self._server.started)
+
+        wait_until(started, 60.0, "uvicorn to start")
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -109,19 +112,18 @@ def spawn_server(data_dir: Path, *args: str) -> Iterator[tuple[subprocess.Popen[
         cwd=ROOT,
     )
     url = f"http://127.0.0.1:{port}"
+
+    def answers() -> bool:
+        if proc.poll() is not None:
+            assert proc.stderr is not None
+            raise RuntimeError(f"gcs serve exited: {proc.stderr.read().decode()[-2000:]}")
+        try:
+            return httpx.get(url + "/api/server", timeout=5.0).status_code == 200
+        except httpx.HTTPError:
+            return False
+
     try:
-        deadline = time.monotonic() + 60.0
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"gcs serve exited: {proc.stderr.read().decode()[-2000:]}")
-            try:
-                if httpx.get(url + "/api/server", timeout=1.0).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError("gcs serve did not start")
-            time.sleep(0.1)
+        wait_until(answers, 120.0, "gcs serve to answer on /api/server", poll_s=0.1)
         yield proc, url
     finally:
         if proc.poll() is None:
@@ -133,18 +135,6 @@ def spawn_server(data_dir: Path, *args: str) -> Iterator[tuple[subprocess.Popen[
                 proc.wait()
         if proc.stderr is not None:
             proc.stderr.close()
-
-
-def wait_for(predicate: Callable[[], Any], timeout_s: float = 30.0, step_s: float = 0.05) -> Any:
-    """Poll until ``predicate()`` is truthy; returns its value."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise TimeoutError("condition not met in time")
-        time.sleep(step_s)
 
 
 # --------------------------------------------------------------------------- fake runner
@@ -308,7 +298,7 @@ def fake_runner(**options: Any) -> RunnerFactory:
     return build
 
 
-def test_config(data_dir: Path, **changes: Any) -> ServerConfig:
+def server_config(data_dir: Path, **changes: Any) -> ServerConfig:
     """A server on loopback, pointmass, examples loaded, no plots (they take seconds)."""
     options: dict[str, Any] = {
         "data_dir": data_dir,
@@ -323,6 +313,3 @@ def test_config(data_dir: Path, **changes: Any) -> ServerConfig:
     }
     options.update(changes)
     return ServerConfig(**options)
-
-
-test_config.__test__ = False  # type: ignore[attr-defined]  # a helper, not a test
