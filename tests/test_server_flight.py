@@ -19,6 +19,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+import jsonschema_rs
 import msgspec
 import numpy as np
 import pytest
@@ -225,6 +226,19 @@ def test_telemetry_carries_replans_and_statuses_idle_and_flying(flight: Recordin
     assert statuses[-1][1]["flight"] is None  # the vehicle free again after the flight
     events = [m["event"] for _, m in flight.telemetry if m["type"] == "flight"]
     assert events[0] == "started" and events[-1] == "done"
+
+
+def test_every_telemetry_message_of_the_flight_fits_the_published_schema(
+    server: LiveServer, flight: Recording
+) -> None:
+    with server.client() as client:
+        validator = jsonschema_rs.validator_for(client.get("/api/telemetry/schema").json())
+    for _, message in flight.telemetry:
+        validator.validate(message)
+    # The real runner's messages: commands and replans, not only what a fake one sends.
+    states = [m for _, m in flight.telemetry if m["type"] == "state"]
+    assert all(m["command"] is not None for m in states[5:])
+    assert {m["type"] for _, m in flight.telemetry} == {"status", "state", "replan", "flight"}
 
 
 def test_flight_is_listed_with_metrics_and_its_log_downloads(
