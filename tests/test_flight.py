@@ -11,9 +11,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gcs.core.vehicle import (
+    AttitudeCommand,
+    InitialCondition,
+    OffboardControl,
+    VehicleInfo,
+    VehicleState,
+)
 from gcs.core.wind import parse_wind
-from gcs.flight import FlightConfig, FlightRunner, FlightSnapshot
-from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS
+from gcs.flight import (
+    DoneEvent,
+    FlightConfig,
+    FlightEvent,
+    FlightRunner,
+    FlightSnapshot,
+    ReplanEvent,
+    StatusEvent,
+    write_plots,
+)
+from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS, CsvLog
+from gcs.flight.progress import flight_status, is_completed, should_stop
 from gcs.mission import load_mission
 from gcs.planner.legs import LegSolver
 from gcs.vehicle.registry import make_vehicle
@@ -44,6 +61,8 @@ def paper():
 def test_pointmass_lap_with_logs(paper, tmp_path):
     vehicle = make_vehicle("pointmass", paper.home, parse_wind("2@45"))
     runner = FlightRunner(paper, vehicle, FlightConfig(laps=1), log_path=tmp_path / "f.csv")
+    events: list[FlightEvent] = []
+    runner.add_listener(events.append)
     result = runner.run()
     r = result.report
     for key in REPORT_KEYS:
@@ -61,9 +80,78 @@ def test_pointmass_lap_with_logs(paper, tmp_path):
     )
     assert tuple(replans.dtype.names) == REPLAN_COLUMNS
     assert set(np.unique(replans["action"])) <= {"replanned", "skipped"}
-    plots = result.plots(tmp_path / "plots")
+    # Listeners heard every replan applied, each change of leg, and the end, last.
+    assert isinstance(events[-1], DoneEvent) and events[-1].status.completed
+    assert not any(isinstance(e, DoneEvent) for e in events[:-1])
+    replanned = [e.diagnostics for e in events if isinstance(e, ReplanEvent)]
+    assert len(replanned) == r["replans"]["replanned"]
+    assert all(d.action == "replanned" for d in replanned)
+    legs = [e.status.leg for e in events if isinstance(e, StatusEvent)]
+    assert legs[0] == 0 and set(legs) == set(np.unique(ticks["leg"]).astype(int))
+    plots = write_plots(result, tmp_path / "plots")
     assert [p.name for p in plots] == ["tracking.png", "path.png", "curvature.png"]
     assert all(p.stat().st_size > 10_000 for p in plots)
+
+
+def test_stop_conditions(paper, make_mission):
+    from dataclasses import replace
+
+    from gcs.planner.pieces import LoiterPiece
+    from gcs.planner.plan import plan_mission
+
+    ref = plan_mission(paper).reference()  # a loop
+    entry = ref.entry_at(30.0)
+    lap0 = flight_status(entry, 30.0, loops=True, paused=False, aborted=False)
+    lap1 = replace(lap0, laps_completed=1)
+    one_lap, endless = FlightConfig(laps=1), FlightConfig(laps=None)
+    timed = FlightConfig(duration_s=10.0)
+    cases = [
+        # config, t, t_ref, status, aborted at (t_ref), simulated: stops?
+        (timed, 9.99, 9.99, lap1, None, True, False),  # a duration wins over laps
+        (timed, 10.0, 9.5, lap0, None, True, True),  # the clock, not the reference time
+        (one_lap, 30.0, 30.0, lap0, None, True, False),
+        (one_lap, 30.0, 30.0, lap1, None, True, True),
+        (endless, 30.0, 30.0, lap1, None, True, False),
+        (endless, 4 * 3600.0, 30.0, lap1, None, True, True),  # the safety limit
+        (one_lap, 30.0, 30.0, lap0, 30.0, True, True),  # a simulator stops on abort
+        (one_lap, 30.5, 30.5, lap0, 30.0, False, False),  # an aircraft keeps the loiter
+        (one_lap, 31.1, 31.1, lap0, 30.0, False, True),  # a second, then hold
+    ]
+    for config, t, tr, status, aborted_at, simulated, stops in cases:
+        got = should_stop(config, t, tr, entry, status, True, aborted_at, simulated)
+        assert got == stops, (config, t, tr, status.laps_completed, aborted_at, simulated)
+    assert is_completed(one_lap, 99.0, 99.0, ref, lap1, loops=True)
+    assert not is_completed(one_lap, 99.0, 99.0, ref, lap0, loops=True)
+    assert is_completed(timed, 10.0, 9.0, ref, lap0, loops=True)
+
+    # A mission without a loop ends one turn into its final loiter.
+    plain = plan_mission(
+        make_mission([("wp", 0, 0, 50), ("wp", 300, 0, 50), ("loiter", 600, 0, 50, 60, True, 1)])
+    ).reference()
+    final = plain.entries[-1]
+    assert isinstance(final.piece, LoiterPiece)
+    turn = 2 * math.pi / final.piece.circle.rate_rad_s
+    status = flight_status(final, final.t0_s, loops=False, paused=False, aborted=False)
+    for tr, stops in ((final.t0_s + turn - 0.1, False), (final.t0_s + turn, True)):
+        assert should_stop(one_lap, tr, tr, final, status, False, None, True) == stops
+    assert is_completed(one_lap, final.t0_s, final.t0_s + 1.0, plain, status, loops=False)
+    assert not is_completed(one_lap, 5.0, 5.0, plain, status, loops=False)
+
+
+def test_log_rows_are_written_by_column_name(tmp_path):
+    log = CsvLog(tmp_path / "r.csv", REPLAN_COLUMNS)
+    # Given in reverse order, each value still lands under its own name.
+    row = {name: float(i) for i, name in enumerate(REPLAN_COLUMNS)}
+    log.write_row(dict(reversed(row.items())))
+    with pytest.raises(KeyError):  # a column missing, another one in its place
+        log.write_row({**{k: v for k, v in row.items() if k != "late"}, "lat": 0.0})
+    with pytest.raises(ValueError):
+        log.write_row({**row, "extra": 1.0})
+    log.close()
+    back = np.genfromtxt(log.path, delimiter=",", names=True)
+    assert back.size == 1
+    for i, name in enumerate(REPLAN_COLUMNS):
+        assert back[name] == float(i)
 
 
 class FlakySolver(LegSolver):
@@ -237,10 +325,9 @@ def test_unlimited_loiter_holds_until_told_to_continue(unlimited_mission):
     )
     seen: list[float] = []
 
-    def on_event(event):
-        status = event.data
-        if event.kind == "status" and status.items == (2,) and not seen:
-            seen.append(status.t_s)
+    def on_event(event: FlightEvent) -> None:
+        if isinstance(event, StatusEvent) and event.status.items == (2,) and not seen:
+            seen.append(event.status.t_s)
             runner.continue_mission()
 
     runner.add_listener(on_event)
@@ -254,3 +341,90 @@ def test_unlimited_loiter_holds_until_told_to_continue(unlimited_mission):
         FlightConfig(laps=1, hold_unlimited=False),
     ).run()
     assert once.report["completed"]
+
+
+class Autopilot:
+    """A vehicle that is not simulated, with the PX4 capability to hand control over.
+
+    The point-mass model stands in for the aircraft; ``calls`` records the order of what
+    the runner asked. ``fail_at_step`` raises there, as a lost link would.
+    """
+
+    def __init__(self, mission, offboard: bool = True, fail_at_step: int | None = None) -> None:
+        self.inner = make_vehicle("pointmass", mission.home)
+        start = plan_start(mission)
+        # Off the mission, as a real aircraft is when the flight starts.
+        self.inner.reset(InitialCondition(start.p_enu_m + np.array([40.0, -30.0, 0.0]),
+                                          start.v_enu_m_s))  # fmt: skip
+        self.calls: list[str] = []
+        self.fail_at_step = fail_at_step
+        self.offboard = offboard
+
+    @property
+    def info(self) -> VehicleInfo:
+        return VehicleInfo("autopilot", simulated=False)
+
+    def connect(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def reset(self, initial: InitialCondition) -> VehicleState:
+        raise AssertionError("a real aircraft is not reset")
+
+    def send(self, command: AttitudeCommand) -> None:
+        if not self.calls or self.calls[-1] != "send":
+            self.calls.append("send")
+        self.inner.send(command)
+
+    def step(self, dt_s: float) -> VehicleState:
+        self.calls.append("step")
+        if self.fail_at_step is not None and self.calls.count("step") >= self.fail_at_step:
+            raise ConnectionError("link lost")
+        return self.inner.step(dt_s)
+
+    def state(self) -> VehicleState:
+        return self.inner.state()
+
+
+class OffboardAutopilot(Autopilot):
+    def start_offboard(self) -> None:
+        self.calls.append("start_offboard")
+
+    def hold(self) -> None:
+        self.calls.append("hold")
+
+
+def plan_start(mission):
+    from gcs.planner.plan import plan_mission
+
+    return plan_mission(mission).reference().sample(0.0)
+
+
+def test_offboard_capability_is_asked_for_by_type(paper):
+    from gcs.vehicle.px4.vehicle import MavlinkVehicle
+
+    assert issubclass(MavlinkVehicle, OffboardControl)
+    assert not isinstance(make_vehicle("pointmass", paper.home), OffboardControl)
+    assert not isinstance(Autopilot(paper), OffboardControl)
+    assert isinstance(OffboardAutopilot(paper), OffboardControl)
+
+
+@pytest.mark.parametrize("fail_at_step", [None, 50])
+def test_a_real_aircraft_is_taken_over_and_handed_back(paper, fail_at_step):
+    vehicle = OffboardAutopilot(paper, fail_at_step=fail_at_step)
+    config = FlightConfig(speed=100.0, duration_s=2.0)
+    report = FlightRunner(paper, vehicle, config).run().report
+    calls = vehicle.calls
+    # A holding command streams before OFFBOARD is asked for, and before the first step.
+    assert calls[:3] == ["send", "start_offboard", "send"]
+    # Whatever ended the flight, the autopilot gets the aircraft back, last.
+    assert calls[-1] == "hold" and calls.count("hold") == 1
+    assert calls.count("step") == (200 if fail_at_step is None else fail_at_step)
+    assert bool(report["error"]) == (fail_at_step is not None)
+
+
+def test_a_real_vehicle_without_offboard_is_flown_as_it_is(paper):
+    vehicle = Autopilot(paper)
+    report = FlightRunner(paper, vehicle, FlightConfig(speed=100.0, duration_s=1.0)).run().report
+    assert not report["error"] and report["completed"]
+    assert set(vehicle.calls) == {"send", "step"}

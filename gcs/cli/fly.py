@@ -10,7 +10,7 @@ from pathlib import Path
 
 from gcs.cli import UsageError
 from gcs.core.wind import parse_wind
-from gcs.flight.runner import FlightConfig, FlightRunner
+from gcs.flight import FlightConfig, FlightRunner, write_plots
 from gcs.mission import MissionError, load_mission
 from gcs.planner.plan import PlanningError
 from gcs.vehicle.registry import DEFAULT_SPEC, TURBULENCE_LEVELS, make_vehicle, spec_help
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         _write(args.report, json.dumps(report, indent=1) + "\n")
     if args.plots:
         try:
-            report["plots"] = [str(p) for p in result.plots(args.plots)]
+            report["plots"] = [str(p) for p in write_plots(result, args.plots)]
         except OSError as exc:
             raise UsageError(f"gcs fly: cannot write plots to {args.plots}: {exc}") from None
     if args.json:

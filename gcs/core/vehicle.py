@@ -1,9 +1,10 @@
-"""The one interface every vehicle offers (DESIGN 6).
+"""The one interface every vehicle offers (DESIGN 6), and the capabilities some add.
 
 The flight runner drives a vehicle only through :class:`Vehicle`; it never knows whether
-it talks to the JSBSim aircraft, the fast coordinated-flight model or a real PX4.
-All vectors are in the world frame W (local ENU, metres, origin at the mission home)
-unless a name says otherwise.
+it talks to the JSBSim aircraft, the fast coordinated-flight model or a real PX4. What
+only some vehicles can do is a protocol of its own (:class:`OffboardControl`), asked for
+with ``isinstance``. All vectors are in the world frame W (local ENU, metres, origin at
+the mission home) unless a name says otherwise.
 """
 
 from __future__ import annotations
@@ -107,3 +108,18 @@ class Vehicle(Protocol):
     def step(self, dt_s: float) -> VehicleState: ...
 
     def state(self) -> VehicleState: ...
+
+
+@runtime_checkable
+class OffboardControl(Protocol):
+    """A real autopilot the ground station flies by attitude setpoints (PX4 OFFBOARD).
+
+    The runner takes control with ``start_offboard()`` (stream setpoints, then switch mode;
+    raises when the autopilot refuses) and, whatever ends the flight, gives it back with
+    ``hold()`` (the autopilot's own loiter). Simulators have no autopilot to hand over to
+    and do not offer it.
+    """
+
+    def start_offboard(self) -> None: ...
+
+    def hold(self) -> None: ...

@@ -1,8 +1,12 @@
 """Flying a mission: the closed loop of planner, replanner, controller and vehicle."""
 
-from .runner import FlightConfig as FlightConfig
-from .runner import FlightEvent as FlightEvent
-from .runner import FlightResult as FlightResult
+from .config import FlightConfig as FlightConfig
+from .events import DoneEvent as DoneEvent
+from .events import FlightEvent as FlightEvent
+from .events import FlightSnapshot as FlightSnapshot
+from .events import ReplanEvent as ReplanEvent
+from .events import StatusEvent as StatusEvent
+from .plots import write_plots as write_plots
+from .progress import FlightStatus as FlightStatus
+from .result import FlightResult as FlightResult
 from .runner import FlightRunner as FlightRunner
-from .runner import FlightSnapshot as FlightSnapshot
-from .runner import FlightStatus as FlightStatus

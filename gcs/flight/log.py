@@ -2,71 +2,191 @@
 
 ``<name>.csv`` has one row per control tick (100 Hz): time, mission progress, the
 reference and the state (ENU), attitude commanded and flown, rates, thrust, airspeed,
-wind. ``<name>.replans.csv`` has one row per replan. Both start with a header line;
-``pandas.read_csv(path)`` or ``numpy.genfromtxt(path, delimiter=",", names=True)`` load
-them. Rows are flushed at least once a second, so a killed process loses at most the
-last second.
+wind. ``<name>.replans.csv`` has one row per replan. A row is a :class:`TickRow` or a
+:class:`ReplanRow`, keyed by the column names (checked by mypy where a row is built, and
+by :meth:`CsvLog.write_row`), so a value cannot land under another column's name. Both
+files start with a header line; ``pandas.read_csv(path)`` or
+``numpy.genfromtxt(path, delimiter=",", names=True)`` load them. Rows are flushed at
+least once a second, so a killed process loses at most the last second.
 """
 
 from __future__ import annotations
 
 import io
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TypedDict
 
-TICK_COLUMNS: tuple[str, ...] = (
-    "t_s",
-    "t_ref_s",  # reference time flown: t_s in time mode, s / V in path mode
-    "lap",
-    "leg",
-    "kind",  # 0 loiter, 1 bernstein, 2 pause/abort loiter
-    "ref_x_m",
-    "ref_y_m",
-    "ref_z_m",
-    "ref_vx_m_s",  # the reference point's velocity: x_s s_dot in path mode
-    "ref_vy_m_s",
-    "ref_vz_m_s",
-    "ref_kappa_1_m",
-    "x_m",
-    "y_m",
-    "z_m",
-    "vx_m_s",
-    "vy_m_s",
-    "vz_m_s",
-    "roll_cmd_rad",
-    "pitch_cmd_rad",
-    "roll_rad",
-    "pitch_rad",
-    "yaw_rad",
-    "roll_rate_cmd_rad_s",
-    "pitch_rate_cmd_rad_s",
-    "p_rad_s",
-    "q_rad_s",
-    "r_rad_s",
-    "thrust_cmd_n",
-    "throttle",
-    "airspeed_m_s",
-    "wind_x_m_s",
-    "wind_y_m_s",
-    "wind_z_m_s",
-)
+import numpy as np
 
-REPLAN_COLUMNS: tuple[str, ...] = (
-    "t_s",
-    "t_switch_s",
-    "leg",
-    "action",  # replanned | skipped | kept | loiter | error
-    "status",
-    "solve_ms",
-    "core_ms",
-    "osqp_ms",
-    "iterations",
-    "max_abs_kappa_1_m",
-    "worst_violation_1_m",
-    "fallback",
-    "late",
-    "reason",
-)
+from gcs.core.reference import ReferenceSample
+from gcs.core.vehicle import AttitudeCommand, VehicleState
+from gcs.planner.pieces import horizontal_curvature
+from gcs.planner.reference import Scheduled
+from gcs.planner.replanner import ReplanDiagnostics
+
+
+# Rows are dicts typed by key, not dataclasses: one is built every control tick, and a
+# frozen dataclass of 34 fields costs ten times a dict to build.
+class TickRow(TypedDict):
+    """One control tick; the keys are the columns of ``<name>.csv``, in order."""
+
+    t_s: float
+    t_ref_s: float  # reference time flown: t_s in time mode, s / V in path mode
+    lap: int
+    leg: int
+    kind: int  # 0 loiter, 1 bernstein, 2 pause/abort loiter (and the joining leg)
+    ref_x_m: float
+    ref_y_m: float
+    ref_z_m: float
+    ref_vx_m_s: float  # the reference point's velocity: x_s s_dot in path mode
+    ref_vy_m_s: float
+    ref_vz_m_s: float
+    ref_kappa_1_m: float
+    x_m: float
+    y_m: float
+    z_m: float
+    vx_m_s: float
+    vy_m_s: float
+    vz_m_s: float
+    roll_cmd_rad: float
+    pitch_cmd_rad: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    roll_rate_cmd_rad_s: float
+    pitch_rate_cmd_rad_s: float
+    p_rad_s: float
+    q_rad_s: float
+    r_rad_s: float
+    thrust_cmd_n: float
+    throttle: float
+    airspeed_m_s: float
+    wind_x_m_s: float
+    wind_y_m_s: float
+    wind_z_m_s: float
+
+
+class ReplanRow(TypedDict):
+    """One replan; the keys are the columns of ``<name>.replans.csv``, in order."""
+
+    t_s: float
+    t_switch_s: float
+    leg: int
+    action: str  # replanned | skipped | kept | loiter | dropped | error
+    status: str
+    solve_ms: float
+    core_ms: float
+    osqp_ms: float
+    iterations: int
+    max_abs_kappa_1_m: float
+    worst_violation_1_m: float
+    fallback: str
+    late: int
+    reason: str
+
+
+#: The columns are the rows' keys: a value is written under its name, never by position.
+TICK_COLUMNS: tuple[str, ...] = tuple(TickRow.__annotations__)
+REPLAN_COLUMNS: tuple[str, ...] = tuple(ReplanRow.__annotations__)
+
+#: ``kind`` of a tick on a mission piece, by ``PieceInfo.kind``.
+KIND_CODE = {"loiter": 0, "bernstein": 1, "hold": 2}
+#: ``kind`` of a tick off the mission (``PieceInfo.leg`` < 0: pause/abort loiter, join).
+KIND_OFF_MISSION = 2
+
+
+def tick_row(
+    t_s: float,
+    t_ref_s: float,
+    state: VehicleState,
+    command: AttitudeCommand,
+    reference: ReferenceSample,
+    v_ref_enu_m_s: np.ndarray,
+    entry: Scheduled,
+) -> TickRow:
+    """The log row of a tick: ``reference`` is the point flown, ``v_ref`` its velocity."""
+    p, v = state.p_enu_m, state.v_enu_m_s
+    w, om = state.wind_enu_m_s, state.omega_frd_rad_s
+    rp, rv = reference.p_enu_m, v_ref_enu_m_s
+    kind = KIND_OFF_MISSION if entry.info.leg < 0 else KIND_CODE.get(entry.info.kind, 0)
+    return TickRow(
+        t_s=t_s,
+        t_ref_s=t_ref_s,
+        lap=entry.info.lap,
+        leg=entry.info.leg,
+        kind=kind,
+        ref_x_m=float(rp[0]),
+        ref_y_m=float(rp[1]),
+        ref_z_m=float(rp[2]),
+        ref_vx_m_s=float(rv[0]),
+        ref_vy_m_s=float(rv[1]),
+        ref_vz_m_s=float(rv[2]),
+        ref_kappa_1_m=float(horizontal_curvature(reference.v_enu_m_s, reference.a_enu_m_s2)),
+        x_m=float(p[0]),
+        y_m=float(p[1]),
+        z_m=float(p[2]),
+        vx_m_s=float(v[0]),
+        vy_m_s=float(v[1]),
+        vz_m_s=float(v[2]),
+        roll_cmd_rad=command.roll_rad,
+        pitch_cmd_rad=command.pitch_rad,
+        roll_rad=state.roll_rad,
+        pitch_rad=state.pitch_rad,
+        yaw_rad=state.yaw_rad,
+        roll_rate_cmd_rad_s=command.roll_rate_rad_s,
+        pitch_rate_cmd_rad_s=command.pitch_rate_rad_s,
+        p_rad_s=float(om[0]),
+        q_rad_s=float(om[1]),
+        r_rad_s=float(om[2]),
+        thrust_cmd_n=command.thrust_n,
+        throttle=state.throttle,
+        airspeed_m_s=state.airspeed_m_s,
+        wind_x_m_s=float(w[0]),
+        wind_y_m_s=float(w[1]),
+        wind_z_m_s=float(w[2]),
+    )
+
+
+def replan_row(d: ReplanDiagnostics, dropped: bool, late: bool) -> ReplanRow:
+    """The log row of a replan that ran; ``dropped``: it came too late to be applied."""
+    return ReplanRow(
+        t_s=d.t_s,
+        t_switch_s=d.t_switch_s,
+        leg=d.leg,
+        action="dropped" if dropped else d.action,
+        status=d.status,
+        solve_ms=d.solve_ms,
+        core_ms=d.core_ms,
+        osqp_ms=d.osqp_ms,
+        iterations=d.iterations,
+        max_abs_kappa_1_m=d.max_abs_kappa,
+        worst_violation_1_m=d.worst_violation,
+        fallback=d.fallback,
+        late=int(late),
+        reason=d.reason,
+    )
+
+
+def replan_error_row(t_s: float, wall_ms: float, error: str) -> ReplanRow:
+    """The log row of a replan that raised (the replanner never should)."""
+    return ReplanRow(
+        t_s=t_s,
+        t_switch_s=t_s,
+        leg=-1,
+        action="error",
+        status="",
+        solve_ms=wall_ms,
+        core_ms=0.0,
+        osqp_ms=0.0,
+        iterations=0,
+        max_abs_kappa_1_m=0.0,
+        worst_violation_1_m=0.0,
+        fallback="",
+        late=0,
+        reason=error,
+    )
 
 
 class CsvLog:
@@ -74,6 +194,7 @@ class CsvLog:
 
     def __init__(self, path: Path, columns: tuple[str, ...], flush_s: float = 0.5) -> None:
         self.path = Path(path)
+        self.columns = tuple(columns)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("w", encoding="utf-8", newline="\n")
         self._file.write(",".join(columns) + "\n")
@@ -83,7 +204,16 @@ class CsvLog:
         self._last_flush = time.monotonic()
         self.rows = 0
 
-    def write(self, values: list) -> None:
+    def write_row(self, row: Mapping[str, object]) -> None:
+        """One row by column name: a row with other keys than the columns raises."""
+        if len(row) != len(self.columns):
+            raise ValueError(f"a row of {len(row)} values for {len(self.columns)} columns")
+        self.write([row[name] for name in self.columns])  # KeyError: a column it lacks
+
+    def write(self, values: Sequence[object]) -> None:
+        """One row of values in column order."""
+        if len(values) != len(self.columns):
+            raise ValueError(f"{len(values)} values for {len(self.columns)} columns")
         self._buffer.write(",".join(_fmt(v) for v in values))
         self._buffer.write("\n")
         self.rows += 1

@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from .runner import FlightResult
+from .result import FlightResult
 
 
 def write_plots(result: FlightResult, out_dir: Path) -> list[Path]:
     """Write the figures as PNG files into ``out_dir``; returns their paths."""
+    # matplotlib only here: flying needs none of it, and it is slow to import.
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     m = result.metrics
     s = {k: np.asarray(v) for k, v in m.series.items()}

@@ -25,7 +25,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from gcs.core.vehicle import Vehicle
-from gcs.flight import FlightSnapshot
+from gcs.flight.events import FlightEvent, FlightSnapshot, ReplanEvent
+from gcs.flight.plots import write_plots
 from gcs.mission import Mission
 from gcs.vehicle.registry import kind_of, make_vehicle
 
@@ -57,7 +58,7 @@ class NotFlyingError(RuntimeError):
 class FlightRun(Protocol):
     """What the server needs of a running flight (:class:`gcs.flight.FlightRunner`)."""
 
-    def add_listener(self, callback: Callable[[Any], None]) -> None: ...
+    def add_listener(self, callback: Callable[[FlightEvent], None]) -> None: ...
 
     def start(self) -> Any: ...
 
@@ -444,14 +445,15 @@ class FlightManager:
                 except Exception:
                     _log.exception("closing the simulator")
 
-    def _on_event(self, active: ActiveFlight, event: Any) -> None:
-        # Runs in the runner's thread: keep it short.
-        if getattr(event, "kind", "") == "replan":
+    def _on_event(self, active: ActiveFlight, event: FlightEvent) -> None:
+        # Runs in the runner's thread: keep it short. Status and the end are read from
+        # the runner itself (snapshot, result); only replans are kept here.
+        if isinstance(event, ReplanEvent):
             active.replan_seq += 1
-            active.replans.append((active.replan_seq, event.data))
+            active.replans.append((active.replan_seq, event.diagnostics))
             for callback in list(self.replan_listeners):
                 try:
-                    callback(active.id, event.data)
+                    callback(active.id, event.diagnostics)
                 except Exception:
                     _log.exception("replan listener")
 
@@ -469,7 +471,7 @@ class FlightManager:
             state = "completed" if report.get("completed", True) else "aborted"
         if result is not None and self.write_plots and active.state != "stopping":
             try:
-                plots = result.plots(self.store.flight_dir(active.id) / "plots")
+                plots = write_plots(result, self.store.flight_dir(active.id) / "plots")
                 for path in plots:
                     self.store.add_flight_file(active.id, "plot", Path(path).name, Path(path))
             except Exception as exc:  # plots are a bonus; the flight is filed anyway

@@ -1,0 +1,36 @@
+"""How a flight is flown: clock, stop condition, rates and the controller's form."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gcs.core.vehicle import InitialCondition
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """How to fly: clock, stop condition, rates and the controller's form.
+
+    ``speed=None`` runs a simulated aircraft as fast as possible; ``speed=k`` paces the
+    loop at k times real time (a real vehicle always flies at 1). The flight ends after
+    ``laps`` laps of a looping mission, after ``duration_s`` seconds, or, for a mission
+    that does not loop, once it reaches its final loiter (and one turn of it).
+    """
+
+    speed: float | None = None
+    laps: int | None = 1
+    duration_s: float | None = None
+    control_rate_hz: float = 100.0
+    replan: bool = True
+    controller_mode: str = "path"
+    t_opt_margin_s: float = 0.002
+    # As fast as possible, the switch time assumes this solve time instead of the one
+    # measured, so that a seeded flight is the same on every run and every machine.
+    t_opt_unpaced_s: float = 0.01
+    # A simulated aircraft starts on the mission; given this, it starts here instead and
+    # joins the mission as a real one does (to compare with a flight over MAVLink).
+    start_from: InitialCondition | None = None
+    # An unlimited loiter (NAV_LOITER_UNLIM) holds until `continue_mission()`, as PX4
+    # does; with nobody to ask (the command line), it is flown as one turn instead.
+    hold_unlimited: bool = True
+    max_duration_s: float = 4 * 3600.0

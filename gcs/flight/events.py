@@ -1,0 +1,65 @@
+"""What a flight tells the world: events to its listeners, a snapshot to whoever polls.
+
+Listeners get a :data:`FlightEvent`, one of three frozen dataclasses; match on the type:
+
+    match event:
+        case ReplanEvent(diagnostics=d): ...
+        case StatusEvent(status=s) | DoneEvent(status=s): ...
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gcs.core.reference import ReferenceSample
+from gcs.core.vehicle import AttitudeCommand, VehicleState
+from gcs.planner.replanner import ReplanDiagnostics
+
+from .progress import FlightStatus
+
+
+@dataclass(frozen=True)
+class ReplanEvent:
+    """A replan that produced a new plan (skipped ones are not told)."""
+
+    diagnostics: ReplanDiagnostics
+
+
+@dataclass(frozen=True)
+class StatusEvent:
+    """Mission progress changed: another leg or lap, paused or resumed, a request handled."""
+
+    status: FlightStatus
+
+
+@dataclass(frozen=True)
+class DoneEvent:
+    """The flight ended; ``status.completed`` and ``status.error`` say how."""
+
+    status: FlightStatus
+
+
+#: Everything a listener of :class:`gcs.flight.FlightRunner` receives.
+FlightEvent = ReplanEvent | StatusEvent | DoneEvent
+
+
+@dataclass(frozen=True)
+class FlightSnapshot:
+    """The latest tick, for telemetry: state, reference, command, progress.
+
+    ``t_s`` is the flight clock; ``t_ref_s`` the reference time flown (equal to it in
+    time mode; ``s / V`` in path mode, where the aircraft keeps its airspeed and the
+    reference point follows it along the path).
+    """
+
+    t_s: float
+    t_ref_s: float
+    wall_s: float
+    state: VehicleState
+    reference: ReferenceSample
+    command: AttitudeCommand | None
+    status: FlightStatus
+    last_replan: ReplanDiagnostics | None
+    replan_count: int
+    ticks: int
+    late_ticks: int
