@@ -26,7 +26,7 @@ import numpy as np
 import uvicorn
 
 from gcs.core.vehicle import VehicleState
-from gcs.flight import FlightSnapshot, FlightStatus
+from gcs.flight import DoneEvent, FlightSnapshot, FlightStatus
 from gcs.mission import dumps_json, load_mission
 from gcs.planner.plan import plan_mission
 from gcs.server import ServerConfig, create_app
@@ -143,15 +143,6 @@ class _Result:
     report: dict[str, Any]
     log_path: Path | None
     replans_path: Path | None
-
-    def plots(self, out_dir: Path) -> list[Path]:
-        return []
-
-
-@dataclass(frozen=True)
-class _Event:
-    kind: str
-    data: object
 
 
 class FakeRun:
@@ -285,8 +276,16 @@ class FakeRun:
             replans,
         )
         self._done.set()
+        last = self._snapshot.status if self._snapshot is not None else None
+        final = replace(
+            last or FlightStatus(t, 0, 0, -1, "", ()),
+            done=True,
+            completed=completed,
+            aborted=self._aborted,
+            error=error,
+        )
         for cb in self._listeners:
-            cb(_Event("done", None))
+            cb(DoneEvent(final))
 
 
 def fake_runner(**options: Any) -> RunnerFactory:
