@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import subprocess
@@ -33,6 +34,8 @@ from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS, CsvLog
 from gcs.flight.progress import flight_status, is_completed, should_stop
 from gcs.mission import load_mission
 from gcs.planner.legs import LegSolver
+from gcs.planner.reference import MissionReference
+from gcs.planner.replanner import Replanner, ReplanResult
 from gcs.vehicle.registry import make_vehicle
 from tests.support.wait import wait_until
 
@@ -167,8 +170,6 @@ class FlakySolver(LegSolver):
 
 
 def test_planner_exception_keeps_the_last_plan(paper, tmp_path):
-    from gcs.planner.replanner import Replanner
-
     s = paper.settings
     replanner = Replanner(FlakySolver(s.cruise_airspeed_m_s, s.kappa_max, s.degree))
     vehicle = make_vehicle("pointmass", paper.home)
@@ -184,6 +185,52 @@ def test_planner_exception_keeps_the_last_plan(paper, tmp_path):
     assert len(kept) > 10
     assert all("injected planner failure" in reason for reason in kept["reason"])
     assert result.report["rmse_pos_m"] < 1.0  # flew on, on the kept plans
+
+
+class SwingingSolveTime(Replanner):
+    """A solve time estimate that swings, as on a loaded machine: every other replan
+    switches before the one applied just before it."""
+
+    def __init__(self, solver: LegSolver) -> None:
+        super().__init__(solver)
+        self._next = itertools.cycle([0.6, 0.05])
+
+    def replan(self, reference: MissionReference, t_s: float) -> ReplanResult:
+        self.t_opt_s = next(self._next)
+        return super().replan(reference, t_s)
+
+
+def test_a_replan_switching_before_the_last_one_is_dropped(paper, tmp_path):
+    s = paper.settings
+    replanner = SwingingSolveTime(LegSolver(s.cruise_airspeed_m_s, s.kappa_max, s.degree))
+    runner = FlightRunner(
+        paper,
+        make_vehicle("pointmass", paper.home),
+        FlightConfig(laps=1, max_duration_s=300.0),
+        log_path=tmp_path / "f.csv",
+        replanner=replanner,
+    )
+    result = runner.run()
+    assert result.report["completed"]
+    # The reference point never jumps: it moves on at most the cruise speed.
+    ticks = np.genfromtxt(result.log_path, delimiter=",", names=True)
+    ref = np.column_stack([ticks["ref_x_m"], ticks["ref_y_m"], ticks["ref_z_m"]])
+    steps = np.linalg.norm(np.diff(ref, axis=0), axis=1)
+    assert steps.max() <= 1.01 * s.cruise_airspeed_m_s / 100.0
+    replans = np.genfromtxt(
+        result.replans_path, delimiter=",", names=True, dtype=None, encoding="utf-8"
+    )
+    dropped = replans[replans["action"] == "dropped"]
+    assert len(dropped) > 10
+    assert set(dropped["reason"]) == {"switches before the last plan applied"}
+    # Switch times of the plans applied only go forward; each dropped one went back.
+    last_switch = -np.inf
+    for row in replans:
+        if row["action"] == "replanned":
+            assert row["t_switch_s"] >= last_switch
+            last_switch = row["t_switch_s"]
+        elif row["action"] == "dropped":
+            assert row["t_switch_s"] < last_switch
 
 
 def test_pause_resume_and_abort_in_real_time(paper):

@@ -149,13 +149,14 @@ def tick_row(
     )
 
 
-def replan_row(d: ReplanDiagnostics, dropped: bool, late: bool) -> ReplanRow:
-    """The log row of a replan that ran; ``dropped``: it came too late to be applied."""
+def replan_row(d: ReplanDiagnostics, dropped_because: str, late: bool) -> ReplanRow:
+    """The log row of a replan that ran; ``dropped_because`` says why it was not applied
+    (empty: it was)."""
     return ReplanRow(
         t_s=d.t_s,
         t_switch_s=d.t_switch_s,
         leg=d.leg,
-        action="dropped" if dropped else d.action,
+        action="dropped" if dropped_because else d.action,
         status=d.status,
         solve_ms=d.solve_ms,
         core_ms=d.core_ms,
@@ -165,7 +166,7 @@ def replan_row(d: ReplanDiagnostics, dropped: bool, late: bool) -> ReplanRow:
         worst_violation_1_m=d.worst_violation,
         fallback=d.fallback,
         late=int(late),
-        reason=d.reason,
+        reason=dropped_because or d.reason,
     )
 
 

@@ -15,14 +15,16 @@ a module of its own: operator requests are edits of the reference
 is :mod:`gcs.flight.events`.
 
 Safety: a replanner failure keeps the last plan (the replanner never raises), an
-exception anywhere in planning is logged and flown through, pause and abort swap in a
-loiter where the aircraft is, and a diverged simulation ends the flight with a reason.
+exception anywhere in planning is logged and flown through, a plan that comes too late or
+would switch before the last one applied is dropped, pause and abort swap in a loiter
+where the aircraft is, and a diverged simulation ends the flight with a reason.
 """
 
 from __future__ import annotations
 
 import contextlib
 import enum
+import math
 import threading
 import time
 from collections import deque
@@ -140,6 +142,9 @@ class FlightRunner:
         self._replans: deque[tuple[ReplanDiagnostics, np.ndarray]] = deque(maxlen=8)
         self._replan_count = 0
         self._last_replan: ReplanDiagnostics | None = None
+        # The reference time from which the reference was last rewritten (a plan spliced
+        # in, an intervention): a plan that switches earlier is not applied.
+        self._rewritten_from_s = -math.inf
         # What the loop leaves for the end of the flight (its logs are opened when it starts).
         self._tick_log: CsvLog | None = None
         self._replan_log: CsvLog | None = None
@@ -211,11 +216,17 @@ class FlightRunner:
             with contextlib.suppress(Exception):
                 cb(event)
 
-    def _swap(self, reference: MissionReference) -> None:
-        """Fly ``reference`` from now on; a replan started from the old one is dropped."""
+    def _swap(self, reference: MissionReference, rewritten_from_s: float | None) -> None:
+        """Fly ``reference`` from now on; a replan started from the old one is dropped.
+
+        ``rewritten_from_s``: the reference time from which it differs from the old one
+        (None: it does not, e.g. more laps made concrete).
+        """
         with self._lock:
             self._ref = reference
             self._generation += 1
+            if rewritten_from_s is not None:
+                self._rewritten_from_s = rewritten_from_s
 
     @property
     def _paused(self) -> bool:
@@ -258,7 +269,7 @@ class FlightRunner:
         if not simulated or cfg.start_from is not None:
             # Not placed on the mission (a real aircraft, or a simulator started elsewhere
             # on purpose): a leg from where it is joins it.
-            self._swap(joined(self._ref, self.plan.solver, state.p_enu_m, state.v_enu_m_s))
+            self._swap(joined(self._ref, self.plan.solver, state.p_enu_m, state.v_enu_m_s), 0.0)
         self._controller.reset(0.0, state, self._ref)
         if self.log_path is not None:
             self._tick_log = CsvLog(self.log_path, TICK_COLUMNS)
@@ -322,8 +333,10 @@ class FlightRunner:
                                 self._replan_now(ref, tr, None, self._generation), tr
                             )
                         elif pending is None:
+                            # From the reference now, which a plan applied above may
+                            # have replaced since this tick began: its generation.
                             pending = executor.submit(
-                                self._replan_now, ref, tr, speed, self._generation
+                                self._replan_now, self._ref, tr, speed, self._generation
                             )
                 # Advance.
                 state = self.vehicle.step(dt)
@@ -396,13 +409,22 @@ class FlightRunner:
                 self._replan_log.write_row(replan_error_row(t, wall_ms, outcome.error))
             return
         d = result.diagnostics
-        # A plan that comes back long after its switch time (a loaded machine, a fast
-        # clock) would make the reference jump where it is flown: drop it.
-        stale = t - d.t_switch_s > MAX_LATE_S
+        dropped = ""
+        if t - d.t_switch_s > MAX_LATE_S:
+            # Long after its switch time (a loaded machine, a fast clock), the plan would
+            # make the reference jump where it is flown.
+            dropped = f"{t - d.t_switch_s:.2f} s after its switch time"
+        elif result.piece is not None and d.t_switch_s < self._rewritten_from_s:
+            # Planned from before the last plan's switch (a solve time estimate that fell,
+            # paced), it starts inside what is left of the leg there, a piece that still
+            # ends at the leg's end: spliced in, the rest of the leg would be flown twice.
+            dropped = "switches before the last plan applied"
         with self._lock:
-            current = outcome.generation == self._generation and not stale
+            current = outcome.generation == self._generation and not dropped
             if current and not self._paused and not self._aborted:
-                self._swap(result.reference)
+                # A new leg or a fallback loiter rewrites it from the switch on.
+                rewrites = d.action in ("replanned", "loiter")
+                self._swap(result.reference, d.t_switch_s if rewrites else None)
                 if result.piece is not None:
                     taus = np.linspace(0.0, result.piece.duration_s, 200)
                     self._replans.append((d, result.piece.evaluate(taus)[0]))
@@ -412,7 +434,7 @@ class FlightRunner:
         if d.action != "skipped":
             self._emit(ReplanEvent(d))
         if self._replan_log is not None:
-            self._replan_log.write_row(replan_row(d, dropped=stale, late=d.t_switch_s < t))
+            self._replan_log.write_row(replan_row(d, dropped, late=d.t_switch_s < t))
 
     # ------------------------------------------------------------------ progress
     def _status(self, t_ref: float, entry: Scheduled | None = None) -> FlightStatus:
@@ -428,7 +450,7 @@ class FlightRunner:
             return
         longer = extend_hold(self._ref, t_ref)
         if longer is not None:
-            self._swap(longer)
+            self._swap(longer, t_ref)
 
     # ------------------------------------------------------------------ operator requests
     def _handle_requests(self, t_ref: float) -> None:
@@ -439,7 +461,7 @@ class FlightRunner:
             if request is Request.PAUSE and not self._paused and not self._aborted:
                 with self._lock:
                     self._paused_from = (self._ref, t_ref)
-                    self._swap(pause_loiter(self._ref, t_ref, kappa_max))
+                    self._swap(pause_loiter(self._ref, t_ref, kappa_max), t_ref)
             elif request is Request.RESUME and self._paused_from is not None and not self._aborted:
                 before, t_pause = self._paused_from
                 back = rejoin(
@@ -447,19 +469,19 @@ class FlightRunner:
                 )
                 if back is not None:  # else stay in the pause loiter: it is safe
                     with self._lock:
-                        self._swap(back)
+                        self._swap(back, t_ref)
                         self._paused_from = None
             elif request is Request.ABORT and not self._aborted:
                 with self._lock:
                     self._aborted_at_s = t_ref
                     if not self._paused:
-                        self._swap(pause_loiter(self._ref, t_ref, kappa_max))
+                        self._swap(pause_loiter(self._ref, t_ref, kappa_max), t_ref)
             elif request is Request.CONTINUE:
                 held = held_loiter(self._ref, t_ref)
                 shorter = release_hold(self._ref, t_ref)
                 if held is not None and shorter is not None:
                     self._released.add((held.info.leg, held.info.lap))
-                    self._swap(shorter)
+                    self._swap(shorter, t_ref)
             self._emit(StatusEvent(self._status(t_ref)))
 
     # ------------------------------------------------------------------ end
