@@ -12,7 +12,8 @@ interpreter) with the JSBSim vehicle. While it flies the paper mission in real t
   were on time (a tick is late when it starts more than one period after its slot).
 
 Figures: latency p50/p95/max per endpoint and over all polled calls (issue target: p95
-<= 50 ms), telemetry state rate per client (>= 20 Hz), control ticks on time (>= 99 %).
+<= 50 ms), telemetry state rate per client (>= 20 Hz), the longest gap between status
+messages (one a second), control ticks on time (>= 99 %).
 """
 
 from __future__ import annotations
@@ -112,7 +113,7 @@ def _start_server(data_dir: Path, vehicle: str) -> tuple[subprocess.Popen[bytes]
 
 
 class _Reader(threading.Thread):
-    """A websocket client that reads everything and counts state messages per second."""
+    """A websocket client that reads everything and notes when states and statuses came."""
 
     def __init__(self, url: str, viser_protocol: str | None = None) -> None:
         super().__init__(daemon=True)
@@ -120,6 +121,7 @@ class _Reader(threading.Thread):
         self.protocol = viser_protocol
         self.stop = threading.Event()
         self.state_times: list[float] = []
+        self.status_times: list[float] = []
         self.frames = 0
         self.error = ""
 
@@ -139,8 +141,12 @@ class _Reader(threading.Thread):
                     except TimeoutError:
                         continue
                     self.frames += 1
-                    if isinstance(message, str) and message.startswith('{"type": "state"'):
-                        self.state_times.append(time.monotonic())
+                    if isinstance(message, str):
+                        kind = json.loads(message).get("type")
+                        if kind == "state":
+                            self.state_times.append(time.monotonic())
+                        elif kind == "status":
+                            self.status_times.append(time.monotonic())
         except Exception as exc:
             self.error = repr(exc)
 
@@ -220,6 +226,10 @@ def run(out_dir: Path, quick: bool = False) -> dict[str, Any]:
         span = max(t_landed - 1.5 - t_flying, 1e-9)
         rates.append(len(inside) / span)
     polled = [ms for p in POLLED for ms in latency[p]]
+    # Statuses come once a second, flying or not: the longest silence any client saw.
+    status_gaps = [
+        float(np.max(np.diff(r.status_times))) for r in readers if len(r.status_times) > 1
+    ]
     result: dict[str, Any] = {
         "vehicle": vehicle,
         "flight_s": flight_s,
@@ -231,6 +241,7 @@ def run(out_dir: Path, quick: bool = False) -> dict[str, Any]:
         "api_by_endpoint": {p: _percentiles(v) for p, v in latency.items()},
         "telemetry_state_hz_min": float(min(rates)) if rates else 0.0,
         "telemetry_state_hz_mean": float(np.mean(rates)) if rates else 0.0,
+        "status_gap_max_s": max(status_gaps) if status_gaps else None,
         "control_ticks": ticks,
         "control_late_ticks": late,
         "control_on_time_fraction": (1.0 - late / ticks) if ticks else 0.0,
@@ -266,7 +277,8 @@ def format_table(result: dict[str, Any]) -> str:
         )
     lines.append(
         f"telemetry state rate per client: min {result['telemetry_state_hz_min']:.1f} Hz, "
-        f"mean {result['telemetry_state_hz_mean']:.1f} Hz"
+        f"mean {result['telemetry_state_hz_mean']:.1f} Hz; longest gap between statuses "
+        + (f"{gap:.2f} s" if (gap := result["status_gap_max_s"]) is not None else "n/a")
     )
     lines.append(
         f"control ticks on time: {100 * result['control_on_time_fraction']:.2f} % "
