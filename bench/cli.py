@@ -1,12 +1,12 @@
-"""`gcs bench NAME`: planner, flight and server benchmarks."""
+"""`gcs bench NAME`: controller, planner, flight and server benchmarks."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
-import sys
 from pathlib import Path
+
+from gcs.cli import write_report
 
 BENCHES = {
     "controller": "bench.controller",
@@ -26,9 +26,5 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     module = importlib.import_module(BENCHES[args.name])
     result = module.run(out_dir=args.out, quick=args.quick)
-    if args.json:
-        json.dump(result, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        sys.stdout.write(module.format_table(result))
+    write_report(result, args.json, module.format_table)
     return 0

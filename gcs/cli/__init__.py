@@ -8,15 +8,25 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
-from collections.abc import Callable, Sequence
-from typing import NoReturn
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NoReturn
 
 EXIT_BAD_INPUT = 2
 
 
 class UsageError(Exception):
     """Bad input from the user: reported in one line, exit code 2."""
+
+
+def write_report(report: Mapping[str, Any], as_json: bool, text: Callable[[Any], str]) -> None:
+    """A command's result on stdout: one JSON object (``--json``, for scripts) or text."""
+    if as_json:
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(text(report))
 
 
 class _Parser(argparse.ArgumentParser):

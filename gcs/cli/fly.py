@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
-from gcs.cli import UsageError
+from gcs.cli import UsageError, write_report
 from gcs.core.wind import parse_wind
 from gcs.flight import FlightConfig, FlightRunner, write_plots
 from gcs.mission import MissionError, load_mission
@@ -86,11 +85,7 @@ def run(args: argparse.Namespace) -> int:
             report["plots"] = [str(p) for p in write_plots(result, args.plots)]
         except OSError as exc:
             raise UsageError(f"gcs fly: cannot write plots to {args.plots}: {exc}") from None
-    if args.json:
-        json.dump(report, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        sys.stdout.write(format_report(report))
+    write_report(report, args.json, format_report)
     return 0 if not report.get("error") else 1
 
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
-from gcs.cli import UsageError
+from gcs.cli import UsageError, write_report
 from gcs.mission import MissionError, load_mission
 from gcs.planner.plan import PlanningError, plan_mission
 from gcs.planner.replanner import ReplanDiagnostics
@@ -49,11 +48,7 @@ def run(args: argparse.Namespace) -> int:
             args.samples.write_text(json.dumps(samples_document(plan, ref, args.dt)))
         except OSError as exc:
             raise UsageError(f"gcs plan: cannot write {args.samples}: {exc.strerror}") from None
-    if args.json:
-        json.dump(report, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        sys.stdout.write(format_report(report))
+    write_report(report, args.json, format_report)
     return 0
 
 
