@@ -103,6 +103,8 @@ def test_state_message_is_the_json_the_pages_read() -> None:
         "yaw_rad": 1.2,
         "airspeed_m_s": 14.0,
         "wind_enu_m_s": [3.0, 0.0, 0.0],
+        "wind_speed_m_s": 3.0,
+        "wind_from_deg": 270.0,
         "throttle": 0.7,
         "mode": "OFFBOARD",
         "armed": True,

@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from gcs.core.wind import Wind
+
 if TYPE_CHECKING:
     from gcs.flight import FlightSnapshot
     from gcs.planner.replanner import ReplanDiagnostics
@@ -116,6 +118,10 @@ class StateMessage(BaseModel):
     yaw_rad: float | None = Field(description="heading from north, clockwise")
     airspeed_m_s: float | None
     wind_enu_m_s: Vec3
+    wind_speed_m_s: float = Field(description="horizontal wind speed")
+    wind_from_deg: float | None = Field(
+        description="direction the wind blows from, clockwise from north; null: calm"
+    )
     throttle: float | None = Field(description="0 to 1")
     mode: str
     armed: bool
@@ -237,6 +243,8 @@ def state_message(flight_id: int, snap: FlightSnapshot) -> StateMessage:
     """The ``state`` message of a runner snapshot (vehicle, reference, command)."""
     s, ref, cmd, st, link = snap.state, snap.reference, snap.command, snap.status, snap.state.link
     error_m = float(np.linalg.norm(np.asarray(ref.p_enu_m, dtype=float) - s.p_enu_m))
+    wind = Wind.from_enu(s.wind_enu_m_s)
+    calm = not wind.speed_m_s > 0.05  # below that the direction means nothing
     return StateMessage(
         flight_id=flight_id,
         t_s=round(float(snap.t_s), 3),
@@ -247,6 +255,8 @@ def state_message(flight_id: int, snap: FlightSnapshot) -> StateMessage:
         yaw_rad=_num(s.yaw_rad),
         airspeed_m_s=_num(s.airspeed_m_s, 3),
         wind_enu_m_s=_vec(s.wind_enu_m_s),
+        wind_speed_m_s=round(wind.speed_m_s, 2),
+        wind_from_deg=None if calm else round(wind.from_deg, 1),
         throttle=_num(s.throttle, 3),
         mode=s.mode,
         armed=bool(s.armed),

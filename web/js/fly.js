@@ -525,9 +525,9 @@ export class FlyView {
     } else banner.hidden = true;
 
     const dim = fresh.state === "stale" || fresh.state === "lost" ? "dim" : "";
-    const wind = state && state.wind_enu_m_s ? state.wind_enu_m_s : null;
-    const windSpeed = wind ? Math.hypot(wind[0], wind[1]) : null;
-    const windFrom = wind && windSpeed > 0.05 ? ((Math.atan2(-wind[0], -wind[1]) * 180) / Math.PI + 360) % 360 : null;
+    // The server turns the wind vector into speed and "from" direction (one convention).
+    const windSpeed = state ? state.wind_speed_m_s : null;
+    const windFrom = state ? state.wind_from_deg : null;
     const home = flying ? this.flightHome : this.draft.mission.home;
     const alt = state && state.p_enu_m ? state.p_enu_m[2] : null;
     const link = v && v.link;
