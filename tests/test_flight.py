@@ -245,11 +245,18 @@ def test_pause_resume_and_abort_in_real_time(paper):
             snap = runner.snapshot()
             return snap if snap is not None and snap.t_s >= t_s else None
 
+        def paused(value: bool) -> FlightSnapshot | None:
+            snap = runner.snapshot()
+            return snap if snap is not None and snap.status.paused is value else None
+
+        def on_reference() -> bool:
+            snap = runner.snapshot()
+            assert snap is not None
+            return bool(np.linalg.norm(snap.state.p_enu_m - snap.reference.p_enu_m) < 5.0)
+
         assert wait_until(lambda: flown(30.0), 60.0, "30 s of flight").status.leg >= 0
         runner.pause()
-        snap = wait_until(
-            lambda: (s := runner.snapshot()).status.paused and s, 60.0, "the runner to pause"
-        )
+        snap = wait_until(lambda: paused(True), 60.0, "the runner to pause")
         assert snap.status.kind == "hold"
         # Loitering where it was: the reference stays within a circle of 1/kappa_max.
         p0 = snap.reference.p_enu_m
@@ -257,26 +264,18 @@ def test_pause_resume_and_abort_in_real_time(paper):
         assert later.status.paused
         assert np.linalg.norm(later.reference.p_enu_m - p0) <= 2 / paper.settings.kappa_max + 1
         runner.resume()
-        snap = wait_until(
-            lambda: not (s := runner.snapshot()).status.paused and s, 60.0, "the runner to resume"
-        )
-        assert snap.status.leg >= 0
+        assert wait_until(lambda: paused(False), 60.0, "the runner to resume").status.leg >= 0
         # Back on the mission: the rejoining leg takes the aircraft to the reference.
-        wait_until(
-            lambda: (
-                np.linalg.norm((s := runner.snapshot()).state.p_enu_m - s.reference.p_enu_m) < 5.0
-            ),
-            60.0,
-            "the aircraft back within 5 m of the reference",
-        )
+        wait_until(on_reference, 60.0, "the aircraft back within 5 m of the reference")
         assert not runner.done
         runner.abort()
         assert runner.join(timeout=60)
     finally:
         runner.stop()
         runner.join(timeout=60)
-    r = runner.result().report
-    assert r["aborted"] and not r["completed"]
+    result = runner.result()
+    assert result is not None
+    assert result.report["aborted"] and not result.report["completed"]
 
 
 @pytest.mark.jsbsim

@@ -36,6 +36,12 @@ DEADLINE_S = 30.0
 GROUND_SPEED_MAX_M_S = 18.0
 
 
+def seen_kinds(vehicle: MavlinkVehicle, events: list[VehicleEvent]) -> set[str]:
+    """Drain the vehicle's events into ``events``; the kinds seen so far."""
+    events.extend(vehicle.events())
+    return {e.kind for e in events}
+
+
 def mode_change(sim: MavlinkSitl, mode: Px4Mode) -> tuple[float, str]:
     """Simulated time and reason of the simulator's latest switch to ``mode``."""
     t_s, _, reason = next(entry for entry in reversed(sim.mode_log) if entry[1] == mode.value)
@@ -147,8 +153,8 @@ def test_state_is_enu_around_home(sitl: MavlinkSitl) -> None:
         # The vehicle asked for ATTITUDE_QUATERNION at 50 Hz (PX4's default is 10 Hz): by
         # the simulator's own clock, the stamps of what arrives are 20 ms apart, not 100.
         with vehicle.link.endpoint.subscription(("ATTITUDE_QUATERNION",)) as sub:
-            received = [sub.get(DEADLINE_S) for _ in range(21)]
-        assert all(m is not None for m in received)
+            received = [m for m in (sub.get(DEADLINE_S) for _ in range(21)) if m is not None]
+        assert len(received) == 21
         interval_ms = np.median(np.diff([m.time_boot_ms for m in received]))
         assert interval_ms < 50.0, interval_ms
         assert vehicle.step(0.02).t_s >= state.t_s  # step never blocks, returns the estimate
@@ -189,10 +195,7 @@ def test_stale_commands_hand_the_aircraft_to_hold() -> None:
                 assert mode_change(sitl, Px4Mode.AUTO_LOITER)[1] == "commanded"
                 events: list[VehicleEvent] = []
                 wait_until(
-                    lambda: (
-                        events.extend(vehicle.events())
-                        or any(e.kind == "command_timeout" for e in events)
-                    ),
+                    lambda: "command_timeout" in seen_kinds(vehicle, events),
                     DEADLINE_S,
                     "command_timeout",
                 )
@@ -240,10 +243,7 @@ def test_radio_cut_for_3_s(sitl: MavlinkSitl) -> None:
                 # come just after state() has already seen the silence.
                 events: list[VehicleEvent] = []
                 wait_until(
-                    lambda: (
-                        events.extend(vehicle.events())
-                        or {"link_lost", "offboard_lost"} <= {e.kind for e in events}
-                    ),
+                    lambda: {"link_lost", "offboard_lost"} <= seen_kinds(vehicle, events),
                     DEADLINE_S,
                     "link_lost and offboard_lost",
                 )
@@ -264,10 +264,7 @@ def test_radio_cut_for_3_s(sitl: MavlinkSitl) -> None:
                 wait_until(lambda: vehicle.state().link.connected, DEADLINE_S, "the link back")
                 assert vehicle.state().mode == "AUTO.LOITER"
                 wait_until(
-                    lambda: (
-                        events.extend(vehicle.events())
-                        or "link_restored" in {e.kind for e in events}
-                    ),
+                    lambda: "link_restored" in seen_kinds(vehicle, events),
                     DEADLINE_S,
                     "link_restored",
                 )
@@ -302,10 +299,7 @@ def test_setpoint_stream_cut_for_3_s(sitl: MavlinkSitl) -> None:
                 assert vehicle.state().link.connected
                 events: list[VehicleEvent] = []
                 wait_until(
-                    lambda: (
-                        events.extend(vehicle.events())
-                        or any(e.kind == "offboard_lost" for e in events)
-                    ),
+                    lambda: "offboard_lost" in seen_kinds(vehicle, events),
                     DEADLINE_S,
                     "offboard_lost",
                 )
@@ -415,7 +409,7 @@ def test_setpoints_on_the_wire(sitl: MavlinkSitl) -> None:
             yaw_before = vehicle.state().yaw_rad
             vehicle.start_setpoints()
             first = sub.get(DEADLINE_S)
-            following = [sub.get(DEADLINE_S) for _ in range(20)]
+            following = [m for m in (sub.get(DEADLINE_S) for _ in range(20)) if m is not None]
             vehicle.send(command)  # keep the watchdog fed
         assert first is not None
         assert first.type_mask == 4  # ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
@@ -428,7 +422,7 @@ def test_setpoints_on_the_wire(sitl: MavlinkSitl) -> None:
         assert (first.body_roll_rate, first.body_pitch_rate) == pytest.approx((0.1, -0.02))
         assert first.thrust == pytest.approx(2.15 / 4.3)  # default linear map, 4.3 N max
         # A stream, in order, of the same setpoint.
-        assert all(m is not None for m in following)
+        assert len(following) == 20
         stamps = [m.time_boot_ms for m in (first, *following)]
         assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
         assert all(m.thrust == first.thrust for m in following)

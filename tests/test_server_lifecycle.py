@@ -6,6 +6,7 @@ import csv
 import json
 import sqlite3
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -30,7 +31,7 @@ def _mission_id(client: httpx.Client, name: str) -> int:
     return next(m["id"] for m in client.get("/api/missions").json() if m["name"] == name)
 
 
-def _wait_final(client: httpx.Client, flight_id: int, timeout_s: float = 120.0) -> dict:
+def _wait_final(client: httpx.Client, flight_id: int, timeout_s: float = 120.0) -> Any:
     return wait_until(
         lambda: (
             (f := client.get(f"/api/flights/{flight_id}").json())["state"] in FINAL_STATES and f
