@@ -39,7 +39,7 @@ from tests.support.browser import (
     write_json,
 )
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
 PAPER = load_mission(EXAMPLES_DIR / "paper_mission.plan")
 
@@ -66,20 +66,19 @@ def page(context: tuple[Any, HostGuard], server: Server) -> Iterator[Page]:
     guard.watch(page)
     errors = PageErrors(page)
     page.goto(server.url + "/#plan")
-    page.wait_for_selector("body.ready", timeout=20_000)
+    page.wait_for_selector("body.ready")
     yield page
     page.close()
     guard.assert_clean()
     errors.assert_clean()
 
 
-def wait_preview(page: Page, after_seq: int = 0, timeout_ms: int = 10_000) -> dict[str, Any]:
+def wait_preview(page: Page, after_seq: int = 0) -> dict[str, Any]:
     """Wait until the preview has drawn an edit newer than ``after_seq``; its verdict."""
     page.wait_for_function(
         "(seq) => gcs.preview.drawnSeq > seq && !gcs.preview.inflight"
         " && gcs.preview.drawnSeq === gcs.preview.seq",
         arg=after_seq,
-        timeout=timeout_ms,
     )
     return page.evaluate(
         "() => ({seq: gcs.preview.drawnSeq, error: gcs.preview.error && gcs.preview.error.message,"

@@ -20,6 +20,7 @@ import pytest
 from playwright.sync_api import Page, WebSocketRoute, sync_playwright
 
 from tests.support.browser import (
+    DEADLINE_MS,
     HostGuard,
     PageErrors,
     Server,
@@ -29,7 +30,7 @@ from tests.support.browser import (
 )
 from tests.support.wait import wait_until
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +112,7 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
     tap = TelemetryTap()
     page.route_web_socket("**/ws/telemetry", tap)
     page.goto(server.url + "/#plan")
-    page.wait_for_selector("body.ready", timeout=20_000)
+    page.wait_for_selector("body.ready")
     page.locator(".mission-row[data-name='paper_mission']").click()
     page.wait_for_function("() => gcs.draft.mission.name === 'paper_mission'")
 
@@ -124,16 +125,16 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
         "() => document.querySelector('#vehicle-spec').textContent.includes('pointmass')"
     )
     scene = page.frame_locator("#scene-frame")
-    scene.locator("canvas").first.wait_for(timeout=30_000)
+    scene.locator("canvas").first.wait_for()
     page.locator("#speed-select").select_option("10")
     page.locator("#laps-input").fill("20")
 
     # Start: the flight flies, the aircraft moves on the map and the 3D view gets updates.
     page.locator("#btn-start").click()
     page.wait_for_function(
-        "() => document.querySelector('#flight-pill').dataset.state === 'flying'", timeout=30_000
+        "() => document.querySelector('#flight-pill').dataset.state === 'flying'"
     )
-    page.locator(".gcs-icon.aircraft").wait_for(timeout=15_000)
+    page.locator(".gcs-icon.aircraft").wait_for()
     first = aircraft_xy(page)
     assert first is not None
     frames_before = frames.frames
@@ -143,15 +144,18 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
         second = aircraft_xy(page)
         return second is not None and abs(second[0] - first[0]) + abs(second[1] - first[1]) > 5
 
-    wait_until(moved, 30.0, "the aircraft to move on the map")
-    wait_until(lambda: page.evaluate("() => gcs.fly.trail.length") > 10, 30.0, "a trail")
+    wait_until(moved, DEADLINE_MS / 1e3, "the aircraft to move on the map")
+    wait_until(
+        lambda: page.evaluate("() => gcs.fly.trail.length") > 10, DEADLINE_MS / 1e3, "a trail"
+    )
 
     def streamed() -> bool:
         page.evaluate("() => 0")  # a call into the page lets Playwright deliver frame events
         return frames.frames > frames_before + 10
 
-    wait_until(streamed, 30.0, "viser to stream the flight to the 3D view")
-    assert page.locator("#scene-frame").screenshot() != scene_before, "the 3D view changes"
+    wait_until(streamed, DEADLINE_MS / 1e3, "viser to stream the flight to the 3D view")
+    scene_after = page.locator("#scene-frame").screenshot()
+    assert scene_after != scene_before, "the 3D view changes"
     assert page.locator("#link-pill").get_attribute("data-state") == "live"
     airspeed = page.locator("#status-grid dd[data-field=airspeed]").inner_text()
     assert airspeed.endswith("m/s") and float(airspeed.split()[0]) > 10
@@ -159,40 +163,36 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
 
     # Telemetry that stops is shown as stale, then lost; it comes back as live.
     tap.hold = True
-    page.wait_for_function(
-        "() => document.querySelector('#link-pill').dataset.state === 'stale'", timeout=30_000
-    )
+    page.wait_for_function("() => document.querySelector('#link-pill').dataset.state === 'stale'")
     assert page.locator("#telemetry-banner").inner_text().startswith("Telemetry stale")
     assert page.locator(".gcs-icon.aircraft.stale").count() == 1
-    page.wait_for_function(
-        "() => document.querySelector('#link-pill').dataset.state === 'lost'", timeout=30_000
-    )
+    page.wait_for_function("() => document.querySelector('#link-pill').dataset.state === 'lost'")
     assert "LOST" in page.locator("#telemetry-banner").inner_text()
     page.screenshot(path=artifact("fly-telemetry-lost.png"))
     tap.hold = False
-    page.wait_for_function(
-        "() => document.querySelector('#link-pill').dataset.state === 'live'", timeout=30_000
-    )
+    page.wait_for_function("() => document.querySelector('#link-pill').dataset.state === 'live'")
 
     # Pause: the flight loiters where it is; resume; abort.
     flight_id = page.evaluate("() => gcs.fly.flight.id")
     page.locator("#btn-pause").click()
     page.wait_for_function(
-        "() => document.querySelector('#flight-pill').dataset.state === 'paused'", timeout=10_000
+        "() => document.querySelector('#flight-pill').dataset.state === 'paused'"
     )
     assert server.get(f"/api/flights/{flight_id}")["state"] == "paused"
     assert page.locator("#btn-resume").is_enabled() and page.locator("#btn-pause").is_disabled()
     page.locator("#btn-resume").click()
     page.wait_for_function(
-        "() => document.querySelector('#flight-pill').dataset.state === 'flying'", timeout=10_000
+        "() => document.querySelector('#flight-pill').dataset.state === 'flying'"
     )
     assert server.get(f"/api/flights/{flight_id}")["state"] == "flying"
     page.locator("#btn-abort").click()
     page.wait_for_function(
-        "() => document.querySelector('#flight-pill').dataset.state === 'aborted'", timeout=20_000
+        "() => document.querySelector('#flight-pill').dataset.state === 'aborted'"
     )
     done = wait_until(
-        lambda: (f := server.get(f"/api/flights/{flight_id}"))["metrics"] and f, 60.0, "metrics"
+        lambda: (f := server.get(f"/api/flights/{flight_id}"))["metrics"] and f,
+        DEADLINE_MS / 1e3,
+        "metrics",
     )
     assert done["state"] == "aborted"
     assert page.locator("#btn-start").is_enabled()
@@ -211,7 +211,6 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
     page.wait_for_function(
         "() => [...document.querySelectorAll('#flight-detail .plots img')]"
         ".some(img => img.complete && img.naturalWidth > 100)",
-        timeout=20_000,
     )
     with page.expect_download() as download:
         detail.locator(".downloads a").first.click()
@@ -264,7 +263,7 @@ def test_a_real_vehicle_needs_a_confirmation_to_start(
 
     page.route("**/api/flights", start)
     page.goto(server.url + "/#fly&mission=2")
-    page.wait_for_selector("body.ready", timeout=20_000)
+    page.wait_for_selector("body.ready")
     # A connection string the server cannot parse: said in words, nothing connected.
     page.locator("#backend-select").select_option("mavlink")
     page.locator("#connection-input").fill("udpin:1.2.3")

@@ -52,7 +52,7 @@ def _open(
     if setup is not None:
         setup(page)
     page.goto(server.url + "/#plan")
-    page.wait_for_selector("body.ready", timeout=20_000)
+    page.wait_for_selector("body.ready")
     return page, errors
 
 

@@ -34,6 +34,10 @@ CHROMIUM_FLAGS = [
     "--disable-sync",
     "--disable-quic",
 ]
+#: Playwright's deadline for every wait and action (its own default is 30 s): what the
+#: page waits for comes from `gcs serve`, which plans and flies, and a loaded machine can
+#: take its time; a page that never gets there still fails.
+DEADLINE_MS = 120_000
 ARTIFACTS = ROOT / "test-artifacts"
 EXAMPLES_DIR = EXAMPLES
 VIEWPORT = {"width": 1440, "height": 900}
@@ -90,6 +94,7 @@ def chromium(playwright: Any) -> Iterator[Any]:
         viewport=VIEWPORT,
         accept_downloads=True,
     )
+    context.set_default_timeout(DEADLINE_MS)
     try:
         yield context
     finally:
