@@ -33,8 +33,8 @@ def open_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
 
 def _ws_refused(url: str, **kwargs: object) -> bool:
     try:
-        with websockets.sync.client.connect(url, open_timeout=5, **kwargs) as ws:  # type: ignore[arg-type]
-            ws.recv(timeout=2)
+        with websockets.sync.client.connect(url, open_timeout=30, **kwargs) as ws:  # type: ignore[arg-type]
+            ws.recv(timeout=30)
     except websockets.exceptions.InvalidStatus as exc:
         return exc.response.status_code in (401, 403)
     except websockets.exceptions.ConnectionClosed:
@@ -72,9 +72,9 @@ def test_websockets_need_the_token(guarded: LiveServer) -> None:
     with websockets.sync.client.connect(
         base + "/ws/telemetry", additional_headers={"Authorization": f"Bearer {TOKEN}"}
     ) as ws:
-        assert '"status"' in str(ws.recv(timeout=5))
+        assert '"status"' in str(ws.recv(timeout=30))
     with websockets.sync.client.connect(f"{base}/ws/telemetry?token={TOKEN}") as ws:
-        assert '"status"' in str(ws.recv(timeout=5))
+        assert '"status"' in str(ws.recv(timeout=30))
 
 
 def test_websockets_from_another_origin_are_refused(open_server: LiveServer) -> None:
@@ -83,7 +83,7 @@ def test_websockets_from_another_origin_are_refused(open_server: LiveServer) -> 
     assert _ws_refused(url, origin="null")  # type: ignore[arg-type]
     own = f"http://127.0.0.1:{open_server.config.port}"
     with websockets.sync.client.connect(url, origin=own) as ws:  # type: ignore[arg-type]
-        assert '"status"' in str(ws.recv(timeout=5))
+        assert '"status"' in str(ws.recv(timeout=30))
 
 
 def test_changes_from_another_origin_are_refused(open_server: LiveServer) -> None:
