@@ -278,8 +278,10 @@ def test_scene_paths_change_while_flying(flight: Recording) -> None:
 
     assert distinct("planned") >= 3
     assert distinct("replanned/0") >= 3
+    # The flown path only grows, and keeps growing while the aircraft flies (how much per
+    # wall second depends on how fast a loaded machine lets the paced flight go).
     flown_sizes = [len(h["flown"]) for h in during]
-    assert flown_sizes == sorted(flown_sizes) and flown_sizes[-1] > flown_sizes[0] + 50
+    assert flown_sizes == sorted(flown_sizes) and len(set(flown_sizes)) >= 3
 
 
 def test_scene_seen_through_the_relay_by_a_viser_client(flight: Recording) -> None:
