@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from playwright.sync_api import Page, Route, sync_playwright
+from playwright.sync_api import Page, Route
 
 from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
 from gcs.mission import Home, load_mission
@@ -30,10 +30,10 @@ from tests.support.browser import (
     PageErrors,
     Server,
     artifact,
-    chromium,
     draft_of,
     drop_file,
     gcs_serve,
+    guarded_browser,
     map_point,
     mission_equal,
     write_json,
@@ -52,11 +52,8 @@ def server() -> Iterator[Server]:
 
 @pytest.fixture(scope="module")
 def context(server: Server) -> Iterator[tuple[Any, HostGuard]]:
-    with sync_playwright() as pw, chromium(pw) as ctx:
-        guard = HostGuard(server.url)
-        guard.install(ctx)
-        yield ctx, guard
-        guard.assert_clean()
+    with guarded_browser(server) as ctx:
+        yield ctx
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from playwright.sync_api import Page, WebSocketRoute, sync_playwright
+from playwright.sync_api import Page, WebSocketRoute
 
 from tests.support.browser import (
     DEADLINE_MS,
@@ -25,8 +25,8 @@ from tests.support.browser import (
     PageErrors,
     Server,
     artifact,
-    chromium,
     gcs_serve,
+    guarded_browser,
 )
 from tests.support.wait import wait_until
 
@@ -41,11 +41,8 @@ def server() -> Iterator[Server]:
 
 @pytest.fixture(scope="module")
 def context(server: Server) -> Iterator[tuple[Any, HostGuard]]:
-    with sync_playwright() as pw, chromium(pw) as ctx:
-        guard = HostGuard(server.url)
-        guard.install(ctx)
-        yield ctx, guard
-        guard.assert_clean()
+    with guarded_browser(server) as ctx:
+        yield ctx
 
 
 class TelemetryTap:

@@ -16,11 +16,11 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from playwright.sync_api import Page, Route, sync_playwright
+from playwright.sync_api import Page, Route
 
 from gcs.mission import MissionSettings
 from gcs.vehicle.registry import KINDS
-from tests.support.browser import HostGuard, PageErrors, Server, chromium, gcs_serve
+from tests.support.browser import HostGuard, PageErrors, Server, gcs_serve, guarded_browser
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 
@@ -35,11 +35,8 @@ def server() -> Iterator[Server]:
 
 @pytest.fixture(scope="module")
 def context(server: Server) -> Iterator[tuple[Any, HostGuard]]:
-    with sync_playwright() as pw, chromium(pw) as ctx:
-        guard = HostGuard(server.url)
-        guard.install(ctx)
-        yield ctx, guard
-        guard.assert_clean()
+    with guarded_browser(server) as ctx:
+        yield ctx
 
 
 def _open(

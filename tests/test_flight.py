@@ -32,11 +32,12 @@ from gcs.flight import (
 )
 from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS, CsvLog
 from gcs.flight.progress import flight_status, is_completed, should_stop
-from gcs.mission import load_mission
+from gcs.mission import Mission, load_mission
 from gcs.planner.legs import LegSolver
 from gcs.planner.reference import MissionReference
 from gcs.planner.replanner import Replanner, ReplanResult
 from gcs.vehicle.registry import make_vehicle
+from tests.support.missions import unlimited_loiter_mission
 from tests.support.wait import wait_until
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -342,23 +343,8 @@ def test_gcs_fly_bad_input(args):
 
 
 @pytest.fixture
-def unlimited_mission(make_mission):
-    import dataclasses
-
-    from gcs.mission import LoiterExit
-
-    mission = make_mission(
-        [
-            ("loiter", 0, 0, 50, 60, True, 1),
-            ("wp", 300, 50, 50),
-            ("loiter", 600, 0, 50, 60, True, 1),
-            ("wp", 300, -80, 50),
-        ],
-        loop_to=0,
-    )
-    items = list(mission.items)
-    items[2] = dataclasses.replace(items[2], exit=LoiterExit.UNLIMITED)
-    return mission.with_items(items)
+def unlimited_mission() -> Mission:
+    return unlimited_loiter_mission()
 
 
 def test_unlimited_loiter_holds_until_told_to_continue(unlimited_mission):

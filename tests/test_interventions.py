@@ -7,14 +7,13 @@ it goes where the mission goes, and the reference it was made from is left as it
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from gcs.mission import Loiter, LoiterExit, load_mission
+from gcs.mission import load_mission
 from gcs.planner.interventions import (
     REJOIN_SKIP_S,
     extend_hold,
@@ -26,8 +25,7 @@ from gcs.planner.interventions import (
 from gcs.planner.pieces import LegPiece, LoiterPiece
 from gcs.planner.plan import MissionPlan, plan_mission
 from gcs.planner.reference import MissionReference, Scheduled
-
-from .conftest import enu_mission
+from tests.support.missions import enu_mission, unlimited_loiter_mission
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_mission.plan"
 
@@ -40,20 +38,7 @@ def paper_plan() -> MissionPlan:
 @pytest.fixture(scope="module")
 def unlimited_plan() -> MissionPlan:
     """A loop whose second loiter is NAV_LOITER_UNLIM (planned as one turn)."""
-    mission = enu_mission(
-        [
-            ("loiter", 0, 0, 50, 60, True, 1),
-            ("wp", 300, 50, 50),
-            ("loiter", 600, 0, 50, 60, True, 1),
-            ("wp", 300, -80, 50),
-        ],
-        loop_to=0,
-    )
-    items = list(mission.items)
-    held = items[2]
-    assert isinstance(held, Loiter)
-    items[2] = dataclasses.replace(held, exit=LoiterExit.UNLIMITED)
-    return plan_mission(mission.with_items(items))
+    return plan_mission(unlimited_loiter_mission())
 
 
 def first_entry(ref: MissionReference, kind: str, until_s: float = 1000.0) -> Scheduled:

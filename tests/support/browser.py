@@ -20,6 +20,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 import httpx
+from playwright.sync_api import sync_playwright
 
 from tests.support.server import EXAMPLES, ROOT, spawn_server
 
@@ -141,6 +142,16 @@ class HostGuard:
 
     def assert_clean(self) -> None:
         assert not self.foreign, f"the page reached other hosts: {self.foreign[:10]}"
+
+
+@contextlib.contextmanager
+def guarded_browser(server: Server) -> Iterator[tuple[Any, HostGuard]]:
+    """A Chromium context whose pages reach only ``server``, checked when it closes."""
+    with sync_playwright() as pw, chromium(pw) as ctx:
+        guard = HostGuard(server.url)
+        guard.install(ctx)
+        yield ctx, guard
+        guard.assert_clean()
 
 
 class PageErrors:
