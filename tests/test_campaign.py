@@ -31,7 +31,7 @@ from gcs.campaign import (
     read_results,
     with_field_altitude,
 )
-from gcs.campaign.engine import SINGLE_THREAD_ENV, _worker_environment
+from gcs.campaign.engine import SINGLE_THREAD_ENV, Progress, _worker_environment
 from gcs.campaign.worker import outcome_of
 from gcs.cli import main
 from gcs.core.wind import Wind
@@ -354,3 +354,18 @@ def test_local_workers_start_with_one_blas_and_openmp_thread() -> None:
 
 def _environment_of(names: tuple[str, ...]) -> dict[str, str | None]:
     return {name: os.environ.get(name) for name in names}
+
+
+def test_progress_names_each_end_and_never_calls_a_divergence_a_crash() -> None:
+    progress = Progress(
+        done=7,
+        total=10,
+        flown_now=7,
+        elapsed_s=14.0,
+        unfinished=((Outcome.DIVERGED, 3), (Outcome.ERROR, 1)),
+    )
+    line = progress.line()
+    assert line.startswith("7/10 flights, 0.50 flights/s, ETA 0:06")
+    assert line.endswith("not completed: 3 diverged, 1 error")
+    assert "crash" not in line
+    assert Progress(done=1, total=2, flown_now=1, elapsed_s=1.0).line().endswith("all completed")

@@ -26,6 +26,7 @@ import contextlib
 import multiprocessing
 import os
 import time
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -37,7 +38,7 @@ from gcs.flight import Outcome
 
 from .grid import CampaignGrid, FlightSpec
 from .store import CampaignStore
-from .summary import LOSS_STATUSES, summarise
+from .summary import summarise
 from .worker import FIGURE_COLUMNS, fly, lower_priority
 
 __all__ = [
@@ -60,8 +61,9 @@ class Progress:
     total: int
     flown_now: int  # in this run
     elapsed_s: float
-    losses: int
-    errors: int
+    #: How many flights ended each way but ``completed``, by status, in status order:
+    #: a diverged flight is told as diverged, never counted as a crash.
+    unfinished: tuple[tuple[Outcome, int], ...] = ()
 
     @property
     def flights_per_s(self) -> float:
@@ -75,9 +77,10 @@ class Progress:
     def line(self) -> str:
         eta = self.eta_s
         eta_text = "--" if eta is None else _duration(eta)
+        ends = ", ".join(f"{n} {status.value}" for status, n in self.unfinished)
         return (
             f"{self.done}/{self.total} flights, {self.flights_per_s:.2f} flights/s, "
-            f"ETA {eta_text}, {self.losses} crashed or lost, {self.errors} errors"
+            f"ETA {eta_text}, " + (f"not completed: {ends}" if ends else "all completed")
         )
 
 
@@ -323,14 +326,15 @@ class Campaign:
         return sum(s.flight_id not in self._rows for s in self.specs)
 
     def progress(self) -> Progress:
-        rows = self._rows.values()
+        ends = Counter(Outcome(r["status"]) for r in self._rows.values())
         return Progress(
             done=sum(s.flight_id in self._rows for s in self.specs),
             total=len(self.specs),
             flown_now=self._flown_now,
             elapsed_s=time.perf_counter() - self._t0 if self._t0 else 0.0,
-            losses=sum(Outcome(r["status"]) in LOSS_STATUSES for r in rows),
-            errors=sum(r["status"] == Outcome.ERROR.value for r in rows),
+            unfinished=tuple(
+                (o, ends[o]) for o in Outcome if o is not Outcome.COMPLETED and ends[o]
+            ),
         )
 
     def _on_row(self, row: dict[str, Any]) -> None:
