@@ -460,3 +460,43 @@ def test_path_form_turns_back_to_a_reference_behind_it(lateral_m: float) -> None
     assert max(apart_m[round(30.0 / 0.02) :]) < 2.0, "back on the reference within 30 s"
     assert max(apart_m) < 100.0, "the point waited for the aircraft"
     assert max(abs(h - 100.0) for h in heights_m) < 1.0, "the turn is level"
+
+
+@pytest.mark.parametrize("heading_deg", [100.0, 120.0, 150.0])
+def test_the_command_holds_no_path_jerk_the_point_cannot_make(heading_deg: float) -> None:
+    """Carried wide of the path and heading off it (seed 16's gust in a loiter), the path
+    parameter's law slows the point to its floor and keeps asking for less: s''' < 0
+    with s_dot already at the floor. The point cannot make that jerk, so the aircraft
+    must not fly it (x_s s''' across the heading is a turn away from the reference):
+    the s''' in the command is zero whenever a limit holds the point back. Before, it
+    was -30 m/s^3 there, and the aircraft held its bank away for a second."""
+    ref = StraightReference()  # north at 14 m/s from (0, 0, 100)
+    vehicle = PointMassVehicle(None)
+    h = math.radians(heading_deg)
+    state = vehicle.reset(
+        InitialCondition(
+            p_enu_m=np.array([-25.0, -20.0, 100.0]),
+            v_enu_m_s=np.array([14.0 * math.sin(h), 14.0 * math.cos(h), 0.0]),
+        )
+    )
+    par = ControllerParams(mode="path")
+    ctrl = FlatnessController(par)
+    ctrl.reset(0.0, state, ref)
+    floor_m_s = par.s_dot_min_ratio * ref.speed_m_s
+    held, apart_m = 0, []
+    for _ in range(round(40.0 / 0.02)):
+        vehicle.send(ctrl.update(state.t_s, state, ref))
+        state = vehicle.step(0.02)
+        _, s_dot, s_ddot = ctrl._s
+        at_floor = s_dot <= floor_m_s and s_ddot <= 0.0
+        at_limit = abs(s_ddot) >= par.s_ddot_limit_m_s2
+        held += at_floor or at_limit
+        if at_floor:
+            assert ctrl._s3 >= 0.0, (s_dot, s_ddot, ctrl._s3)
+        if at_limit:
+            assert ctrl._s3 * s_ddot <= 0.0, (s_dot, s_ddot, ctrl._s3)
+        step = ctrl.last_step
+        assert step is not None
+        apart_m.append(float(np.linalg.norm(state.p_enu_m - ref.sample(step.t_ref_s).p_enu_m)))
+    assert held > 0, "the scenario reaches the point's limits"
+    assert max(apart_m[round(30.0 / 0.02) :]) < 2.0, "back on the reference"
