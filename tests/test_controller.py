@@ -468,7 +468,7 @@ def test_the_command_holds_no_path_jerk_the_point_cannot_make(heading_deg: float
     parameter's law slows the point to its floor and keeps asking for less: s''' < 0
     with s_dot already at the floor. The point cannot make that jerk, so the aircraft
     must not fly it (x_s s''' across the heading is a turn away from the reference):
-    the s''' in the command is zero whenever a limit holds the point back. Before, it
+    the s''' in the command is never negative with the point at its floor. Before, it
     was -30 m/s^3 there, and the aircraft held its bank away for a second."""
     ref = StraightReference()  # north at 14 m/s from (0, 0, 100)
     vehicle = PointMassVehicle(None)
@@ -488,15 +488,11 @@ def test_the_command_holds_no_path_jerk_the_point_cannot_make(heading_deg: float
         vehicle.send(ctrl.update(state.t_s, state, ref))
         state = vehicle.step(0.02)
         _, s_dot, s_ddot = ctrl._s
-        at_floor = s_dot <= floor_m_s and s_ddot <= 0.0
-        at_limit = abs(s_ddot) >= par.s_ddot_limit_m_s2
-        held += at_floor or at_limit
-        if at_floor:
+        if s_dot <= floor_m_s and s_ddot <= 0.0:
+            held += 1
             assert ctrl._s3 >= 0.0, (s_dot, s_ddot, ctrl._s3)
-        if at_limit:
-            assert ctrl._s3 * s_ddot <= 0.0, (s_dot, s_ddot, ctrl._s3)
         step = ctrl.last_step
         assert step is not None
         apart_m.append(float(np.linalg.norm(state.p_enu_m - ref.sample(step.t_ref_s).p_enu_m)))
-    assert held > 0, "the scenario reaches the point's limits"
+    assert held > 0, "the scenario slows the point to its floor"
     assert max(apart_m[round(30.0 / 0.02) :]) < 2.0, "back on the reference"

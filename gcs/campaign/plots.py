@@ -136,8 +136,10 @@ def _polar_figure(rows: list[dict[str, Any]], value: str, title: str, path: Path
     cells, vmax = _cells(rows, value)
     n = len(cells)
     fig, axes = plt.subplots(
-        1, n, figsize=(4.2 * n + 1.2, 4.6), subplot_kw={"projection": "polar"}, squeeze=False
+        1, n, figsize=(4.8 * n + 1.2, 4.6), subplot_kw={"projection": "polar"}, squeeze=False
     )
+    # Room between the discs: one's 90 deg label and the next one's 270 deg overlapped.
+    fig.subplots_adjust(wspace=0.45)
     rate = value in _RATES
     cmap = matplotlib.colormaps["Reds" if rate else "viridis"].copy()
     cmap.set_bad("lightgrey")

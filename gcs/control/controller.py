@@ -657,15 +657,14 @@ class FlatnessController:
             if decoupled < 1.0:
                 s3 = decoupled * s3 + (1.0 - decoupled) * s3_wait
             s3 = _clip(s3, -par.s_dddot_limit_m_s3, par.s_dddot_limit_m_s3)
-            # Only the s''' the point can make goes into the command: with s_dot at its
-            # floor or ceiling, or s_ddot at its limit, the integration above holds the
-            # point back, and the rest would be a jerk x_s s''' the aircraft flies alone.
-            # Across the heading that is a turn nobody asked for: a gust that carried the
-            # aircraft wide and slowed the point to its floor left s''' at -30 m/s^3,
-            # which held the bank for a second against a feedback turning back.
-            held_low = sdd <= -par.s_ddot_limit_m_s2 or (sd <= sd_lo and sdd <= 0.0)
-            held_high = sdd >= par.s_ddot_limit_m_s2 or (sd >= sd_hi and sdd >= 0.0)
-            if (s3 < 0.0 and held_low) or (s3 > 0.0 and held_high):
+            # With s_dot at its floor the integration above holds the point back: a
+            # s''' < 0 there is a jerk x_s s''' the aircraft would fly alone, and across
+            # its heading that is a turn nobody asked for. A gust that carried the
+            # aircraft wide slowed the point to its floor with s''' at -30 m/s^3, which
+            # held the bank away from the reference for a second (docs/controller.md
+            # section 18). At the ceiling the paper's s''' stays: dropping it there too
+            # made the same flights worse.
+            if s3 < 0.0 and sd <= sd_lo and sdd <= 0.0:
                 s3 = 0.0
             w_vx = (a_vx * w_vz - cy - by * s3) / a_vz
             jc = (jf[0] + xs[0] * s3, jf[1] + xs[1] * s3, jf[2] + xs[2] * s3)
