@@ -496,3 +496,42 @@ def test_the_command_holds_no_path_jerk_the_point_cannot_make(heading_deg: float
         apart_m.append(float(np.linalg.norm(state.p_enu_m - ref.sample(step.t_ref_s).p_enu_m)))
     assert held > 0, "the scenario slows the point to its floor"
     assert max(apart_m[round(30.0 / 0.02) :]) < 2.0, "back on the reference"
+
+
+@pytest.mark.parametrize("wind_enu_m_s", [(0.0, 0.0, 0.0), (-8.0, 0.0, 0.0)])
+def test_the_point_keeps_abeam_of_an_aircraft_carried_wide_of_a_loiter(
+    wind_enu_m_s: tuple[float, float, float],
+) -> None:
+    """40 m outside a 45 m loiter, flying its tangent (a gust carried it wide): the
+    paper's decoupling alone puts the point abeam of the heading, which is well ahead
+    along the circle of the aircraft's closest point (19.5 m in 8 m/s of wind). The cap
+    at the aircraft's closest-point progress keeps it within a few metres, and the
+    aircraft still rejoins the loiter."""
+    leads_m: dict[float | None, float] = {}
+    for margin in (None, ControllerParams().s_lead_margin):
+        ref = CircleReference(radius_m=45.0, speed=14.0, clockwise=True)
+        vehicle = PointMassVehicle(None, wind_enu_m_s)
+        state = vehicle.reset(
+            InitialCondition(
+                p_enu_m=np.array([85.0, 0.0, 100.0]), v_enu_m_s=np.array([0.0, -14.0, 0.0])
+            )
+        )
+        ctrl = FlatnessController(ControllerParams(mode="path", s_lead_margin=margin))
+        ctrl.reset(0.0, state, ref)
+        lead_m, apart_m = 0.0, math.inf
+        for _ in range(round(40.0 / 0.02)):
+            vehicle.send(ctrl.update(state.t_s, state, ref))
+            state = vehicle.step(0.02)
+            step = ctrl.last_step
+            assert step is not None
+            point = ref.sample(step.t_ref_s).p_enu_m
+            # Clockwise angle from the aircraft's closest point to the point, as metres
+            # along the circle.
+            p = state.p_enu_m
+            angle = math.atan2(point[1], point[0]) - math.atan2(p[1], p[0])
+            lead_m = max(lead_m, -math.remainder(angle, 2.0 * math.pi) * ref.radius_m)
+            apart_m = float(np.linalg.norm(state.p_enu_m - point))
+        leads_m[margin] = lead_m
+        assert apart_m < 1.0, "back on the loiter"
+    assert leads_m[None] > 8.0, "the paper's decoupling alone leads (the case is one)"
+    assert leads_m[ControllerParams().s_lead_margin] < 5.0

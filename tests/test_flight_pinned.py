@@ -229,8 +229,9 @@ def test_a_flight_that_amplifies_rounding_is_pinned() -> None:
     finally:
         vehicle.close()
     assert report["status"] == "completed"
-    # Re-pinned when the path parameter's limits and its wait law changed (its corners
-    # carry the aircraft wide enough for them; docs/controller.md section 17).
-    assert report["replans"] == {"skipped": 1030, "replanned": 754, "kept": 263}
-    assert report["rmse_pos_m"] == pytest.approx(2.798054654171274, rel=1e-9)
-    assert report["flight_time_s"] == pytest.approx(204.73, abs=1e-6)
+    # Re-pinned when the path parameter's limits and its wait law changed, and when the
+    # point's lead on the aircraft's closest point was capped (its corners carry the
+    # aircraft wide enough for them; docs/controller.md sections 17 and 18).
+    assert report["replans"] == {"skipped": 1029, "replanned": 755, "kept": 263}
+    assert report["rmse_pos_m"] == pytest.approx(2.7754550213469704, rel=1e-9)
+    assert report["flight_time_s"] == pytest.approx(204.78, abs=1e-6)

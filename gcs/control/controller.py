@@ -140,6 +140,11 @@ class ControllerParams:
     # ground speed along the tangent plus this gain times the along-track error.
     s_decouple_min: float = 0.5
     s_wait_gain_per_s: float = 0.3
+    # The point may not lead the aircraft's own progress along the path by more than
+    # this share (plus the wait law's gain times the along-track error): its closest-
+    # point speed v . x_s / (1 - kappa y) (Serret-Frenet), which on the outside of a
+    # turn is less than v . x_s. None: no such cap (the paper's law alone).
+    s_lead_margin: float | None = 0.2
     # Speeds below this are clamped in the rates' divisions (None: the stall speed).
     min_airspeed_m_s: float | None = None
     # Longer gaps between updates are integrated as this (a stalled loop must not jump).
@@ -274,6 +279,7 @@ class FlatnessController:
         self._r_z = (0.0, 0.0, -1.0)
         self._s = (0.0, 0.0, 0.0)  # s, s_dot, s_ddot
         self._s3 = 0.0
+        self._sd_cap = math.inf
         self._v_hat = (0.0, 0.0, 0.0)
         self._bias = (0.0, 0.0, 0.0)
 
@@ -357,6 +363,7 @@ class FlatnessController:
             sd = vr
         self._s = (s, _clip(sd, par.s_dot_min_ratio * vr, par.s_dot_max_ratio * vr), 0.0)
         self._s3 = 0.0
+        self._sd_cap = math.inf
         self._v_hat = v
         self._bias = (0.0, 0.0, 0.0)
         self._ready = True
@@ -415,6 +422,10 @@ class FlatnessController:
                 sd, sdd = sd_lo, max(sdd, 0.0)
             elif sd >= sd_hi:
                 sd, sdd = sd_hi, min(sdd, 0.0)
+            if sd > self._sd_cap:
+                # Ahead of where the aircraft's progress puts it (the cap of the last
+                # step, below): held there, as at the ceiling.
+                sd, sdd = max(self._sd_cap, sd_lo), min(sdd, 0.0)
         else:
             s, sd, sdd = vr * self._t, vr, 0.0
 
@@ -472,6 +483,19 @@ class FlatnessController:
             xss = (arv[0] * iv * iv, arv[1] * iv * iv, arv[2] * iv * iv)
             xsss = (jrv[0] * iv3, jrv[1] * iv3, jrv[2] * iv3)
             sd2, sd3 = sd * sd, sd * sd * sd
+            if par.s_lead_margin is not None:
+                # The paper's decoupling puts the point abeam of the aircraft's heading.
+                # Carried wide of a loiter by a gust, heading behind the tangent, that
+                # is far ahead along the circle: the point ran 20-37 m ahead of the
+                # aircraft's closest point (seeds 3, 7, 16 of the robustness grid's
+                # paper mission). x_s is a unit tangent, so x_ss = kappa n and
+                # (p - x_r) . x_ss = kappa y, y the offset towards the centre.
+                d0, d1, d2 = p[0] - pr[0], p[1] - pr[1], p[2] - pr[2]
+                along = d0 * xs[0] + d1 * xs[1] + d2 * xs[2]
+                kappa_y = d0 * xss[0] + d1 * xss[1] + d2 * xss[2]
+                v_t = v[0] * xs[0] + v[1] * xs[1] + v[2] * xs[2]
+                v_closest = max(v_t, 0.0) / max(1.0 - kappa_y, 0.5)
+                self._sd_cap = (1.0 + par.s_lead_margin) * v_closest + par.s_wait_gain_per_s * along
             v_r = (xs[0] * sd, xs[1] * sd, xs[2] * sd)
             a_r = (
                 xss[0] * sd2 + xs[0] * sdd,
