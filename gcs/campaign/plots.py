@@ -34,7 +34,7 @@ _GROUP_AXES = ("mission", "aircraft", "field_alt_m", "controller")
 #: that did not complete (errors too: a flight that could not start is no crash, but it
 #: is not a flight flown either).
 _RATES = {
-    "loss": "crash or loss rate (crashed, lost control, diverged, vehicle lost)",
+    "loss": "share lost: crashed, lost control, diverged or vehicle lost",
     "failed": "share not completed (any status but completed)",
 }
 
