@@ -14,12 +14,13 @@ from __future__ import annotations
 import contextlib
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
 from playwright.sync_api import Page
 
+from gcs.server.storage import ENDED_FLIGHT_STATES
 from tests.support.browser import (
     DEADLINE_MS,
     PageErrors,
@@ -28,7 +29,7 @@ from tests.support.browser import (
     gcs_serve,
     guarded_browser,
 )
-from tests.support.server import ROOT, free_port
+from tests.support.server import ROOT, free_port, stderr_file
 from tests.support.wait import wait_until
 
 pytestmark = [pytest.mark.realtime, pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(900)]
@@ -39,26 +40,27 @@ CONTROLS = ("#btn-start", "#btn-pause", "#btn-resume", "#btn-abort")
 
 
 @contextlib.contextmanager
-def gcs_sitl(port: int) -> Iterator[subprocess.Popen[bytes]]:
-    """`gcs sitl` (the point-mass aircraft) on one UDP port of 127.0.0.1."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "sitl", "--port", str(port), "--vehicle", "pointmass",
-         "--home", PAPER_HOME],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        cwd=ROOT,
-    )  # fmt: skip
-    try:
-        yield proc
-    finally:
-        proc.terminate()
+def gcs_sitl(port: int) -> Iterator[Callable[[], str]]:
+    """`gcs sitl` (the point-mass aircraft) on one UDP port of 127.0.0.1; yields the
+    tail of its log. Its stderr is a file: a pipe nobody reads fills in a long flight
+    (it logs at info), and the simulator would then block on its next line."""
+    with stderr_file("gcs-sitl") as (log, tail):
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "gcs", "sitl", "--port", str(port), "--vehicle", "pointmass",
+             "--home", PAPER_HOME],
+            stdout=subprocess.DEVNULL,
+            stderr=log,
+            cwd=ROOT,
+        )  # fmt: skip
         try:
-            proc.wait(15.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        if proc.stderr is not None:
-            proc.stderr.close()
+            yield tail
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(15.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +114,7 @@ def latest_replan(page: Page) -> dict[str, Any]:
 def test_real_vehicle_flight_at_three_widths(server: Server) -> None:
     sitl_port = free_port()
     dead_port = free_port()  # nobody answers there
-    with gcs_sitl(sitl_port), guarded_browser(server) as (ctx, guard):
+    with gcs_sitl(sitl_port) as sitl_log, guarded_browser(server) as (ctx, guard):
         page = ctx.new_page()
         guard.watch(page)
         errors = PageErrors(page)
@@ -254,11 +256,24 @@ def test_real_vehicle_flight_at_three_widths(server: Server) -> None:
                 f"{exc}: the page says {flight_state(page)!r} ({shown!r}), "
                 f"the server {record['state']!r} ({record.get('error')!r})"
             ) from None
-        wait_until(
-            lambda: server.get(f"/api/flights/{flight_id}")["state"] == "aborted",
-            DEADLINE_MS / 1e3,
-            "the flight to end aborted",
-        )
+        # Until the flight is filed, then its state must be aborted: any other end fails
+        # at once, with the record's own reason, instead of waiting out the deadline.
+        try:
+            record = wait_until(
+                lambda: (
+                    (r := server.get(f"/api/flights/{flight_id}"))["state"] in ENDED_FLIGHT_STATES
+                    and r
+                ),
+                DEADLINE_MS / 1e3,
+                "the flight to be filed",
+            )
+        except AssertionError as exc:  # where the flight stands, and what the simulator said
+            live = server.client.get("/api/flights/current").text[:1500]
+            raise AssertionError(
+                f"{exc}: record {server.get(f'/api/flights/{flight_id}')!r}, live {live}, "
+                f"simulator log {sitl_log()!r}"
+            ) from None
+        assert record["state"] == "aborted", (record, sitl_log())
         page.locator("a[data-tab=fly]").click()
         page.wait_for_function("() => gcs.fly.flight && gcs.fly.flight.state === 'aborted'")
         page.locator(".gcs-icon.aircraft.ended").wait_for()

@@ -15,12 +15,13 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import httpx
 import numpy as np
@@ -120,40 +121,65 @@ class LiveServer:
 
 @contextlib.contextmanager
 def spawn_server(data_dir: Path, *args: str) -> Iterator[tuple[subprocess.Popen[bytes], str]]:
-    """`gcs serve` as a child process on a free port; yields (process, base URL)."""
+    """`gcs serve` as a child process on a free port; yields (process, base URL).
+
+    Its stderr goes to a file (:func:`stderr_file`), not a pipe: nobody reads a pipe
+    while the server runs, and once its 64 KiB filled, the server's next log line would
+    block the thread writing it (a flight loop among them) for the rest of the test.
+    """
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "serve", "--port", str(port), "--data", str(data_dir), *args],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        env=env,
-        cwd=ROOT,
-    )
-    url = f"http://127.0.0.1:{port}"
+    with stderr_file("gcs-serve") as (log, tail):
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "gcs", "serve", "--port", str(port), "--data", str(data_dir),
+             *args],
+            stdout=subprocess.DEVNULL,
+            stderr=log,
+            env=env,
+            cwd=ROOT,
+        )  # fmt: skip
+        url = f"http://127.0.0.1:{port}"
 
-    def answers() -> bool:
-        if proc.poll() is not None:
-            assert proc.stderr is not None
-            raise RuntimeError(f"gcs serve exited: {proc.stderr.read().decode()[-2000:]}")
+        def answers() -> bool:
+            if proc.poll() is not None:
+                raise RuntimeError(f"gcs serve exited: {tail()}")
+            try:
+                return httpx.get(url + "/api/server", timeout=5.0).status_code == 200
+            except httpx.HTTPError:
+                return False
+
         try:
-            return httpx.get(url + "/api/server", timeout=5.0).status_code == 200
-        except httpx.HTTPError:
-            return False
+            wait_until(answers, 120.0, "gcs serve to answer on /api/server", poll_s=0.1)
+            yield proc, url
+        finally:
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(15.0)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+
+
+@contextlib.contextmanager
+def stderr_file(prefix: str) -> Iterator[tuple[IO[bytes], Callable[[], str]]]:
+    """A file for a child process's stderr, and a function giving its last 2000 characters.
+
+    Opened for appending, so the child's writes always go to its end whatever the reader
+    does; removed afterwards.
+    """
+    fd, name = tempfile.mkstemp(prefix=f"{prefix}-", suffix=".stderr")
+    os.close(fd)
+    path = Path(name)
+
+    def tail() -> str:
+        return path.read_bytes().decode(errors="replace")[-2000:]
 
     try:
-        wait_until(answers, 120.0, "gcs serve to answer on /api/server", poll_s=0.1)
-        yield proc, url
+        with path.open("ab") as log:
+            yield log, tail
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(15.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        if proc.stderr is not None:
-            proc.stderr.close()
+        path.unlink(missing_ok=True)
 
 
 # --------------------------------------------------------------------------- fake runner
