@@ -29,7 +29,7 @@ from tests.support.browser import (
     gcs_serve,
     guarded_browser,
 )
-from tests.support.server import ROOT, free_port, stderr_file
+from tests.support.server import ROOT, end_process, free_port, stderr_file
 from tests.support.wait import wait_until
 
 pytestmark = [pytest.mark.realtime, pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(900)]
@@ -55,12 +55,7 @@ def gcs_sitl(port: int) -> Iterator[Callable[[], str]]:
         try:
             yield tail
         finally:
-            proc.terminate()
-            try:
-                proc.wait(15.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            end_process(proc)
 
 
 @pytest.fixture(scope="module")

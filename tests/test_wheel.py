@@ -25,7 +25,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.support.server import free_port
+from tests.support.server import end_process, free_port
 from tests.support.wait import wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,11 +154,6 @@ def test_serve_serves_the_editor_and_the_examples(installed: Installed, tmp_path
         names = {m["name"] for m in httpx.get(url + "/api/missions", timeout=30.0).json()}
         assert len(names) >= 4, names
     finally:
-        proc.terminate()
-        try:
-            proc.wait(15.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        end_process(proc)
         assert proc.stderr is not None
         proc.stderr.close()

@@ -152,13 +152,20 @@ def spawn_server(data_dir: Path, *args: str) -> Iterator[tuple[subprocess.Popen[
             wait_until(answers, 120.0, "gcs serve to answer on /api/server", poll_s=0.1)
             yield proc, url
         finally:
-            if proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(15.0)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+            end_process(proc)
+
+
+def end_process(proc: subprocess.Popen[bytes], timeout_s: float = 15.0) -> None:
+    """SIGTERM a child process started by a test, and SIGKILL it if it has not gone
+    within ``timeout_s``."""
+    if proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 @contextlib.contextmanager
