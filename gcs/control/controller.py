@@ -483,6 +483,11 @@ class FlatnessController:
             xss = (arv[0] * iv * iv, arv[1] * iv * iv, arv[2] * iv * iv)
             xsss = (jrv[0] * iv3, jrv[1] * iv3, jrv[2] * iv3)
             sd2, sd3 = sd * sd, sd * sd * sd
+            # The aircraft's ground speed along the tangent and its along-track position
+            # from the point: the lead cap here and the wait law (step 6) use both.
+            d0, d1, d2 = p[0] - pr[0], p[1] - pr[1], p[2] - pr[2]
+            along_m = d0 * xs[0] + d1 * xs[1] + d2 * xs[2]
+            v_along = v[0] * xs[0] + v[1] * xs[1] + v[2] * xs[2]
             if par.s_lead_margin is not None:
                 # The paper's decoupling puts the point abeam of the aircraft's heading.
                 # Carried wide of a loiter by a gust, heading behind the tangent, that
@@ -490,12 +495,11 @@ class FlatnessController:
                 # aircraft's closest point (seeds 3, 7, 16 of the robustness grid's
                 # paper mission). x_s is a unit tangent, so x_ss = kappa n and
                 # (p - x_r) . x_ss = kappa y, y the offset towards the centre.
-                d0, d1, d2 = p[0] - pr[0], p[1] - pr[1], p[2] - pr[2]
-                along = d0 * xs[0] + d1 * xs[1] + d2 * xs[2]
                 kappa_y = d0 * xss[0] + d1 * xss[1] + d2 * xss[2]
-                v_t = v[0] * xs[0] + v[1] * xs[1] + v[2] * xs[2]
-                v_closest = max(v_t, 0.0) / max(1.0 - kappa_y, 0.5)
-                self._sd_cap = (1.0 + par.s_lead_margin) * v_closest + par.s_wait_gain_per_s * along
+                v_closest = max(v_along, 0.0) / max(1.0 - kappa_y, 0.5)
+                self._sd_cap = (
+                    1.0 + par.s_lead_margin
+                ) * v_closest + par.s_wait_gain_per_s * along_m
             v_r = (xs[0] * sd, xs[1] * sd, xs[2] * sd)
             a_r = (
                 xss[0] * sd2 + xs[0] * sdd,
@@ -660,9 +664,7 @@ class FlatnessController:
                 decoupled = _clip(
                     (bx - S_DECOUPLE_FLOOR) / (par.s_decouple_min - S_DECOUPLE_FLOOR), 0.0, 1.0
                 )
-                e_along = -(e_raw[0] * xs[0] + e_raw[1] * xs[1] + e_raw[2] * xs[2])
-                v_along = v[0] * xs[0] + v[1] * xs[1] + v[2] * xs[2]
-                sd_wait = v_along + par.s_wait_gain_per_s * e_along
+                sd_wait = v_along + par.s_wait_gain_per_s * along_m
                 s3_wait = S_WAIT_JERK_GAIN_PER_S * (S_WAIT_ACCEL_GAIN_PER_S * (sd_wait - sd) - sdd)
                 hn = math.hypot(r_x[0], r_x[1])
                 if cx < 0.0 and hn > 1e-6:
