@@ -14,11 +14,19 @@ the path) leaves it alone unless the aircraft actually leaves the path.
 
 from __future__ import annotations
 
+import csv
+import time
 from pathlib import Path
 
 import pytest
 
 from gcs.bench.mavlink import fly_pair
+from gcs.flight import FlightConfig, FlightRunner, ReplanEvent
+from gcs.flight.events import FlightEvent
+from gcs.vehicle.pointmass import PointMassVehicle
+from gcs.vehicle.px4 import MavlinkVehicle
+from gcs.vehicle.sitl import MavlinkSitl, SitlParams
+from tests.support.missions import HOME, enu_mission
 
 pytestmark = pytest.mark.realtime
 
@@ -49,3 +57,70 @@ def test_paper_mission_through_mavlink_tracks_like_the_direct_flight(tmp_path: P
     )
     assert off_path_m <= off_path_direct_m + MEDIAN_MARGIN_M, (off_path_m, off_path_direct_m)
     assert m["rmse_pos_m"] <= RMSE_BOUND_M, (m["rmse_pos_m"], d["rmse_pos_m"])
+
+
+def test_a_flight_on_the_autopilots_clock_keeps_its_tick_rate(tmp_path: Path) -> None:
+    """A real aircraft's flight time is the autopilot's clock, but its loop keeps a
+    schedule of its own: no more ticks than the control rate allows (a loop paced on the
+    telemetry's stamps spun between two of them, and slept through a stamp that jumped
+    ahead until the link's 1 s command watchdog put the aircraft in Hold)."""
+    mission = enu_mission(
+        [("loiter", 0, 0, 100, 80, True, 1), ("wp", 400, 100, 100), ("wp", 200, -300, 100)],
+        loop_to=0,
+    )
+    config = FlightConfig(duration_s=8.0, speed=SPEED)
+    with MavlinkSitl(PointMassVehicle(), port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
+        vehicle = MavlinkVehicle(sim.connection_string, home=HOME)
+        vehicle.connect()
+        try:
+            runner = FlightRunner(mission, vehicle, config, log_path=tmp_path / "flight.csv")
+            result = runner.run()
+        finally:
+            vehicle.close()
+    report = result.report
+    assert report["status"] == "completed", report
+    with (tmp_path / "flight.csv").open() as f:
+        utc_s = [float(row["utc_s"]) for row in csv.DictReader(f)]
+    assert len(utc_s) == report["ticks"] + 1
+    period_s = 1.0 / (config.control_rate_hz * SPEED)
+    # One tick per period at most, from the first tick to the last (a busy machine
+    # makes fewer, never more) ...
+    assert report["ticks"] <= (utc_s[-1] - utc_s[0]) / period_s + 2, report["ticks"]
+    # ... and not a fraction of them: paced on the telemetry's stamps, the loop made
+    # 31 of 600 ticks in a 6 s flight and 125 of 805 in this one; on its own schedule,
+    # 592 of 600 at a load average of 7.
+    scheduled = report["flight_time_s"] * config.control_rate_hz
+    assert report["ticks"] >= 0.25 * scheduled, (report["ticks"], scheduled)
+    assert "command_timeout" not in (tmp_path / "flight.events.csv").read_text()
+
+
+def test_a_stalled_loop_is_told_as_the_ground_stations_failure(tmp_path: Path) -> None:
+    """A listener that holds the flight's thread for 2 s: the link's watchdog hands the
+    aircraft to Hold after 1 s without a command, and the flight ends saying that the
+    ground station stalled, not that the vehicle was lost."""
+    mission = enu_mission(
+        [("loiter", 0, 0, 100, 80, True, 1), ("wp", 400, 100, 100), ("wp", 200, -300, 100)],
+        loop_to=0,
+    )
+    with MavlinkSitl(PointMassVehicle(), port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
+        vehicle = MavlinkVehicle(sim.connection_string, home=HOME)
+        vehicle.connect()
+        try:
+            runner = FlightRunner(mission, vehicle, FlightConfig(duration_s=60.0, speed=SPEED))
+            stalled: list[float] = []
+
+            def stall(event: FlightEvent) -> None:
+                if isinstance(event, ReplanEvent) and not stalled:
+                    stalled.append(time.monotonic())
+                    time.sleep(2.0)
+
+            runner.add_listener(stall)
+            result = runner.run()
+        finally:
+            vehicle.close()
+    report = result.report
+    assert stalled, "no replan came"
+    assert report["status"] == "error", report
+    reason = str(report["reason"])
+    assert "control loop stalled" in reason and "no command for 1 s" in reason, reason
+    assert "AUTO.LOITER" in reason, reason

@@ -61,6 +61,7 @@ from gcs.core.vehicle import (
     OffboardStatus,
     SessionRecording,
     Vehicle,
+    VehicleEvent,
     VehicleEvents,
     VehicleState,
 )
@@ -483,6 +484,8 @@ class FlightRunner:
         t = 0.0
         k = 0
         wall0 = time.perf_counter()
+        tick_due = wall0  # when the next tick is due, on a vehicle's own clock
+        watchdog: VehicleEvent | None = None  # the link's command watchdog acted
         late = 0
         status = self._status(0.0)
         self._emit(StatusEvent(status))
@@ -564,20 +567,32 @@ class FlightRunner:
                         self._outcome = gave_up
                         break
                 if notices is not None and k % 10 == 0:
-                    self._tell_notices(notices, t)
+                    watchdog = self._tell_notices(notices, t) or watchdog
                 if watched is not None and k % 10 == 0 and not watched.offboard_active:
                     # Flying on would chase an aircraft PX4 (or the pilot) now flies: end
                     # the flight and say so; the aircraft is in PX4's own mode. The mode
                     # as it is now: the heartbeat that ended OFFBOARD may have come after
-                    # this tick's state was read.
+                    # this tick's state was read; so may the watchdog's event.
                     now_mode = self.vehicle.state().mode
-                    self._outcome = FlightOutcome(
-                        Outcome.VEHICLE_LOST,
-                        f"the autopilot left OFFBOARD at t = {t:.1f} s (mode {now_mode}: "
-                        "its failsafe, the pilot or another ground station); the aircraft "
-                        "is in its own mode",
-                        t,
-                    )
+                    if notices is not None:
+                        watchdog = self._tell_notices(notices, t) or watchdog
+                    if watchdog is not None:
+                        # Not the vehicle: this loop sent no command for the link's
+                        # timeout, and the link's own watchdog handed the aircraft over.
+                        self._outcome = FlightOutcome(
+                            Outcome.ERROR,
+                            f"the ground station's control loop stalled before t = {t:.1f} s "
+                            f"({watchdog.detail}); the aircraft is in {now_mode}",
+                            t,
+                        )
+                    else:
+                        self._outcome = FlightOutcome(
+                            Outcome.VEHICLE_LOST,
+                            f"the autopilot left OFFBOARD at t = {t:.1f} s (mode {now_mode}: "
+                            "its failsafe, the pilot or another ground station); the "
+                            "aircraft is in its own mode",
+                            t,
+                        )
                     break
                 # Advance.
                 state = self.vehicle.step(dt)
@@ -586,12 +601,26 @@ class FlightRunner:
                 if cfg.hold_unlimited:
                     self._hold_loiters(tr)
                 if speed is not None:  # paced
-                    target = wall0 + t / speed
+                    period = dt / speed
+                    if clock is None:
+                        # A simulator's flight time is the tick count: a late tick is
+                        # made up by the next ones, so that the flight keeps its pace.
+                        target = wall0 + t / speed
+                    else:
+                        # On the vehicle's own clock, the ticks keep a schedule of their
+                        # own. Sleeping until the vehicle's time would tie the loop to
+                        # its telemetry: spinning while no new stamp came, and sleeping
+                        # for a whole gap when one jumped ahead (the command stream then
+                        # stops, and the link's 1 s watchdog puts the aircraft in Hold).
+                        tick_due += period
+                        target = tick_due
                     now = time.perf_counter()
                     if now < target:
                         time.sleep(target - now)
-                    elif now - target > dt / speed:
+                    elif now - target > period:
                         late += 1
+                        if clock is not None:
+                            tick_due = now  # no burst of ticks to catch up: none is due
         finally:
             if executor is not None:
                 executor.shutdown(wait=True, cancel_futures=True)
@@ -606,15 +635,20 @@ class FlightRunner:
             if notices is not None:
                 self._tell_notices(notices, t)  # what the hand-back made PX4 say
 
-    def _tell_notices(self, vehicle: VehicleEvents, t_s: float) -> None:
-        """The vehicle's events since the last look: to the events log and listeners."""
+    def _tell_notices(self, vehicle: VehicleEvents, t_s: float) -> VehicleEvent | None:
+        """The vehicle's events since the last look: to the events log and listeners.
+        Returns the last of them that says the link's command watchdog acted."""
+        watchdog = None
         for event in vehicle.events():
+            if event.kind == "command_timeout":
+                watchdog = event
             if self._event_log is not None:
                 detail = event.detail.replace("\n", " ")  # one row per event
                 self._event_log.write_row(
                     {"t_s": round(t_s, 3), "kind": event.kind, "detail": detail}
                 )
             self._emit(NoticeEvent(t_s, event.kind, event.detail))
+        return watchdog
 
     def _take_control(self) -> VehicleState:
         """Stream a command that holds the current attitude, then switch to OFFBOARD."""
