@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 import math
 import subprocess
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,9 +34,11 @@ from gcs.flight import (
     write_plots,
 )
 from gcs.flight.log import REPLAN_COLUMNS, TICK_COLUMNS, CsvLog
-from gcs.flight.progress import flight_status, is_completed, should_stop
+from gcs.flight.progress import FlightStatus, flight_status, is_completed, should_stop
 from gcs.mission import Mission, load_mission
 from gcs.planner.legs import LegSolver
+from gcs.planner.pieces import LegPiece
+from gcs.planner.plan import plan_mission
 from gcs.planner.reference import MissionReference
 from gcs.planner.replanner import Replanner, ReplanResult
 from gcs.vehicle.registry import make_vehicle
@@ -265,7 +270,13 @@ def test_pause_resume_and_abort_in_real_time(paper):
         assert later.status.paused
         assert np.linalg.norm(later.reference.p_enu_m - p0) <= 2 / paper.settings.kappa_max + 1
         runner.resume()
-        assert wait_until(lambda: paused(False), 60.0, "the runner to resume").status.leg >= 0
+        # The leg back is planned off the control thread, to start a second ahead of the
+        # resume: until then the aircraft flies on round the loiter.
+        wait_until(
+            lambda: (snap := paused(False)) is not None and snap.status.leg >= 0,
+            60.0,
+            "the runner to resume onto a leg of the mission",
+        )
         # Back on the mission: the rejoining leg takes the aircraft to the reference.
         wait_until(on_reference, 60.0, "the aircraft back within 5 m of the reference")
         assert not runner.done
@@ -277,6 +288,64 @@ def test_pause_resume_and_abort_in_real_time(paper):
     result = runner.result()
     assert result is not None
     assert result.report["aborted"] and not result.report["completed"]
+
+
+class SlowClimbCheck(LegSolver):
+    """Its first climb check takes 1.5 s: a leg back solved on a busy machine."""
+
+    def __init__(self, *args: object) -> None:
+        super().__init__(*args)  # type: ignore[arg-type]
+        self.slow_s = 1.5
+
+    def climb_excess_deg(self, piece: LegPiece) -> float:
+        if self.slow_s:
+            time.sleep(self.slow_s)
+            self.slow_s = 0.0
+        return super().climb_excess_deg(piece)
+
+
+def test_a_resume_planned_for_seconds_never_holds_the_control_loop(tmp_path, paper):
+    """The leg back after a pause is planned off the control thread: the loop ticks on
+    round the pause loiter meanwhile (planned on it, the commands stopped for as long as
+    the solve, and over MAVLink the link's 1 s watchdog put the aircraft in Hold)."""
+    plan = plan_mission(paper)
+    s = paper.settings
+    slow = SlowClimbCheck(s.cruise_airspeed_m_s, s.kappa_max, s.degree)
+    log = tmp_path / "flight.csv"
+    runner = FlightRunner(
+        paper,
+        make_vehicle("pointmass", paper.home),
+        FlightConfig(speed=2.0, laps=3),
+        log_path=log,
+        plan=replace(plan, solver=slow),  # the interventions' solver
+        replanner=Replanner(plan.solver),  # the replans as usual
+    )
+    runner.start()
+    try:
+
+        def status() -> FlightStatus | None:
+            snap = runner.snapshot()
+            return snap.status if snap is not None else None
+
+        wait_until(lambda: (st := status()) is not None and st.t_s >= 4.0, 60.0, "4 s of flight")
+        runner.pause()
+        wait_until(lambda: (st := status()) is not None and st.paused, 60.0, "the pause")
+        runner.resume()
+        wait_until(
+            lambda: (st := status()) is not None and not st.paused and st.leg >= 0,
+            60.0,
+            "the resume onto a leg of the mission",
+        )
+        runner.abort()
+        assert runner.join(timeout=60)
+    finally:
+        runner.stop()
+        runner.join(timeout=60)
+    assert slow.slow_s == 0.0, "the slow check never ran"
+    with log.open() as f:
+        utc_s = np.array([float(row["utc_s"]) for row in csv.DictReader(f)])
+    # Ticks every 5 ms of wall time; a busy machine delays some, never by the solve's 1.5 s.
+    assert np.diff(utc_s).max() < 1.0, np.diff(utc_s).max()
 
 
 @pytest.mark.jsbsim

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import functools
 import math
 import threading
 import time
@@ -124,6 +125,14 @@ REJOIN_RETRY_S = 5.0
 #: aircraft in its loiter, for an operator to take over, rather than hold until the
 #: flight's time limit (4 h by default) with nobody told.
 REJOIN_GIVE_UP_S = 120.0
+#: A paced flight plans a leg back (resume, a hold after a recovery) off the control
+#: thread, to start this many reference seconds ahead: the loop keeps flying the loiter
+#: meanwhile, and a solve that takes seconds on a busy machine never holds back the
+#: commands (a real aircraft's link hands it to Hold after 1 s without one). A leg that
+#: comes too late for its start is planned again from twice as far ahead, up to ...
+REJOIN_LEAD_S = 1.0
+#: ... this far.
+REJOIN_LEAD_MAX_S = 16.0
 
 
 @dataclass
@@ -135,6 +144,27 @@ class _Stranded:
     since_s: float  # flight time of the first failed try
     next_try_s: float  # flight time of the next try
     tries: int = 1
+
+
+@dataclass(frozen=True)
+class _RejoinJob:
+    """A leg back onto the mission being planned off the control thread."""
+
+    future: Future[MissionReference | None]
+    kind: str  # "resume" (the operator's) or "retry" (from a hold after a recovery)
+    splice_s: float  # the reference time it starts at
+    generation: int  # of the reference it was planned from
+    lead_s: float  # how far ahead of the request it starts
+
+    def result(self, generation: int, t_ref_s: float) -> tuple[bool, MissionReference | None]:
+        """(still applicable, the reference to fly or None when none was planned): not
+        applicable once the reference has been replaced since, or its start has passed."""
+        if generation != self.generation or t_ref_s >= self.splice_s:
+            return False, None
+        try:
+            return True, self.future.result()
+        except Exception:  # rejoin returns None for a planning failure; belt and braces
+            return True, None
 
 
 class Request(enum.Enum):
@@ -281,6 +311,10 @@ class FlightRunner:
         self._paused_from: tuple[MissionReference, float] | None = None  # (reference, t_ref)
         self._aborted_at_s: float | None = None  # reference time of the abort
         self._released: set[tuple[int, int]] = set()  # (leg, lap) of held loiters let go
+        # Paced flights plan legs back off the control thread (None: unpaced, at once).
+        self._planner_pool: ThreadPoolExecutor | None = None
+        self._rejoin_job: _RejoinJob | None = None
+        self._hold_command: AttitudeCommand | None = None  # a real aircraft's, at the start
         # Replanning.
         self._t_opt_est_s = 0.005
         self._replans: deque[tuple[ReplanDiagnostics, np.ndarray]] = deque(maxlen=8)
@@ -443,16 +477,15 @@ class FlightRunner:
             # on purpose): a leg from where it is joins it.
             # Refused (JoinRefusedError) from too far away or too steep to join: the
             # flight ends with the reason and a real aircraft is put in hold.
-            self._swap(
-                joined(
-                    self._ref,
-                    self.plan.solver,
-                    state.p_enu_m,
-                    state.v_enu_m_s,
-                    mission=self.mission,
-                ),
-                0.0,
+            join = functools.partial(
+                joined,
+                self._ref,
+                self.plan.solver,
+                state.p_enu_m,
+                state.v_enu_m_s,
+                mission=self.mission,
             )
+            self._swap(join() if simulated else self._holding_attitude(join), 0.0)
         self._controller.reset(0.0, state, self._ref)
         # A real aircraft flies on its own clock: a tick that comes late (a busy ground
         # station) must not leave the reference behind the aircraft, so the flight clock
@@ -479,6 +512,7 @@ class FlightRunner:
         )
         tick_log = self._tick_log
         executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan") if paced else None
+        self._planner_pool = executor
         pending: Future[_ReplanOutcome] | None = None
         next_replan = replan_dt
         t = 0.0
@@ -495,6 +529,9 @@ class FlightRunner:
             while not self._stop.is_set():
                 if self._requests:
                     self._handle_requests(tr)
+                job = self._rejoin_job
+                if job is not None and job.kind == "resume" and job.future.done():
+                    self._resume_planned(job, tr)
                 ref = self._ref
                 # Commands from the reference the controller flies now.
                 self._t_s = t  # an exception below is told at this time
@@ -545,7 +582,16 @@ class FlightRunner:
                 # Replanning, off the control path (not while recovering: the leg back
                 # onto the mission is planned once the aircraft is inside the envelope).
                 recovering = self._recovery_from is not None
-                if cfg.replan and not self._paused and not self._aborted and not recovering:
+                # Nor while a leg back is being planned: it is spliced into the reference
+                # it was planned from.
+                planning = self._rejoin_job is not None
+                if (
+                    cfg.replan
+                    and not self._paused
+                    and not self._aborted
+                    and not recovering
+                    and not planning
+                ):
                     if pending is not None and pending.done():
                         self._apply_replan(pending.result(), tr)
                         pending = None
@@ -661,10 +707,25 @@ class FlightRunner:
             pitch_rate_rad_s=0.0,
             thrust_n=self._controller.params.aircraft.mass_kg * 0.16 * G_M_S2,
         )
+        self._hold_command = hold
         self.vehicle.send(hold)
         if isinstance(self.vehicle, OffboardControl):
             self.vehicle.start_offboard()
         return self.vehicle.state()
+
+    def _holding_attitude(self, plan: Callable[[], MissionReference]) -> MissionReference:
+        """``plan()`` on a thread of its own while this one repeats the command that holds
+        the attitude: a join solved in seconds on a busy machine must not leave the link
+        without a command (it hands a real aircraft to Hold after 1 s)."""
+        hold = self._hold_command
+        assert hold is not None, "control is taken first"
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="join") as pool:
+            future = pool.submit(plan)
+            while True:
+                try:
+                    return future.result(timeout=0.02)
+                except TimeoutError:
+                    self.vehicle.send(hold)
 
     def _replan_now(
         self, ref: MissionReference, t: float, clock_ratio: float | None, generation: int
@@ -815,26 +876,36 @@ class FlightRunner:
         p[2] = float(before.sample(t_from).p_enu_m[2])
         circle = loiter_at(p, v, np.zeros(3), 1.0 / kappa_max, self._V)
         here = before.replaced_from(t_ref, circle, PieceInfo("loiter", -1, ()))
+        # Paced, the leg back is planned from the loiter off the control thread, at once
+        # (:meth:`_retry_rejoin`); unpaced, here.
+        at_once = self._planner_pool is None
+        self._rejoin_job = None  # planned from before this recovery
         back = None
-        if not self._paused and not self._aborted:
+        if at_once and not self._paused and not self._aborted:
             back = rejoin(before, t_from, here, t_ref, self.plan.solver, self.plan.lap_duration_s())
         with self._lock:
             self._swap(back if back is not None else here, t_ref)
         self._controller.reset(t, state, self._ref, t_ref_s=t_ref)
+        next_try_s = t + REJOIN_RETRY_S if at_once else t
         if back is not None:
             self._stranded = None
         elif self._stranded is None:
-            self._stranded = _Stranded(before, t_from, t, t + REJOIN_RETRY_S)
+            self._stranded = _Stranded(before, t_from, t, next_try_s, tries=1 if at_once else 0)
         else:  # recovered again while holding: the bound still counts from the first try
-            self._stranded.next_try_s = t + REJOIN_RETRY_S
-            self._stranded.tries += 1
+            self._stranded.next_try_s = next_try_s
+            self._stranded.tries += 1 if at_once else 0
+        if back is not None:
+            said = ""
+        elif at_once:
+            said = "; no leg back planned, holding a loiter"
+        else:
+            said = "; holding a loiter while the leg back is planned"
         self._event(
             t,
             t_ref,
             "rejoin",
             "planned" if back is not None else "loiter",
-            f"recovered after {t_ref - t_from:.1f} s"
-            + ("" if back is not None else "; no leg back planned, holding a loiter"),
+            f"recovered after {t_ref - t_from:.1f} s{said}",
         )
 
     def _retry_rejoin(self, t: float, t_ref: float) -> FlightOutcome | None:
@@ -847,20 +918,42 @@ class FlightRunner:
         """
         stranded = self._stranded
         assert stranded is not None
-        if self._paused or self._aborted or t < stranded.next_try_s:
+        if self._paused or self._aborted:
             return None
-        back = rejoin(
-            stranded.before,
-            stranded.t_from_s,
-            self._ref,
-            t_ref,
-            self.plan.solver,
-            self.plan.lap_duration_s(),
-        )
+        job = self._rejoin_job
+        if job is not None:  # a try planned off the control thread
+            if not job.future.done():
+                return None
+            self._rejoin_job = None
+            current, back = job.result(self._generation, t_ref)
+            if not current:  # replaced meanwhile or too late for its start: further ahead
+                lead_s = min(2.0 * job.lead_s, REJOIN_LEAD_MAX_S)
+                self._rejoin_job = self._submit_rejoin(
+                    "retry", stranded.before, stranded.t_from_s, t_ref, lead_s
+                )
+                return None
+            t_splice = job.splice_s
+        elif t < stranded.next_try_s:
+            return None
+        elif self._planner_pool is not None:
+            self._rejoin_job = self._submit_rejoin(
+                "retry", stranded.before, stranded.t_from_s, t_ref, REJOIN_LEAD_S
+            )
+            return None
+        else:
+            back = rejoin(
+                stranded.before,
+                stranded.t_from_s,
+                self._ref,
+                t_ref,
+                self.plan.solver,
+                self.plan.lap_duration_s(),
+            )
+            t_splice = t_ref
         stranded.tries += 1
         if back is not None:
             with self._lock:
-                self._swap(back, t_ref)
+                self._swap(back, t_splice)
             self._stranded = None
             self._event(
                 t,
@@ -908,7 +1001,11 @@ class FlightRunner:
         kappa_max = self.mission.settings.kappa_max
         while self._requests:
             request = self._requests.popleft()
-            if request is Request.PAUSE and not self._paused and not self._aborted:
+            job = self._rejoin_job
+            if request is Request.PAUSE and job is not None and job.kind == "resume":
+                self._rejoin_job = None  # a resume not flown yet is taken back: still paused
+            elif request is Request.PAUSE and not self._paused and not self._aborted:
+                self._rejoin_job = None  # a leg back from a hold: the resume's now
                 with self._lock:
                     # Paused in the hold after a recovery (no leg back yet): the resume
                     # goes back to the leg that recovery interrupted (the hold has none).
@@ -920,15 +1017,10 @@ class FlightRunner:
                     )
                     self._swap(pause_loiter(self._ref, t_ref, kappa_max), t_ref)
             elif request is Request.RESUME and self._paused_from is not None and not self._aborted:
-                before, t_pause = self._paused_from
-                back = rejoin(
-                    before, t_pause, self._ref, t_ref, self.plan.solver, self.plan.lap_duration_s()
-                )
-                if back is not None:  # else stay in the pause loiter: it is safe
-                    with self._lock:
-                        self._swap(back, t_ref)
-                        self._paused_from = None
+                if job is None or job.kind != "resume":
+                    self._resume(t_ref, REJOIN_LEAD_S)
             elif request is Request.ABORT and not self._aborted:
+                self._rejoin_job = None
                 with self._lock:
                     self._aborted_at_s = t_ref
                     if not self._paused:
@@ -940,6 +1032,47 @@ class FlightRunner:
                     self._released.add((held.info.leg, held.info.lap))
                     self._swap(shorter, t_ref)
             self._emit(StatusEvent(self._status(t_ref)))
+
+    def _resume(self, t_ref: float, lead_s: float) -> None:
+        """The leg back from the pause loiter onto the leg the pause interrupted: planned
+        at once when unpaced, else off the control thread (:meth:`_resume_planned`)."""
+        assert self._paused_from is not None
+        before, t_pause = self._paused_from
+        if self._planner_pool is None:
+            back = rejoin(
+                before, t_pause, self._ref, t_ref, self.plan.solver, self.plan.lap_duration_s()
+            )
+            self._fly_resume(back, t_ref)
+        else:
+            self._rejoin_job = self._submit_rejoin("resume", before, t_pause, t_ref, lead_s)
+
+    def _resume_planned(self, job: _RejoinJob, t_ref: float) -> None:
+        self._rejoin_job = None
+        current, back = job.result(self._generation, t_ref)
+        if not current:  # replaced meanwhile or too late for its start: again, further ahead
+            if self._paused_from is not None and not self._aborted:
+                self._resume(t_ref, min(2.0 * job.lead_s, REJOIN_LEAD_MAX_S))
+            return
+        self._fly_resume(back, job.splice_s)
+        self._emit(StatusEvent(self._status(t_ref)))
+
+    def _fly_resume(self, back: MissionReference | None, t_splice: float) -> None:
+        if back is not None:  # else stay in the pause loiter: it is safe
+            with self._lock:
+                self._swap(back, t_splice)
+                self._paused_from = None
+
+    def _submit_rejoin(
+        self, kind: str, before: MissionReference, t_from: float, t_ref: float, lead_s: float
+    ) -> _RejoinJob:
+        """:func:`rejoin` from the reference flown now, to start ``lead_s`` ahead, on the
+        planning thread (the one replans use: a replan and a leg back never run at once)."""
+        assert self._planner_pool is not None
+        splice = t_ref + lead_s
+        future = self._planner_pool.submit(
+            rejoin, before, t_from, self._ref, splice, self.plan.solver, self.plan.lap_duration_s()
+        )
+        return _RejoinJob(future, kind, splice, self._generation, lead_s)
 
     # ------------------------------------------------------------------ end
     def _decide_outcome(self, error: str, status: FlightStatus) -> FlightOutcome:
