@@ -50,6 +50,11 @@ class NoticeEvent:
     detail: str
 
 
+#: The kind of the notice a resume that found no leg back onto the mission leaves: the
+#: flight is still paused, in its pause loiter (not a vehicle's; the server's record
+#: goes back to paused on it).
+RESUME_REFUSED = "resume_refused"
+
 #: Everything a listener of :class:`gcs.flight.FlightRunner` receives.
 FlightEvent = ReplanEvent | StatusEvent | DoneEvent | NoticeEvent
 

@@ -90,6 +90,7 @@ from gcs.planner.replanner import ReplanDiagnostics, Replanner, ReplanResult
 
 from .config import FlightConfig
 from .events import (
+    RESUME_REFUSED,
     DoneEvent,
     FlightEvent,
     FlightSnapshot,
@@ -1057,10 +1058,19 @@ class FlightRunner:
         self._emit(StatusEvent(self._status(t_ref)))
 
     def _fly_resume(self, back: MissionReference | None, t_splice: float) -> None:
-        if back is not None:  # else stay in the pause loiter: it is safe
+        if back is not None:
             with self._lock:
                 self._swap(back, t_splice)
                 self._paused_from = None
+            return
+        # Stay in the pause loiter (it is safe), and say so: whoever asked to resume
+        # must not believe the aircraft is back on the mission.
+        detail = (
+            "no leg back onto the mission could be planned (straight or by detours): "
+            "still holding the pause loiter; resume again, or abort"
+        )
+        self._event(self._t_s, t_splice, "rejoin", RESUME_REFUSED, detail)
+        self._emit(NoticeEvent(self._t_s, RESUME_REFUSED, detail))
 
     def _submit_rejoin(
         self, kind: str, before: MissionReference, t_from: float, t_ref: float, lead_s: float

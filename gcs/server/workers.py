@@ -36,7 +36,13 @@ import pebble
 from gcs.aircraft.airframe import Airframe
 from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
 from gcs.core.vehicle import OffboardControl, Vehicle
-from gcs.flight.events import FlightEvent, FlightSnapshot, NoticeEvent, ReplanEvent
+from gcs.flight.events import (
+    RESUME_REFUSED,
+    FlightEvent,
+    FlightSnapshot,
+    NoticeEvent,
+    ReplanEvent,
+)
 from gcs.flight.outcome import Outcome
 from gcs.flight.plots import PlotData, draw_plots, plot_data
 from gcs.mission import Home, Mission
@@ -729,6 +735,9 @@ class FlightManager:
         if isinstance(event, NoticeEvent):
             active.notice_seq += 1
             active.notices.append((active.notice_seq, event))
+            if event.kind == RESUME_REFUSED and active.state == "flying":
+                # The runner holds the pause loiter: the record says paused again.
+                self._set_state(active, "paused")
         if isinstance(event, ReplanEvent):
             active.replan_seq += 1
             active.replans.append((active.replan_seq, event.diagnostics))
