@@ -83,8 +83,11 @@ class SteepUntil(LegSolver):
         return super().climb_excess_deg(piece)
 
 
-def stranding_runner(log: Path, refusals: int | None) -> tuple[FlightRunner, SteepUntil]:
-    """The racetrack flown through the gust, its leg backs refused ``refusals`` times."""
+def stranding_runner(
+    log: Path, refusals: int | None, speed: float | None = None
+) -> tuple[FlightRunner, SteepUntil]:
+    """The racetrack flown through the gust, its leg backs refused ``refusals`` times;
+    paced at ``speed`` (legs back then planned off the control thread)."""
     mission = racetrack()
     plan = plan_mission(mission)
     s = mission.settings
@@ -92,7 +95,7 @@ def stranding_runner(log: Path, refusals: int | None) -> tuple[FlightRunner, Ste
     runner = FlightRunner(
         mission,
         LowAirspeedReading(),
-        FlightConfig(laps=1, max_duration_s=1200.0),
+        FlightConfig(laps=1, max_duration_s=1200.0, speed=speed),
         log_path=log,
         plan=replace(plan, solver=steep),
         replanner=Replanner(plan.solver, t_opt_s=0.005),  # the replans as usual
@@ -100,9 +103,11 @@ def stranding_runner(log: Path, refusals: int | None) -> tuple[FlightRunner, Ste
     return runner, steep
 
 
-def fly(tmp_path: Path, refusals: int | None) -> tuple[dict, list[dict], SteepUntil]:
+def fly(
+    tmp_path: Path, refusals: int | None, speed: float | None = None
+) -> tuple[dict, list[dict], SteepUntil]:
     log = tmp_path / "flight.csv"
-    runner, steep = stranding_runner(log, refusals)
+    runner, steep = stranding_runner(log, refusals, speed)
     report = runner.run().report
     with log.with_suffix(".events.csv").open() as f:
         events = list(csv.DictReader(f))
@@ -179,3 +184,31 @@ def test_a_pause_in_the_hold_resumes_onto_the_leg_the_recovery_interrupted(
     with log.with_suffix(".events.csv").open() as f:
         kinds = [(e["kind"], e["detail"].split(":")[0]) for e in csv.DictReader(f)]
     assert ("rejoin", "loiter") in kinds and ("rejoin", "given up") not in kinds
+
+
+#: Paced well above real time, so that the hold's two minutes take seconds.
+PACED = 20.0
+
+
+@pytest.mark.slow
+def test_paced_the_legs_back_are_planned_off_the_loop_and_still_given_up_at_the_bound(
+    tmp_path: Path,
+) -> None:
+    report, events, steep = fly(tmp_path, refusals=None, speed=PACED)
+    tries = rejoins(events)
+    assert tries[0][1].startswith("loiter: recovered after")
+    assert "while the leg back is planned" in tries[0][1]
+    assert tries[-1][1].startswith("given up: no leg back")
+    t_first, t_end = tries[0][0], tries[-1][0]
+    assert REJOIN_GIVE_UP_S <= t_end - t_first < REJOIN_GIVE_UP_S + 2 * REJOIN_RETRY_S + 5.0
+    assert steep.checks >= int(REJOIN_GIVE_UP_S / REJOIN_RETRY_S)
+    assert report["status"] == Outcome.DIVERGED.value and report["completed"] is False
+
+
+@pytest.mark.slow
+def test_paced_a_leg_back_planned_off_the_loop_takes_the_lap_to_its_end(tmp_path: Path) -> None:
+    report, events, _ = fly(tmp_path, refusals=20, speed=PACED)
+    tries = rejoins(events)
+    assert tries[-1][1].startswith("planned: leg back planned from the hold")
+    assert report["status"] == Outcome.COMPLETED.value, report["reason"]
+    assert np.isfinite(report["rmse_pos_m"])

@@ -130,10 +130,11 @@ REJOIN_GIVE_UP_S = 120.0
 #: thread, to start this many reference seconds ahead: the loop keeps flying the loiter
 #: meanwhile, and a solve that takes seconds on a busy machine never holds back the
 #: commands (a real aircraft's link hands it to Hold after 1 s without one). A leg that
-#: comes too late for its start is planned again from twice as far ahead, up to ...
+#: comes too late for its start is planned again from twice as far ahead as the solve
+#: took (at least twice the last lead), up to ...
 REJOIN_LEAD_S = 1.0
-#: ... this far.
-REJOIN_LEAD_MAX_S = 16.0
+#: ... this far (a flight paced far faster than the machine can solve).
+REJOIN_LEAD_MAX_S = 120.0
 
 
 @dataclass
@@ -156,6 +157,12 @@ class _RejoinJob:
     splice_s: float  # the reference time it starts at
     generation: int  # of the reference it was planned from
     lead_s: float  # how far ahead of the request it starts
+
+    def next_lead_s(self, t_ref_s: float) -> float:
+        """The lead for the next try of one that came late at ``t_ref_s``: twice the
+        reference time its solve took, and at least twice its own lead."""
+        took_s = t_ref_s - (self.splice_s - self.lead_s)
+        return min(max(2.0 * self.lead_s, 2.0 * took_s), REJOIN_LEAD_MAX_S)
 
     def result(self, generation: int, t_ref_s: float) -> tuple[bool, MissionReference | None]:
         """(still applicable, the reference to fly or None when none was planned): not
@@ -927,13 +934,14 @@ class FlightRunner:
                 return None
             self._rejoin_job = None
             current, back = job.result(self._generation, t_ref)
-            if not current:  # replaced meanwhile or too late for its start: further ahead
-                lead_s = min(2.0 * job.lead_s, REJOIN_LEAD_MAX_S)
+            t_splice = job.splice_s
+            if not current and t - stranded.since_s < REJOIN_GIVE_UP_S:
+                # Replaced meanwhile or too late for its start: again, further ahead.
                 self._rejoin_job = self._submit_rejoin(
-                    "retry", stranded.before, stranded.t_from_s, t_ref, lead_s
+                    "retry", stranded.before, stranded.t_from_s, t_ref, job.next_lead_s(t_ref)
                 )
                 return None
-            t_splice = job.splice_s
+            # (Late past the bound: a try that failed, and the bound ends the flight.)
         elif t < stranded.next_try_s:
             return None
         elif self._planner_pool is not None:
@@ -1052,7 +1060,7 @@ class FlightRunner:
         current, back = job.result(self._generation, t_ref)
         if not current:  # replaced meanwhile or too late for its start: again, further ahead
             if self._paused_from is not None and not self._aborted:
-                self._resume(t_ref, min(2.0 * job.lead_s, REJOIN_LEAD_MAX_S))
+                self._resume(t_ref, job.next_lead_s(t_ref))
             return
         self._fly_resume(back, job.splice_s)
         self._emit(StatusEvent(self._status(t_ref)))
