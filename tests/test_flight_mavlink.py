@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import csv
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
 from gcs.bench.mavlink import fly_pair
-from gcs.flight import FlightConfig, FlightRunner, ReplanEvent
+from gcs.flight import FlightConfig, FlightResult, FlightRunner, ReplanEvent
 from gcs.flight.events import FlightEvent
 from gcs.vehicle.pointmass import PointMassVehicle
 from gcs.vehicle.px4 import MavlinkVehicle
@@ -59,25 +60,35 @@ def test_paper_mission_through_mavlink_tracks_like_the_direct_flight(tmp_path: P
     assert m["rmse_pos_m"] <= RMSE_BOUND_M, (m["rmse_pos_m"], d["rmse_pos_m"])
 
 
+def fly_over_mavlink(
+    config: FlightConfig,
+    log_path: Path | None = None,
+    listener: Callable[[FlightEvent], None] | None = None,
+) -> FlightResult:
+    """A racetrack flown by the point mass behind the simulated PX4, both at SPEED."""
+    mission = enu_mission(
+        [("loiter", 0, 0, 100, 80, True, 1), ("wp", 400, 100, 100), ("wp", 200, -300, 100)],
+        loop_to=0,
+    )
+    with MavlinkSitl(PointMassVehicle(), port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
+        vehicle = MavlinkVehicle(sim.connection_string, home=HOME)
+        vehicle.connect()
+        try:
+            runner = FlightRunner(mission, vehicle, config, log_path=log_path)
+            if listener is not None:
+                runner.add_listener(listener)
+            return runner.run()
+        finally:
+            vehicle.close()
+
+
 def test_a_flight_on_the_autopilots_clock_keeps_its_tick_rate(tmp_path: Path) -> None:
     """A real aircraft's flight time is the autopilot's clock, but its loop keeps a
     schedule of its own: no more ticks than the control rate allows (a loop paced on the
     telemetry's stamps spun between two of them, and slept through a stamp that jumped
     ahead until the link's 1 s command watchdog put the aircraft in Hold)."""
-    mission = enu_mission(
-        [("loiter", 0, 0, 100, 80, True, 1), ("wp", 400, 100, 100), ("wp", 200, -300, 100)],
-        loop_to=0,
-    )
     config = FlightConfig(duration_s=8.0, speed=SPEED)
-    with MavlinkSitl(PointMassVehicle(), port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
-        vehicle = MavlinkVehicle(sim.connection_string, home=HOME)
-        vehicle.connect()
-        try:
-            runner = FlightRunner(mission, vehicle, config, log_path=tmp_path / "flight.csv")
-            result = runner.run()
-        finally:
-            vehicle.close()
-    report = result.report
+    report = fly_over_mavlink(config, log_path=tmp_path / "flight.csv").report
     assert report["status"] == "completed", report
     with (tmp_path / "flight.csv").open() as f:
         utc_s = [float(row["utc_s"]) for row in csv.DictReader(f)]
@@ -98,27 +109,14 @@ def test_a_stalled_loop_is_told_as_the_ground_stations_failure(tmp_path: Path) -
     """A listener that holds the flight's thread for 2 s: the link's watchdog hands the
     aircraft to Hold after 1 s without a command, and the flight ends saying that the
     ground station stalled, not that the vehicle was lost."""
-    mission = enu_mission(
-        [("loiter", 0, 0, 100, 80, True, 1), ("wp", 400, 100, 100), ("wp", 200, -300, 100)],
-        loop_to=0,
-    )
-    with MavlinkSitl(PointMassVehicle(), port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
-        vehicle = MavlinkVehicle(sim.connection_string, home=HOME)
-        vehicle.connect()
-        try:
-            runner = FlightRunner(mission, vehicle, FlightConfig(duration_s=60.0, speed=SPEED))
-            stalled: list[float] = []
+    stalled: list[float] = []
 
-            def stall(event: FlightEvent) -> None:
-                if isinstance(event, ReplanEvent) and not stalled:
-                    stalled.append(time.monotonic())
-                    time.sleep(2.0)
+    def stall(event: FlightEvent) -> None:
+        if isinstance(event, ReplanEvent) and not stalled:
+            stalled.append(time.monotonic())
+            time.sleep(2.0)
 
-            runner.add_listener(stall)
-            result = runner.run()
-        finally:
-            vehicle.close()
-    report = result.report
+    report = fly_over_mavlink(FlightConfig(duration_s=60.0, speed=SPEED), listener=stall).report
     assert stalled, "no replan came"
     assert report["status"] == "error", report
     reason = str(report["reason"])

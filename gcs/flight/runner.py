@@ -38,7 +38,7 @@ from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -148,12 +148,16 @@ class _Stranded:
     tries: int = 1
 
 
+#: Whose leg back: the operator's resume, or a try from the hold after a recovery.
+_RejoinKind = Literal["resume", "retry"]
+
+
 @dataclass(frozen=True)
 class _RejoinJob:
     """A leg back onto the mission being planned off the control thread."""
 
     future: Future[MissionReference | None]
-    kind: str  # "resume" (the operator's) or "retry" (from a hold after a recovery)
+    kind: _RejoinKind
     splice_s: float  # the reference time it starts at
     generation: int  # of the reference it was planned from
     lead_s: float  # how far ahead of the request it starts
@@ -890,7 +894,7 @@ class FlightRunner:
         self._rejoin_job = None  # planned from before this recovery
         back = None
         if at_once and not self._paused and not self._aborted:
-            back = rejoin(before, t_from, here, t_ref, self.plan.solver, self.plan.lap_duration_s())
+            back = self._plan_back(before, t_from, here, t_ref)
         with self._lock:
             self._swap(back if back is not None else here, t_ref)
         self._controller.reset(t, state, self._ref, t_ref_s=t_ref)
@@ -950,14 +954,7 @@ class FlightRunner:
             )
             return None
         else:
-            back = rejoin(
-                stranded.before,
-                stranded.t_from_s,
-                self._ref,
-                t_ref,
-                self.plan.solver,
-                self.plan.lap_duration_s(),
-            )
+            back = self._plan_back(stranded.before, stranded.t_from_s, self._ref, t_ref)
             t_splice = t_ref
         stranded.tries += 1
         if back is not None:
@@ -1048,10 +1045,7 @@ class FlightRunner:
         assert self._paused_from is not None
         before, t_pause = self._paused_from
         if self._planner_pool is None:
-            back = rejoin(
-                before, t_pause, self._ref, t_ref, self.plan.solver, self.plan.lap_duration_s()
-            )
-            self._fly_resume(back, t_ref)
+            self._fly_resume(self._plan_back(before, t_pause, self._ref, t_ref), t_ref)
         else:
             self._rejoin_job = self._submit_rejoin("resume", before, t_pause, t_ref, lead_s)
 
@@ -1080,16 +1074,27 @@ class FlightRunner:
         self._event(self._t_s, t_splice, "rejoin", RESUME_REFUSED, detail)
         self._emit(NoticeEvent(self._t_s, RESUME_REFUSED, detail))
 
+    def _plan_back(
+        self, before: MissionReference, t_from: float, now: MissionReference, t_splice: float
+    ) -> MissionReference | None:
+        """:func:`rejoin` onto the leg ``before`` flew at ``t_from``, from ``now`` at
+        ``t_splice``, with the mission's solver."""
+        return rejoin(before, t_from, now, t_splice, self.plan.solver, self.plan.lap_duration_s())
+
     def _submit_rejoin(
-        self, kind: str, before: MissionReference, t_from: float, t_ref: float, lead_s: float
+        self,
+        kind: _RejoinKind,
+        before: MissionReference,
+        t_from: float,
+        t_ref: float,
+        lead_s: float,
     ) -> _RejoinJob:
-        """:func:`rejoin` from the reference flown now, to start ``lead_s`` ahead, on the
-        planning thread (the one replans use: a replan and a leg back never run at once)."""
+        """:meth:`_plan_back` from the reference flown now, to start ``lead_s`` ahead, on
+        the planning thread (the one replans use: a replan and a leg back never run at
+        once)."""
         assert self._planner_pool is not None
         splice = t_ref + lead_s
-        future = self._planner_pool.submit(
-            rejoin, before, t_from, self._ref, splice, self.plan.solver, self.plan.lap_duration_s()
-        )
+        future = self._planner_pool.submit(self._plan_back, before, t_from, self._ref, splice)
         return _RejoinJob(future, kind, splice, self._generation, lead_s)
 
     # ------------------------------------------------------------------ end
