@@ -194,7 +194,7 @@ def test_a_join_steeper_than_the_straight_line_goes_by_a_detour(
 
 def test_a_join_planned_on_a_starved_thread_goes_by_the_same_detour() -> None:
     # A loaded machine: pure-Python threads hold the GIL, so the planning thread gets a
-    # fraction of it and its 0.05 s of planning take seconds by the clock. The deadline
+    # fraction of it and its planning takes many times its work by the clock. The deadline
     # is on planning work, so the join is the idle machine's (a deadline on the clock
     # stopped before the detours and refused this join).
     mission = load_mission(PAPER)
@@ -202,14 +202,19 @@ def test_a_join_planned_on_a_starved_thread_goes_by_the_same_detour() -> None:
     ref = plan.reference()
     p = ref.sample(0.0).p_enu_m + np.array([-300.0, 0.0, -100.0])
     v = np.array([14.0, 0.0, 0.0])
+    cpu0_s = time.thread_time()
     idle = joined(ref, plan.solver, p, v, mission=mission)
+    # A deadline of four times the idle join's planning work: never reached by the work
+    # itself, and far behind the clock of a thread sharing the GIL with 16 others (some
+    # 17 times the work), however fast the machine is.
+    deadline_s = 4.0 * (time.thread_time() - cpu0_s)
     stop = threading.Event()
 
     def hog() -> None:
         while not stop.is_set():
             pass
 
-    hogs = [threading.Thread(target=hog, daemon=True) for _ in range(8)]
+    hogs = [threading.Thread(target=hog, daemon=True) for _ in range(16)]
     # CPython's default switch interval: the server sets a shorter one process-wide (an
     # earlier test in this process may have made one), which starves the planner less.
     interval_s = sys.getswitchinterval()
@@ -218,7 +223,7 @@ def test_a_join_planned_on_a_starved_thread_goes_by_the_same_detour() -> None:
         t.start()
     try:
         t0_s = time.perf_counter()
-        loaded = joined(ref, plan.solver, p, v, mission=mission, deadline_s=0.3)
+        loaded = joined(ref, plan.solver, p, v, mission=mission, deadline_s=deadline_s)
         wall_s = time.perf_counter() - t0_s
     finally:
         stop.set()
@@ -230,7 +235,10 @@ def test_a_join_planned_on_a_starved_thread_goes_by_the_same_detour() -> None:
     assert np.array_equal(first.points_enu_m, again.points_enu_m), "another way was flown"
     assert first.duration_s == pytest.approx(again.duration_s, rel=1e-6)
     # (The test shows something only if the clock ran past the deadline.)
-    assert wall_s > 0.3, f"the planning thread was not starved ({wall_s:.2f} s)"
+    assert wall_s > deadline_s, (
+        f"the planning thread was not starved ({wall_s:.3f} s by the clock, "
+        f"deadline {deadline_s:.3f} s of work)"
+    )
 
 
 def test_a_join_from_2_km_climbs_within_the_limits() -> None:
