@@ -15,6 +15,7 @@ the path) leaves it alone unless the aircraft actually leaves the path.
 from __future__ import annotations
 
 import csv
+import itertools
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,7 +23,8 @@ from pathlib import Path
 import pytest
 
 from gcs.bench.mavlink import fly_pair
-from gcs.flight import FlightConfig, FlightResult, FlightRunner, ReplanEvent
+from gcs.core.vehicle import VehicleState
+from gcs.flight import DoneEvent, FlightConfig, FlightResult, FlightRunner, ReplanEvent
 from gcs.flight.events import FlightEvent
 from gcs.vehicle.pointmass import PointMassVehicle
 from gcs.vehicle.px4 import MavlinkVehicle
@@ -60,10 +62,24 @@ def test_paper_mission_through_mavlink_tracks_like_the_direct_flight(tmp_path: P
     assert m["rmse_pos_m"] <= RMSE_BOUND_M, (m["rmse_pos_m"], d["rmse_pos_m"])
 
 
+class StallingVehicle(MavlinkVehicle):
+    """The link, but the loop's thread held for 2 s in its 300th step (as a machine that
+    swaps, or a pause of the whole process, would hold it)."""
+
+    steps = 0
+
+    def step(self, dt_s: float) -> VehicleState:
+        self.steps += 1
+        if self.steps == 300:
+            time.sleep(2.0)
+        return super().step(dt_s)
+
+
 def fly_over_mavlink(
     config: FlightConfig,
     log_path: Path | None = None,
     listener: Callable[[FlightEvent], None] | None = None,
+    vehicle_type: type[MavlinkVehicle] = MavlinkVehicle,
 ) -> FlightResult:
     """A racetrack flown by the point mass behind the simulated PX4, both at SPEED."""
     mission = enu_mission(
@@ -71,7 +87,7 @@ def fly_over_mavlink(
         loop_to=0,
     )
     with MavlinkSitl(PointMassVehicle(), port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
-        vehicle = MavlinkVehicle(sim.connection_string, home=HOME)
+        vehicle = vehicle_type(sim.connection_string, home=HOME)
         vehicle.connect()
         try:
             runner = FlightRunner(mission, vehicle, config, log_path=log_path)
@@ -105,20 +121,38 @@ def test_a_flight_on_the_autopilots_clock_keeps_its_tick_rate(tmp_path: Path) ->
     assert "command_timeout" not in (tmp_path / "flight.events.csv").read_text()
 
 
-def test_a_stalled_loop_is_told_as_the_ground_stations_failure(tmp_path: Path) -> None:
-    """A listener that holds the flight's thread for 2 s: the link's watchdog hands the
-    aircraft to Hold after 1 s without a command, and the flight ends saying that the
-    ground station stalled, not that the vehicle was lost."""
-    stalled: list[float] = []
-
-    def stall(event: FlightEvent) -> None:
-        if isinstance(event, ReplanEvent) and not stalled:
-            stalled.append(time.monotonic())
-            time.sleep(2.0)
-
-    report = fly_over_mavlink(FlightConfig(duration_s=60.0, speed=SPEED), listener=stall).report
-    assert stalled, "no replan came"
+def test_a_stalled_loop_is_told_as_the_ground_stations_failure() -> None:
+    """The loop's thread held for 2 s: the link's watchdog hands the aircraft to Hold
+    after 1 s without a command, and the flight ends saying that the ground station
+    stalled, not that the vehicle was lost."""
+    config = FlightConfig(duration_s=60.0, speed=SPEED)
+    report = fly_over_mavlink(config, vehicle_type=StallingVehicle).report
     assert report["status"] == "error", report
     reason = str(report["reason"])
     assert "control loop stalled" in reason and "no command for 1 s" in reason, reason
     assert "AUTO.LOITER" in reason, reason
+
+
+def test_a_slow_listener_never_holds_the_control_loop(tmp_path: Path) -> None:
+    """A listener that takes 2 s over one event (a listener held the loop's thread as
+    long, and the link's watchdog put the aircraft in Hold after 1 s: the test above's
+    stall). Its events come to it all the same, in order, the end last."""
+    heard: list[FlightEvent] = []
+
+    def slow(event: FlightEvent) -> None:
+        if isinstance(event, ReplanEvent) and not any(isinstance(e, ReplanEvent) for e in heard):
+            time.sleep(2.0)
+        heard.append(event)
+
+    config = FlightConfig(duration_s=8.0, speed=SPEED)
+    report = fly_over_mavlink(config, log_path=tmp_path / "flight.csv", listener=slow).report
+    assert report["status"] == "completed", report
+    assert "command_timeout" not in (tmp_path / "flight.events.csv").read_text()
+    with (tmp_path / "flight.csv").open() as f:
+        utc_s = [float(row["utc_s"]) for row in csv.DictReader(f)]
+    # Ticks every 5 ms of wall time; a busy machine delays some, never by the listener's 2 s.
+    assert max(b - a for a, b in itertools.pairwise(utc_s)) < 1.0
+    assert any(isinstance(e, ReplanEvent) for e in heard), "no replan came"
+    assert isinstance(heard[-1], DoneEvent) and heard[-1].status.completed
+    replan_t_s = [e.diagnostics.t_s for e in heard if isinstance(e, ReplanEvent)]
+    assert replan_t_s == sorted(replan_t_s)

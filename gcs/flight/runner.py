@@ -98,6 +98,7 @@ from .events import (
     ReplanEvent,
     StatusEvent,
 )
+from .listeners import ListenerThread, call_listeners
 from .log import (
     EVENT_COLUMNS,
     REPLAN_COLUMNS,
@@ -315,6 +316,8 @@ class FlightRunner:
         self._generation = 0  # bumped whenever the reference is replaced
         self._lock = threading.RLock()
         self._listeners: list[Callable[[FlightEvent], None]] = []
+        # Paced flights call their listeners on a thread of their own (None: at once).
+        self._delivery: ListenerThread | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._done = threading.Event()
@@ -412,10 +415,11 @@ class FlightRunner:
 
     # ------------------------------------------------------------------ loop
     def _emit(self, event: FlightEvent) -> None:
-        for cb in list(self._listeners):
-            # A listener's bug must not stop the flight.
-            with contextlib.suppress(Exception):
-                cb(event)
+        delivery = self._delivery
+        if delivery is not None:
+            delivery.put(event)  # paced: never waits for a listener
+        else:
+            call_listeners(self._listeners, event)
 
     def _swap(self, reference: MissionReference, rewritten_from_s: float | None) -> None:
         """Fly ``reference`` from now on; a replan started from the old one is dropped.
@@ -446,7 +450,12 @@ class FlightRunner:
             if self._outcome is None:
                 self._outcome = self._judge.exception_outcome(self._t_s, exc)
         finally:
-            self._finish(error)
+            try:
+                self._finish(error)
+            finally:
+                if self._delivery is not None:
+                    # The caller of run() has every event once it returns, as unpaced.
+                    self._delivery.close()
 
     def _initial_condition(self) -> InitialCondition:
         """Airborne at the reference's start, at its speed as an *airspeed* along its
@@ -478,6 +487,8 @@ class FlightRunner:
         # --speed K`) the flight clock must run at the simulator's K.
         speed = cfg.speed if simulated else (cfg.speed or 1.0)
         paced = speed is not None
+        if paced:
+            self._delivery = ListenerThread(self._listeners)
         if not simulated:
             state = self._take_control()
         elif cfg.start_from is None:

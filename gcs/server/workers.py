@@ -730,7 +730,8 @@ class FlightManager:
                 _log.exception("handing flight %s's vehicle to Hold", active.id)
 
     def _on_event(self, active: ActiveFlight, event: FlightEvent) -> None:
-        # Runs in the runner's thread: keep it short. Status and the end are read from
+        # Runs on the runner's listener thread (a paced flight's; an unpaced one's own
+        # thread): never holds the control loop. Status and the end are read from
         # the runner itself (snapshot, result); only replans are kept here.
         if isinstance(event, NoticeEvent):
             active.notice_seq += 1
