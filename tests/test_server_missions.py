@@ -173,6 +173,14 @@ def _bad_bodies() -> list[tuple[str, Any, int | None, str, str]]:
     bad_loop = copy.deepcopy(good)
     bad_loop["settings"]["loop_to"] = 42
     cases.append(("loop to a missing item", bad_loop, None, "settings.loop_to", "loop"))
+    calm = copy.deepcopy(good)
+    calm["settings"]["plan_wind_m_s"] = -2.0
+    cases.append(("negative wind planned for", calm, None, "settings.plan_wind_m_s", "outside"))
+    windy = copy.deepcopy(good)
+    windy["settings"]["plan_wind_m_s"] = 8.0  # the 45 m loiters need 70.5 m in 8 m/s
+    cases.append(
+        ("turns too tight for the wind", windy, None, "settings.kappa_max", "8 m/s of wind")
+    )
     return cases
 
 
@@ -277,6 +285,26 @@ def test_preview_reports_violations(client: httpx.Client) -> None:
     r = client.post("/api/missions/preview", json=body, params={"samples": False})
     assert r.status_code == 200, r.text
     assert r.json()["violations"] == [{"leg": 1, "kind": "kappa"}, {"leg": 3, "kind": "kappa"}]
+
+
+def test_the_wind_a_mission_is_planned_for_is_kept_and_shows_in_the_preview(
+    client: httpx.Client,
+) -> None:
+    body = mission_body(EXAMPLES / "paper_mission.plan")
+    assert "plan_wind_m_s" not in body["settings"]  # still air: left out, as before
+    body["settings"]["plan_wind_m_s"] = 3.0  # the 45 m loiters fly up to 3.6 m/s
+    mid = client.post("/api/missions", json=body).json()["id"]
+    assert client.get(f"/api/missions/{mid}").json()["mission"]["settings"]["plan_wind_m_s"] == 3.0
+    for fmt, suffix in (("plan", ".plan"), ("json", ".json")):
+        text = client.get(f"/api/missions/{mid}/export", params={"format": fmt}).text
+        assert loads_mission(text, f"m{suffix}").settings.plan_wind_m_s == 3.0, fmt
+    r = client.post("/api/missions/preview", json=body, params={"samples": False})
+    assert r.status_code == 200, r.text
+    report = r.json()["report"]
+    assert report["plan_wind_m_s"] == 3.0
+    # The first loiter's bank downwind at 17 m/s over the ground, not 24 deg at cruise.
+    assert report["legs"][0]["max_bank_deg"] == pytest.approx(33.2, abs=0.1)
+    assert r.json()["violations"] == []
 
 
 def test_unknown_ids_are_404(client: httpx.Client) -> None:

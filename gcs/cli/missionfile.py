@@ -8,7 +8,7 @@ import logging
 
 from gcs.cli import UsageError
 from gcs.core.resources import resolve_mission
-from gcs.mission import Mission, MissionError, load_mission
+from gcs.mission import Mission, MissionError, load_mission, validate
 
 _log = logging.getLogger("gcs.cli")
 
@@ -25,12 +25,23 @@ def add_mission_arguments(p: argparse.ArgumentParser) -> None:
         help="refuse a file with items this planner does not fly (take-off, land, RTL, "
         "speed changes, ...) instead of skipping them with a warning",
     )
+    p.add_argument(
+        "--plan-wind",
+        type=float,
+        metavar="M/S",
+        help="plan the turns for this much steady wind (the mission's plan_wind_m_s): the "
+        "bank limit then holds downwind, at cruise + wind over the ground, and a loiter "
+        "too tight for it is refused with the radius that flies",
+    )
 
 
 def read_mission(args: argparse.Namespace, command: str) -> Mission:
     """The mission of ``args.mission``; UsageError (exit 2) for what cannot be flown."""
     try:
         mission = load_mission(resolve_mission(args.mission))
+        plan_wind_m_s = getattr(args, "plan_wind", None)
+        if plan_wind_m_s is not None:
+            mission = validate(mission.with_settings(plan_wind_m_s=plan_wind_m_s))
     except (MissionError, FileNotFoundError) as exc:
         raise UsageError(f"gcs {command}: {exc}") from None
     warnings = mission.kept.warnings()

@@ -138,7 +138,8 @@ def format_report(r: dict[str, Any]) -> str:
     lines = [
         f"mission {r['mission']!r}: {r['length_m']:.1f} m per lap, {r['duration_s']:.1f} s at "
         f"{r['cruise_airspeed_m_s']:.1f} m/s, kappa_max {r['kappa_max']:.4f} 1/m "
-        f"(bank limit {r['bank_limit_deg']:.1f} deg allows {r['kappa_bank']:.4f})",
+        f"(bank limit {r['bank_limit_deg']:.1f} deg allows {r['kappa_bank']:.4f}"
+        + (f" in {r['plan_wind_m_s']:g} m/s of wind)" if r.get("plan_wind_m_s") else ")"),
         f"{'leg':>3}  {'kind':<9} {'wps':>3} {'length m':>9} {'max|k| 1/m':>11} "
         f"{'max bank':>9} {'solve ms':>9}  status",
     ]

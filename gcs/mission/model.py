@@ -202,6 +202,10 @@ class MissionSettings:
     DO_JUMP repeat count, -1 for forever. ``max_climb_deg`` and ``max_descent_deg`` bound
     the flight-path angle of every leg (positive angles, deg); ``max_join_distance_m`` is
     how far from the mission a vehicle may start a flight (the joining leg's length).
+    ``plan_wind_m_s`` is the strongest steady wind (m/s) the turns are planned for: the
+    bank limit bounds the curvature of the *ground* path, which downwind the aircraft
+    covers at cruise + wind, so a turn needs ``(V + w)^2 / V^2`` times the bank it needs
+    in still air (0, the paper's bound: still air).
     ``airframe`` names the airframe profile the mission is for (docs/airframes.md: a
     built-in or a stored profile); None, as in every mission from before missions named
     one, is the Bixler-3. A flight or a command's ``--aircraft`` may fly another.
@@ -218,16 +222,36 @@ class MissionSettings:
     max_descent_deg: float = DEFAULT_MAX_DESCENT_DEG
     max_join_distance_m: float = DEFAULT_MAX_JOIN_DISTANCE_M
     airframe: str | None = None
+    plan_wind_m_s: float = 0.0
+
+    @property
+    def turn_speed_m_s(self) -> float:
+        """The ground speed (m/s) the turns are planned at: cruise, plus the wind planned
+        for (the worst case, downwind)."""
+        return self.cruise_airspeed_m_s + self.plan_wind_m_s
 
     @property
     def kappa_bank(self) -> float:
-        """Largest curvature (1/m) the bank limit allows at cruise: g tan(phi) / V^2."""
-        return G_M_S2 * math.tan(math.radians(self.bank_limit_deg)) / self.cruise_airspeed_m_s**2
+        """Largest curvature (1/m) of the ground path the bank limit allows at the turn
+        speed: g tan(phi) / (V + w)^2 (paper Sec. IV-B, with w = 0)."""
+        return G_M_S2 * math.tan(math.radians(self.bank_limit_deg)) / self.turn_speed_m_s**2
 
     @property
     def min_loiter_radius_m(self) -> float:
-        """Smallest circle (m) flyable within the bank limit at cruise: V^2 / (g tan(phi))."""
-        return self.cruise_airspeed_m_s**2 / (G_M_S2 * math.tan(math.radians(self.bank_limit_deg)))
+        """Smallest circle (m) flyable within the bank limit at the turn speed:
+        (V + w)^2 / (g tan(phi))."""
+        return self.turn_speed_m_s**2 / (G_M_S2 * math.tan(math.radians(self.bank_limit_deg)))
+
+    @property
+    def wind_note(self) -> str:
+        """What a turn limit's message adds when wind is planned for ("" in still air):
+        " and 8 m/s of wind (22 m/s over the ground downwind)"."""
+        if self.plan_wind_m_s == 0.0:
+            return ""
+        return (
+            f" and {self.plan_wind_m_s:g} m/s of wind "
+            f"({self.turn_speed_m_s:g} m/s over the ground downwind)"
+        )
 
 
 class SettingsChanges(TypedDict, total=False):
@@ -244,6 +268,7 @@ class SettingsChanges(TypedDict, total=False):
     max_descent_deg: float
     max_join_distance_m: float
     airframe: str | None
+    plan_wind_m_s: float
 
 
 @dataclass(frozen=True)

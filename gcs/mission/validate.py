@@ -91,6 +91,9 @@ _MAX_REPLAN_RATE_HZ = LIMITS.max_replan_rate_hz
 _MAX_PATH_ANGLE_DEG = 30.0
 #: Largest join distance accepted (m).
 _MAX_JOIN_DISTANCE_M = 1_000_000.0
+#: Strongest wind a mission may be planned for (m/s): a gale, beyond any small
+#: aircraft's cruise.
+_MAX_PLAN_WIND_M_S = 30.0
 
 
 def validate(mission: Mission) -> Mission:
@@ -252,6 +255,15 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
         problems,
         "deg",
     )
+    wind_ok = _number(settings.plan_wind_m_s, None, setting("plan_wind_m_s"), problems) and _range(
+        settings.plan_wind_m_s,
+        lambda v: 0.0 <= v <= _MAX_PLAN_WIND_M_S,
+        f"[0, {_g(_MAX_PLAN_WIND_M_S)}] m/s",
+        None,
+        setting("plan_wind_m_s"),
+        problems,
+        "m/s",
+    )
     if _number(settings.kappa_max, None, setting("kappa_max"), problems):
         if settings.kappa_max < LIMITS.min_kappa_max:
             problems.append(
@@ -263,7 +275,7 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
                     f"{_g(1 / LIMITS.min_kappa_max)} m is the widest turn)",
                 )
             )
-        elif airspeed_ok and bank_ok and settings.kappa_max > settings.kappa_bank:
+        elif airspeed_ok and bank_ok and wind_ok and settings.kappa_max > settings.kappa_bank:
             problems.append(
                 Problem(
                     None,
@@ -271,7 +283,7 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
                     f"kappa_max {_g(settings.kappa_max)} is above "
                     f"{settings.kappa_bank:.4f}, the curvature the "
                     f"{_g(settings.bank_limit_deg)} deg bank limit allows at "
-                    f"{_m(settings.cruise_airspeed_m_s)} m/s",
+                    f"{_m(settings.cruise_airspeed_m_s)} m/s{settings.wind_note}",
                 )
             )
     if not _is_int(settings.degree):
@@ -353,7 +365,7 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
                 f"0..{LIMITS.max_loop_repeat}",
             )
         )
-    return airspeed_ok and bank_ok
+    return airspeed_ok and bank_ok and wind_ok
 
 
 def _check_home(home: Home, problems: list[Problem]) -> bool:
@@ -547,7 +559,7 @@ def _check_loiter(
                     f"radius_m {_m(item.radius_m)} m is below the smallest radius "
                     f"{_m(settings.min_loiter_radius_m)} m the "
                     f"{_g(settings.bank_limit_deg)} deg bank limit allows at "
-                    f"{_m(settings.cruise_airspeed_m_s)} m/s",
+                    f"{_m(settings.cruise_airspeed_m_s)} m/s{settings.wind_note}",
                     kind,
                 )
             )

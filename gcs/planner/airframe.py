@@ -48,17 +48,20 @@ def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
                 f"{env.bank_limit_deg:g} deg",
             )
         )
-    kappa_air = env.kappa_max(v)
+    # Over the ground downwind, in the wind the mission is planned for.
+    v_turn = s.turn_speed_m_s
+    kappa_air = env.kappa_max(v_turn)
     if s.kappa_max > kappa_air * (1.0 + 1e-9):
         problems.append(
             Problem(
                 None,
                 "settings.kappa_max",
                 f"kappa_max {s.kappa_max:g} 1/m is above {kappa_air:.4f}, the tightest turn "
-                f"the {name} flies at {v:g} m/s within {env.bank_limit_deg:g} deg of bank",
+                f"the {name} flies at {v:g} m/s{s.wind_note} within "
+                f"{env.bank_limit_deg:g} deg of bank",
             )
         )
-    r_min = env.min_turn_radius_m(v)
+    r_min = env.min_turn_radius_m(v_turn)
     for i, item in enumerate(mission.items):
         if isinstance(item, Loiter) and item.radius_m < r_min * (1.0 - 1e-9):
             problems.append(
@@ -66,7 +69,8 @@ def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
                     i,
                     "radius_m",
                     f"loiter radius {item.radius_m:g} m is below the {name}'s minimum turn "
-                    f"radius {r_min:.1f} m at {v:g} m/s ({env.bank_limit_deg:g} deg of bank)",
+                    f"radius {r_min:.1f} m at {v:g} m/s{s.wind_note} "
+                    f"({env.bank_limit_deg:g} deg of bank)",
                     "loiter",
                 )
             )

@@ -168,7 +168,8 @@ def plan_report(
             "length_m": round(length, 3),
             "duration_s": round(w.t1_s - w.t0_s, 3),
             "max_abs_kappa": peak,
-            "max_bank_deg": float(bank_angle_deg(np.array(peak), V)),
+            # Downwind in the wind planned for (at cruise in still air).
+            "max_bank_deg": float(bank_angle_deg(np.array(peak), s.turn_speed_m_s)),
             # Flight-path angle up and down (deg, both >= 0), against the mission's limits.
             "max_climb_deg": max(float(np.max(gamma)), 0.0),
             "max_descent_deg": max(float(-np.min(gamma)), 0.0),
@@ -236,6 +237,7 @@ def plan_report(
         "kappa_max": s.kappa_max,
         "kappa_bank": s.kappa_bank,
         "bank_limit_deg": s.bank_limit_deg,
+        "plan_wind_m_s": s.plan_wind_m_s,
         "min_loiter_radius_m": s.min_loiter_radius_m,
         "degree": s.degree,
         "loops": bool(plan.cycle),

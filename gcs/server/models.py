@@ -119,6 +119,12 @@ class SettingsModel(BaseModel):
         default=_DEFAULTS.max_join_distance_m,
         description="m, farthest a vehicle may be from the mission when a flight starts",
     )
+    plan_wind_m_s: float = Field(
+        default=_DEFAULTS.plan_wind_m_s,
+        description="m/s, the strongest steady wind the turns are planned for: the bank "
+        "limit holds at cruise + this over the ground (0: still air); left out when 0",
+        exclude_if=lambda v: v == 0.0,
+    )
     # Left out of what is served when there is none, as ``kept`` is: a mission from
     # before missions named an airframe is served as it was.
     airframe: Annotated[str, Field(max_length=64)] | None = Field(

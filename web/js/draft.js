@@ -6,7 +6,7 @@
 // while dragging, `end()`: one undo step). Listeners get a "change" event with
 // `detail.live` true during gestures, and "select" when the selection moves.
 
-import { kappaOfBank, roundDeg } from "./geo.js";
+import { kappaOfBank, roundDeg, turnSpeedMS } from "./geo.js";
 
 const UNDO_LIMIT = 200;
 
@@ -33,9 +33,10 @@ export function emptyMission(home = DEFAULT_HOME, name = "new mission") {
 
 const clone = (x) => JSON.parse(JSON.stringify(x));
 
-/** Smallest loiter radius (m) the bank limit allows at cruise: V^2 / (g tan(phi)). */
+/** Smallest loiter radius (m) the bank limit allows at the turn speed (cruise + the wind
+ * planned for): (V + w)^2 / (g tan(phi)). */
 export function minLoiterRadiusM(settings) {
-  return 1 / kappaOfBank(settings.bank_limit_deg, settings.cruise_airspeed_m_s);
+  return 1 / kappaOfBank(settings.bank_limit_deg, turnSpeedMS(settings));
 }
 
 /** A loiter radius comfortably above the bank limit's minimum, in whole 5 m. */

@@ -6,7 +6,7 @@
 // drawn as stale (grey, with its age counting up), older than five seconds as lost.
 
 import { api } from "./api.js";
-import { distanceM, kappaOfBank, tangentPlane } from "./geo.js";
+import { distanceM, kappaOfBank, tangentPlane, turnSpeedMS } from "./geo.js";
 import { drawPath, legLabel, reportLegOf } from "./preview.js";
 import { AltitudeProfile } from "./profile.js";
 import { ReplanView } from "./replans.js";
@@ -878,7 +878,7 @@ export class FlyView {
     const replanCount = live && Number.isFinite(live.replan_count) ? live.replan_count : this.replans.total ?? metricsReplans ?? this.replans.count;
     // Past the bank limit's curvature, not κ max: legs ease into tighter loiters.
     const ms = this.flownMission && this.flownMission.settings;
-    const kBank = ms ? kappaOfBank(ms.bank_limit_deg, ms.cruise_airspeed_m_s) : null;
+    const kBank = ms ? kappaOfBank(ms.bank_limit_deg, turnSpeedMS(ms)) : null;
     const overKappa = last && kBank && last.max_abs_kappa > kBank * 1.05;
     const legText = (lap, leg, kind) => {
       if (kind === "hold" || kind === "join") return `lap ${lap} · ${whereWords(leg, kind)}`;

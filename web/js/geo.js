@@ -85,6 +85,14 @@ export function bankDeg(kappa, v) {
   return Math.atan((v * v * Math.abs(kappa)) / GRAVITY_M_S2) / DEG;
 }
 
+/**
+ * The ground speed (m/s) a mission's turns are planned at: cruise plus the wind it is
+ * planned for (`plan_wind_m_s`, left out in still air), the worst case, downwind.
+ */
+export function turnSpeedMS(settings) {
+  return settings.cruise_airspeed_m_s + (Number(settings.plan_wind_m_s) || 0);
+}
+
 /** Curvature (1/m) the bank limit allows at airspeed `v`: g tan(phi) / V^2. */
 export function kappaOfBank(bankLimitDeg, v) {
   return (GRAVITY_M_S2 * Math.tan(bankLimitDeg * DEG)) / (v * v);

@@ -5,7 +5,7 @@ import { CampaignsView } from "./campaigns.js";
 import { Draft, minLoiterRadiusM, useSettingsDefaults } from "./draft.js";
 import { Editor, renderInspector } from "./editor.js";
 import { FlyView } from "./fly.js";
-import { kappaOfBank, useGravity } from "./geo.js";
+import { kappaOfBank, turnSpeedMS, useGravity } from "./geo.js";
 import { HistoryView } from "./history.js";
 import { Library, isExample } from "./library.js";
 import { MapView } from "./mapview.js";
@@ -177,12 +177,14 @@ function bindPlanPanel(draft, library, editor, mapView, preview) {
     };
     set("name", m.name);
     for (const k of ["cruise_airspeed_m_s", "bank_limit_deg", "kappa_max", "replan_rate_hz", "loop_repeat", "degree"]) set(k, s[k]);
+    set("plan_wind_m_s", s.plan_wind_m_s ?? 0);
     set("home_latitude_deg", m.home.latitude_deg);
     set("home_longitude_deg", m.home.longitude_deg);
     set("home_altitude_amsl_m", m.home.altitude_amsl_m);
-    const kb = kappaOfBank(s.bank_limit_deg, s.cruise_airspeed_m_s);
+    const kb = kappaOfBank(s.bank_limit_deg, turnSpeedMS(s));
+    const windy = Number(s.plan_wind_m_s) > 0 ? ` in ${fmt(s.plan_wind_m_s, 1)} m/s of wind` : "";
     fill($("#bank-derived"),
-      h("span", {}, `implies κ ≤ ${fmt(kb, 4)} 1/m, loiters r ≥ ${fmt(minLoiterRadiusM(s), 1)} m`),
+      h("span", {}, `implies κ ≤ ${fmt(kb, 4)} 1/m, loiters r ≥ ${fmt(minLoiterRadiusM(s), 1)} m${windy}`),
     );
     fill($("#kappa-derived"),
       h("span", { class: s.kappa_max > kb + 1e-12 ? "bad" : "" }, `legs bend no tighter than r ${fmt(1 / s.kappa_max, 1)} m`),

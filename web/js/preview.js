@@ -17,7 +17,7 @@
 // both go when the planner's path of the newest draft is drawn.
 
 import { api, problemText } from "./api.js";
-import { bankDeg, kappaOfBank, tangentPlane } from "./geo.js";
+import { bankDeg, kappaOfBank, tangentPlane, turnSpeedMS } from "./geo.js";
 import { climbLimits, legGradients } from "./profile.js";
 import { add, fill, fmt, fmtDuration, fmtLength, h } from "./ui.js";
 
@@ -44,7 +44,7 @@ export const PATH_COLOURS = { ok: "#2563eb", near: "#f59e0b", over: "#dc2626" };
  * it is "near".
  */
 export function classifyPath(samples, violations, settings) {
-  const V = settings.cruise_airspeed_m_s;
+  const V = turnSpeedMS(settings); // the bank downwind, in the wind planned for
   const kmax = settings.kappa_max;
   const bankLimit = settings.bank_limit_deg;
   const flagged = new Map();
@@ -511,7 +511,7 @@ export class Preview extends EventTarget {
     const rep = r.report;
     const s = this.settings || this.draft.mission.settings;
     const mission = this.draft.mission;
-    const kappaBank = kappaOfBank(s.bank_limit_deg, s.cruise_airspeed_m_s);
+    const kappaBank = kappaOfBank(s.bank_limit_deg, turnSpeedMS(s));
     const violations = allViolations(r, s);
     const gradients = legGradients(r, s);
     const limits = climbLimits(s);

@@ -91,6 +91,8 @@ def _settings_json(settings: MissionSettings) -> dict[str, Any]:
         # Left out: a mission that names no airframe is written as it was before
         # missions could name one.
         del out["airframe"]
+    if out["plan_wind_m_s"] == 0.0:
+        del out["plan_wind_m_s"]  # still air: written as before the setting was
     return out
 
 
@@ -226,6 +228,7 @@ def _settings(raw: object) -> MissionSettings:
         max_descent_deg=settings.number("max_descent_deg", defaults.max_descent_deg),
         max_join_distance_m=settings.number("max_join_distance_m", defaults.max_join_distance_m),
         airframe=None if settings.raw("airframe", None) is None else settings.string("airframe"),
+        plan_wind_m_s=settings.number("plan_wind_m_s", defaults.plan_wind_m_s),
     )
 
 

@@ -143,6 +143,8 @@ def plan_from_mission(mission: Mission) -> dict[str, Any]:
     gcs.update({key: getattr(settings, key) for key in _GCS_SETTINGS})
     if settings.airframe is not None:
         gcs["airframe"] = settings.airframe
+    if settings.plan_wind_m_s != 0.0:  # left out in still air, as files were before
+        gcs["plan_wind_m_s"] = settings.plan_wind_m_s
     return {
         "fileType": "Plan",
         "gcs": gcs,
@@ -262,7 +264,7 @@ def _settings(top: Reader, mission: Reader) -> tuple[MissionSettings, str | None
             "gcs.version",
             f"'gcs.version' {version} is not supported (this version reads {GCS_BLOCK_VERSION})",
         )
-    gcs.reject_unknown(("version", "name", "airframe", *_GCS_SETTINGS))
+    gcs.reject_unknown(("version", "name", "airframe", "plan_wind_m_s", *_GCS_SETTINGS))
     defaults = MissionSettings()
     for key in _GCS_SETTINGS:
         if key == "degree":
@@ -271,6 +273,7 @@ def _settings(top: Reader, mission: Reader) -> tuple[MissionSettings, str | None
             values[key] = gcs.number(key, getattr(defaults, key))
     if gcs.raw("airframe", None) is not None:
         values["airframe"] = gcs.string("airframe")
+    values["plan_wind_m_s"] = gcs.number("plan_wind_m_s", defaults.plan_wind_m_s)
     name = gcs.string("name") if "name" in gcs.obj else None
     return MissionSettings(**values), name
 

@@ -1,0 +1,157 @@
+"""Turns planned for a wind (``plan_wind_m_s``): the bank limit held over the ground.
+
+The paper bounds the path's curvature with the airspeed, ``kappa_max = g tan(phi) / V^2``
+(Sec. IV-B). Downwind the aircraft covers the ground at ``V + w``, and a turn of the
+ground path needs ``(V + w)^2 kappa / g``: the paper mission's 45 m loiters need 24 deg
+of bank in still air and 48 deg in 8 m/s of wind. A mission planned for a wind is held
+to the bank limit at that ground speed, and refused, with the radius that flies, where
+it cannot be.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.aircraft.airframe import load_airframe
+from gcs.cli import main
+from gcs.core.units import G_M_S2
+from gcs.core.wind import parse_wind
+from gcs.flight import FlightConfig, FlightRunner
+from gcs.mission import Loiter, Mission, MissionError, dumps_json, load_mission, validate
+from gcs.mission.formats.native import loads_json
+from gcs.mission.formats.plan import dumps_plan, loads_plan
+from gcs.planner.airframe import airframe_problems
+from gcs.planner.plan import plan_mission
+from gcs.planner.report import plan_report
+from gcs.vehicle.registry import make_vehicle
+
+PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_mission.plan"
+WIND_M_S = 8.0
+
+
+def for_the_wind(mission: Mission, wind_m_s: float) -> Mission:
+    """The mission with loiters and kappa_max its bank limit flies in ``wind_m_s``."""
+    s = mission.settings
+    v = s.cruise_airspeed_m_s + wind_m_s
+    kappa = G_M_S2 * math.tan(math.radians(s.bank_limit_deg)) / v**2
+    radius_m = math.ceil(1.0 / kappa)
+    items = [
+        dataclasses.replace(item, radius_m=float(radius_m)) if isinstance(item, Loiter) else item
+        for item in mission.items
+    ]
+    return validate(
+        mission.with_items(items).with_settings(plan_wind_m_s=wind_m_s, kappa_max=0.98 * kappa)
+    )
+
+
+def test_still_air_is_the_papers_bound() -> None:
+    s = load_mission(PAPER).settings
+    assert s.plan_wind_m_s == 0.0 and s.turn_speed_m_s == s.cruise_airspeed_m_s
+    assert s.kappa_bank == pytest.approx(G_M_S2 * math.tan(math.radians(35.0)) / 14.0**2)
+    assert s.wind_note == ""
+
+
+def test_a_mission_too_tight_for_the_wind_is_refused_with_the_radius_that_flies() -> None:
+    paper = load_mission(PAPER)
+    with pytest.raises(MissionError) as refused:
+        validate(paper.with_settings(plan_wind_m_s=WIND_M_S))
+    problems = {(p.item, p.field): p.reason for p in refused.value.problems}
+    # (14 + 8)^2 / (g tan 35 deg) = 70.5 m; g tan 35 deg / 22^2 = 0.0142 1/m.
+    assert set(problems) == {(None, "settings.kappa_max"), (0, "radius_m"), (5, "radius_m")}
+    assert "0.0142" in problems[(None, "settings.kappa_max")]
+    for reason in (problems[(0, "radius_m")], problems[(5, "radius_m")]):
+        assert "70.5 m" in reason and "8 m/s of wind" in reason, reason
+        assert "22 m/s over the ground" in reason, reason
+    # Up to sqrt(g R tan(phi)) - V = 3.6 m/s the paper's loiters still fly.
+    assert validate(paper.with_settings(plan_wind_m_s=3.5)).settings.plan_wind_m_s == 3.5
+    with pytest.raises(MissionError, match="plan_wind_m_s"):
+        validate(paper.with_settings(plan_wind_m_s=-1.0))
+    with pytest.raises(MissionError, match="plan_wind_m_s"):
+        validate(paper.with_settings(plan_wind_m_s=math.nan))
+
+
+def test_an_airframe_checks_its_turns_at_the_ground_speed_too() -> None:
+    mission = for_the_wind(load_mission(PAPER), WIND_M_S)
+    bixler = load_airframe("bixler3")
+    assert airframe_problems(mission, bixler) == []
+    tighter = mission.with_items(
+        [
+            dataclasses.replace(item, radius_m=45.0) if isinstance(item, Loiter) else item
+            for item in mission.items
+        ]
+    )
+    reasons = [p.reason for p in airframe_problems(tighter, bixler)]
+    assert reasons and all("8 m/s of wind" in r for r in reasons), reasons
+
+
+def test_the_report_gives_the_bank_downwind() -> None:
+    paper = load_mission(PAPER)
+    calm = plan_report(plan_mission(paper), plan_mission(paper).reference())
+    windy_mission = paper.with_settings(plan_wind_m_s=3.0)
+    plan = plan_mission(windy_mission)
+    windy = plan_report(plan, plan.reference())
+    assert calm["legs"][0]["max_bank_deg"] == pytest.approx(
+        math.degrees(math.atan(14.0**2 / (G_M_S2 * 45.0))), abs=0.05
+    )
+    assert windy["legs"][0]["max_bank_deg"] == pytest.approx(
+        math.degrees(math.atan(17.0**2 / (G_M_S2 * 45.0))), abs=0.05
+    )
+    assert windy["plan_wind_m_s"] == 3.0 and not windy["violations"]
+
+
+def test_the_wind_planned_for_travels_in_every_format_and_still_air_writes_as_before() -> None:
+    paper = load_mission(PAPER)
+    assert "plan_wind_m_s" not in dumps_json(paper) and "plan_wind_m_s" not in dumps_plan(paper)
+    windy = for_the_wind(paper, WIND_M_S)
+    assert loads_json(dumps_json(windy)).settings.plan_wind_m_s == WIND_M_S
+    assert loads_plan(dumps_plan(windy)) == windy
+
+
+def test_gcs_plan_refuses_the_papers_loiters_in_8_m_s_of_wind(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["plan", str(PAPER), "--plan-wind", "8"]) == 2
+    err = capsys.readouterr().err
+    assert "70.5 m" in err and "Traceback" not in err
+    assert main(["plan", str(PAPER), "--plan-wind", "3"]) == 0
+    assert "in 3 m/s of wind" in capsys.readouterr().out
+
+
+def _roll_after_deg(log: Path, after_s: float) -> float:
+    with log.open() as f:
+        return max(
+            abs(math.degrees(float(row["roll_rad"])))
+            for row in csv.DictReader(f)
+            if float(row["t_s"]) > after_s
+        )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("wind_from_deg", [0.0, 180.0])
+def test_turns_planned_for_the_wind_are_flown_within_the_bank_limit(
+    tmp_path: Path, wind_from_deg: float
+) -> None:
+    """A lap of the paper mission in 8 m/s of wind: planned for still air, the loiters
+    need 48 deg of bank downwind and the aircraft rolls to the controller's 45 deg cap;
+    planned for the wind (70.5 m loiters, kappa_max for 22 m/s), it stays within the
+    mission's 35 deg once the start's transient is over (the simulator starts it banked
+    for the still-air circle)."""
+    paper = load_mission(PAPER)
+    wind = parse_wind(f"{WIND_M_S:g}@{wind_from_deg:g}")
+    rolls = {}
+    for name, mission in (("still air", paper), ("the wind", for_the_wind(paper, WIND_M_S))):
+        log = tmp_path / f"{name}.csv"
+        vehicle = make_vehicle("pointmass", mission.home, wind)
+        report = FlightRunner(mission, vehicle, FlightConfig(laps=1), log_path=log).run().report
+        assert report["status"] == "completed", report["reason"]
+        rolls[name] = _roll_after_deg(log, after_s=5.0)
+    limit = paper.settings.bank_limit_deg
+    assert rolls["the wind"] <= limit + 1.0, rolls
+    assert rolls["still air"] >= limit + 5.0, rolls
+    assert np.isfinite(list(rolls.values())).all()
