@@ -443,6 +443,28 @@ def test_preview_follows_edits_and_drags_and_shows_violations(page: Page, server
     assert page.locator("#item-list li.bad[data-index='0']").count() == 1
 
 
+def test_the_wind_planned_for_tightens_the_turns_and_refuses_the_papers_loiters(
+    page: Page,
+) -> None:
+    open_example(page, "paper_mission")
+    derived = page.locator("#bank-derived")
+    assert "loiters r ≥ 28.5 m" in derived.inner_text()  # 14^2 / (g tan 35 deg)
+    seq = preview_seq(page)
+    set_field(page, "#settings-form input[name=plan_wind_m_s]", "3")
+    verdict = wait_preview(page, seq)
+    # 17 m/s over the ground downwind: the 45 m loiters still fly, banked 33 deg.
+    assert "loiters r ≥ 42.1 m in 3.0 m/s of wind" in derived.inner_text()
+    assert not verdict["error"] and not verdict["violations"], verdict
+    assert verdict["report"]["legs"][0]["max_bank_deg"] == pytest.approx(33.2, abs=0.1)
+    seq = preview_seq(page)
+    set_field(page, "#settings-form input[name=plan_wind_m_s]", "8")
+    verdict = wait_preview(page, seq)
+    assert "loiters r ≥ 70.5 m in 8.0 m/s of wind" in derived.inner_text()
+    assert verdict["error"] and "70.5 m" in verdict["error"], verdict
+    assert page.locator("#item-list li.bad[data-index='0']").count() == 1
+    assert page.evaluate("() => gcs.draft.mission.settings.plan_wind_m_s") == 8
+
+
 def png(width: int, height: int, rgb: tuple[int, int, int]) -> bytes:
     """A plain-colour PNG (a stand-in map tile)."""
 
