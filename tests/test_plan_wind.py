@@ -15,7 +15,6 @@ import dataclasses
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from gcs.aircraft.airframe import load_airframe
@@ -144,14 +143,16 @@ def test_turns_planned_for_the_wind_are_flown_within_the_bank_limit(
     for the still-air circle)."""
     paper = load_mission(PAPER)
     wind = parse_wind(f"{WIND_M_S:g}@{wind_from_deg:g}")
-    rolls = {}
+    rolls, over = {}, {}
     for name, mission in (("still air", paper), ("the wind", for_the_wind(paper, WIND_M_S))):
         log = tmp_path / f"{name}.csv"
         vehicle = make_vehicle("pointmass", mission.home, wind)
         report = FlightRunner(mission, vehicle, FlightConfig(laps=1), log_path=log).run().report
         assert report["status"] == "completed", report["reason"]
         rolls[name] = _roll_after_deg(log, after_s=5.0)
+        over[name] = report["over_bank_fraction"]
     limit = paper.settings.bank_limit_deg
     assert rolls["the wind"] <= limit + 1.0, rolls
     assert rolls["still air"] >= limit + 5.0, rolls
-    assert np.isfinite(list(rolls.values())).all()
+    # Past the limit: a tenth of the lap and more, against the start's second or two.
+    assert over["still air"] >= 0.08 and over["the wind"] <= 0.02, over

@@ -107,6 +107,7 @@ def summarise(
                         if m["roll_min_rad"] is not None
                     )
                 ),
+                "over_bank_fraction": _stats(_finite(m.get("over_bank_fraction") for m in ok)),
                 "airspeed_min_m_s": _stats(_finite(m["airspeed_min_m_s"] for m in ok)),
             }
         )

@@ -42,6 +42,10 @@ class FlightMetrics:
         self._eased: tuple[bool, ...] = (False, False)
         self.roll_min = math.inf
         self.roll_max = -math.inf
+        # Ticks banked past the mission's bank limit: what a turn planned too tight for
+        # the wind (or gusts) costs, which the roll range's one extreme does not tell.
+        self.bank_limit_rad = math.radians(s.bank_limit_deg)
+        self.n_over_bank = 0
         self.airspeed_min = math.inf
         self.kappa_interior = 0.0
         self.kappa_all = 0.0
@@ -99,6 +103,8 @@ class FlightMetrics:
             self.roll_min = roll
         if roll > self.roll_max:
             self.roll_max = roll
+        if roll > self.bank_limit_rad or roll < -self.bank_limit_rad:
+            self.n_over_bank += 1
         if state.airspeed_m_s < self.airspeed_min:
             self.airspeed_min = state.airspeed_m_s
         thrust = cmd.thrust_n
@@ -164,6 +170,7 @@ class FlightMetrics:
             ),
             "roll_min_rad": if_flown(self.roll_min),
             "roll_max_rad": if_flown(self.roll_max),
+            "over_bank_fraction": if_flown(self.n_over_bank / n),
             "airspeed_min_m_s": if_flown(self.airspeed_min),
             "max_abs_kappa_ref": if_flown(self.kappa_interior),
             "max_abs_kappa_ref_with_joins": if_flown(self.kappa_all),
