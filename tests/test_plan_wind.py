@@ -15,13 +15,15 @@ import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gcs.aircraft.airframe import load_airframe
 from gcs.cli import main
 from gcs.core.units import G_M_S2
 from gcs.core.wind import parse_wind
-from gcs.flight import FlightConfig, FlightRunner
+from gcs.flight import FlightConfig, FlightRunner, NoticeEvent
+from gcs.flight.windwatch import WIND_OVER_PLAN, WindWatch, turns_fly_up_to_m_s
 from gcs.mission import Loiter, Mission, MissionError, dumps_json, load_mission, validate
 from gcs.mission.formats.native import loads_json
 from gcs.mission.formats.plan import dumps_plan, loads_plan
@@ -156,3 +158,48 @@ def test_turns_planned_for_the_wind_are_flown_within_the_bank_limit(
     assert rolls["still air"] >= limit + 5.0, rolls
     # Past the limit: a tenth of the lap and more, against the start's second or two.
     assert over["still air"] >= 0.08 and over["the wind"] <= 0.02, over
+
+
+# --- told in flight ------------------------------------------------------------------------
+
+
+def test_the_wind_watch_tells_a_steady_wind_once_and_lets_a_gust_pass() -> None:
+    paper = load_mission(PAPER)
+    assert turns_fly_up_to_m_s(paper) == pytest.approx(3.58, abs=0.01)  # sqrt(g R tan) - V
+    gusty = WindWatch(paper)
+    for k in range(600):  # calm, with a 2 s gust of 15 m/s
+        wind = np.array([15.0, 0.0, 0.0]) if 100 <= k < 102 else np.zeros(3)
+        assert gusty.update(float(k), wind) is None
+    unknown = WindWatch(paper)
+    assert unknown.update(0.0, np.array([math.nan, math.nan, 0.0])) is None
+    steady = WindWatch(paper)
+    said = [steady.update(float(k), np.array([0.0, -8.0, 0.0])) for k in range(60)]
+    assert said[0] is not None and said[1:] == [None] * 59
+    assert "48 deg of bank" in said[0] and "45 m loiter" in said[0], said[0]
+    assert "plan_wind_m_s 8" in said[0] and "70.5 m" in said[0], said[0]
+
+
+@pytest.mark.parametrize(
+    ("mission_file", "wind", "told"),
+    [
+        ("paper_mission.plan", "8@0", True),
+        ("paper_mission.plan", "3@0", False),
+        ("paper_mission_wind8.plan", "8@0", False),
+    ],
+)
+def test_a_flight_in_more_wind_than_its_turns_fly_in_says_so(
+    tmp_path: Path, mission_file: str, wind: str, told: bool
+) -> None:
+    mission = load_mission(PAPER.parent / mission_file)
+    vehicle = make_vehicle("pointmass", mission.home, parse_wind(wind))
+    log = tmp_path / "flight.csv"
+    runner = FlightRunner(mission, vehicle, FlightConfig(duration_s=3.0), log_path=log)
+    heard: list[NoticeEvent] = []
+    runner.add_listener(lambda e: heard.append(e) if isinstance(e, NoticeEvent) else None)
+    assert runner.run().report["status"] == "completed"
+    notices = [e for e in heard if e.kind == WIND_OVER_PLAN]
+    assert len(notices) == int(told), notices
+    events = log.with_suffix(".events.csv").read_text()
+    assert (WIND_OVER_PLAN in events) is told
+    if told:
+        assert notices[0].t_s == 0.0 and "48 deg" in notices[0].detail

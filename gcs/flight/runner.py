@@ -115,6 +115,7 @@ from .outcome import FlightOutcome, Outcome
 from .progress import FlightStatus, flight_status, is_completed, should_stop, status_changed
 from .result import FlightResult
 from .safety import OutcomeJudge
+from .windwatch import WIND_OVER_PLAN, WindWatch
 
 #: Reference seconds past its switch time after which a replan is not applied.
 MAX_LATE_S = 0.3
@@ -351,6 +352,7 @@ class FlightRunner:
         self._snapshot: tuple[tuple[Any, ...], FlightSnapshot] | None = None
         self._result: FlightResult | None = None
         self.metrics = FlightMetrics(self.plan)
+        self._wind_watch = WindWatch(self.mission)
 
     # ------------------------------------------------------------------ control
     def add_listener(self, callback: Callable[[FlightEvent], None]) -> None:
@@ -637,6 +639,11 @@ class FlightRunner:
                         break
                 if notices is not None and k % 10 == 0:
                     watchdog = self._tell_notices(notices, t) or watchdog
+                if k % 100 == 0 and not self._wind_watch.told:
+                    said = self._wind_watch.update(t, state.wind_enu_m_s)
+                    if said is not None:
+                        self._event(t, tr, "wind", WIND_OVER_PLAN, said)
+                        self._emit(NoticeEvent(t, WIND_OVER_PLAN, said))
                 if watched is not None and k % 10 == 0 and not watched.offboard_active:
                     # Flying on would chase an aircraft PX4 (or the pilot) now flies: end
                     # the flight and say so; the aircraft is in PX4's own mode. The mode

@@ -705,7 +705,7 @@ export class FlyView {
     const list = $("#fly-messages [data-role=list]");
     if (!list) return;
     const severe = /^(EMERGENCY|ALERT|CRITICAL|ERROR)\b/.test(msg.text) || msg.kind === "link_lost" || msg.kind === "offboard_lost";
-    const warn = severe ? "" : /^WARNING\b/.test(msg.text) || msg.kind === "warning" || msg.kind === "resume_refused" ? " warn" : "";
+    const warn = severe ? "" : /^WARNING\b/.test(msg.text) || msg.kind === "warning" || msg.kind === "resume_refused" || msg.kind === "wind_over_plan" ? " warn" : "";
     const when = msg.t_s === null ? new Date(msg.server_time_s * 1000).toLocaleTimeString() : `T+${fmt(msg.t_s, 1)} s`;
     list.prepend(h("li", { class: `vehicle-message${severe ? " bad" : warn}` }, h("span", { class: "muted" }, `${when} ${msg.kind}`), " ", msg.text));
     while (list.children.length > 50) list.lastElementChild.remove();
