@@ -15,6 +15,7 @@ the path) leaves it alone unless the aircraft actually leaves the path.
 from __future__ import annotations
 
 import csv
+import functools
 import itertools
 import time
 from collections.abc import Callable
@@ -24,8 +25,16 @@ import pytest
 
 from gcs.bench.mavlink import fly_pair
 from gcs.core.vehicle import VehicleState
-from gcs.flight import DoneEvent, FlightConfig, FlightResult, FlightRunner, ReplanEvent
+from gcs.flight import (
+    DoneEvent,
+    FlightConfig,
+    FlightResult,
+    FlightRunner,
+    NoticeEvent,
+    ReplanEvent,
+)
 from gcs.flight.events import FlightEvent
+from gcs.flight.windwatch import WIND_OVER_PLAN
 from gcs.vehicle.pointmass import PointMassVehicle
 from gcs.vehicle.px4 import MavlinkVehicle
 from gcs.vehicle.sitl import MavlinkSitl, SitlParams
@@ -80,17 +89,28 @@ def fly_over_mavlink(
     log_path: Path | None = None,
     listener: Callable[[FlightEvent], None] | None = None,
     vehicle_type: type[MavlinkVehicle] = MavlinkVehicle,
+    loiter_radius_m: float = 80.0,
+    wind_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    act: Callable[[FlightRunner, FlightEvent], None] | None = None,
 ) -> FlightResult:
-    """A racetrack flown by the point mass behind the simulated PX4, both at SPEED."""
+    """A racetrack flown by the point mass behind the simulated PX4, both at SPEED;
+    ``act(runner, event)`` for each event, as an operator watching it."""
     mission = enu_mission(
-        [("loiter", 0, 0, 100, 80, True, 1), ("wp", 400, 100, 100), ("wp", 200, -300, 100)],
+        [
+            ("loiter", 0, 0, 100, loiter_radius_m, True, 1),
+            ("wp", 400, 100, 100),
+            ("wp", 200, -300, 100),
+        ],
         loop_to=0,
     )
-    with MavlinkSitl(PointMassVehicle(), port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
+    simulator = PointMassVehicle(wind_enu_m_s=wind_enu_m_s)
+    with MavlinkSitl(simulator, port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
         vehicle = vehicle_type(sim.connection_string, home=HOME)
         vehicle.connect()
         try:
             runner = FlightRunner(mission, vehicle, config, log_path=log_path)
+            if act is not None:
+                runner.add_listener(functools.partial(act, runner))
             if listener is not None:
                 runner.add_listener(listener)
             return runner.run()
@@ -156,3 +176,28 @@ def test_a_slow_listener_never_holds_the_control_loop(tmp_path: Path) -> None:
     assert isinstance(heard[-1], DoneEvent) and heard[-1].status.completed
     replan_t_s = [e.diagnostics.t_s for e in heard if isinstance(e, ReplanEvent)]
     assert replan_t_s == sorted(replan_t_s)
+
+
+def test_the_wind_px4_estimates_is_told_when_the_turns_were_not_planned_for_it() -> None:
+    """8 m/s of wind, from PX4's WIND_COV, against a 45 m loiter planned for still air
+    (it flies in up to 3.6 m/s): the flight says so, and the operator aborts."""
+    told: list[NoticeEvent] = []
+
+    def operator(runner: FlightRunner, event: FlightEvent) -> None:
+        if isinstance(event, NoticeEvent) and event.kind == WIND_OVER_PLAN:
+            told.append(event)
+            runner.abort()
+
+    report = fly_over_mavlink(
+        FlightConfig(duration_s=120.0, speed=SPEED),
+        loiter_radius_m=45.0,
+        wind_enu_m_s=(0.0, -8.0, 0.0),
+        act=operator,
+    ).report
+    assert len(told) == 1, told
+    assert "45 m loiter" in told[0].detail and "plan_wind_m_s" in told[0].detail, told[0]
+    # The estimate comes with the telemetry before the flight starts, so the notice comes
+    # at once (from a first estimate of 0 the 20 s average passes 4.1 m/s in 15 s); the
+    # operator's abort then ends the flight long before its 120 s.
+    assert report["status"] == "aborted", report
+    assert report["flight_time_s"] < 60.0, report["flight_time_s"]
