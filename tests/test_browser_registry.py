@@ -78,8 +78,10 @@ def test_the_page_shows_the_servers_kinds_and_defaults(
     page, errors = _open(context, server)
     assert _vehicle_options(page) == [[k.name, k.label] for k in KINDS]
     defaults = dataclasses.asdict(MissionSettings())
-    # A new mission names no airframe (the server does not serve a setting that is None).
+    # A new mission names no airframe (the server does not serve a setting that is None),
+    # and is planned for still air (not served either).
     assert defaults.pop("airframe") is None
+    assert defaults.pop("plan_wind_m_s") == 0.0
     form = _new_mission_form(page)
     assert form == {name: defaults[name] for name in FORM_FIELDS}
     assert page.evaluate("() => gcs.draft.mission.settings") == defaults

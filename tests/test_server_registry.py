@@ -76,8 +76,10 @@ def test_an_unknown_backend_is_the_same_422_as_ever(client: httpx.Client, backen
 def test_server_info_serves_the_settings_defaults_and_g(client: httpx.Client) -> None:
     info = client.get("/api/server").json()
     defaults = dataclasses.asdict(MissionSettings())
-    # A mission names no airframe by default, and a setting that is None is not served.
+    # A mission names no airframe by default, and a setting that is None is not served;
+    # nor is still air (plan_wind_m_s 0), so that missions are served as before it was.
     assert defaults.pop("airframe") is None
+    assert defaults.pop("plan_wind_m_s") == 0.0
     assert info["settings_defaults"] == defaults
     assert info["gravity_m_s2"] == G_M_S2
 
@@ -100,4 +102,5 @@ def test_a_mission_sent_without_settings_is_stored_with_the_defaults(
     assert created.status_code == 201, created.text
     defaults = dataclasses.asdict(MissionSettings())
     assert defaults.pop("airframe") is None  # not served when the mission names none
+    assert defaults.pop("plan_wind_m_s") == 0.0  # nor still air
     assert created.json()["mission"]["settings"] == defaults
