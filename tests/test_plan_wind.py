@@ -203,3 +203,38 @@ def test_a_flight_in_more_wind_than_its_turns_fly_in_says_so(
     assert (WIND_OVER_PLAN in events) is told
     if told:
         assert notices[0].t_s == 0.0 and "48 deg" in notices[0].detail
+
+
+@pytest.mark.parametrize("wind", ["8@0", "8@90", "8@225"])
+def test_a_simulated_start_in_wind_is_crabbed_onto_the_path(tmp_path: Path, wind: str) -> None:
+    """The simulator starts at cruise airspeed with its track along the path (crabbed
+    into the wind) and banked for the path's turn at that ground speed: the aircraft
+    starts on its reference, not across it (pointed along the path, banked for the
+    still-air circle, it rolled to 44 deg in the first two seconds in 8 m/s)."""
+    mission = for_the_wind(load_mission(PAPER), WIND_M_S)
+    w = parse_wind(wind)
+    log = tmp_path / "flight.csv"
+    vehicle = make_vehicle("pointmass", mission.home, w)
+    FlightRunner(mission, vehicle, FlightConfig(duration_s=2.0), log_path=log).run()
+    with log.open() as f:
+        rows = list(csv.DictReader(f))
+    first = rows[0]
+    v = np.array([float(first[k]) for k in ("vx_m_s", "vy_m_s", "vz_m_s")])
+    v_ref = np.array([float(first[k]) for k in ("ref_vx_m_s", "ref_vy_m_s", "ref_vz_m_s")])
+    tangent = v_ref / np.linalg.norm(v_ref)
+    assert np.linalg.norm(v - (v @ tangent) * tangent) < 1e-6  # along the path
+    assert float(first["airspeed_m_s"]) == pytest.approx(14.0, abs=1e-6)
+    v_ground = float(v @ tangent)
+    kappa = abs(float(first["ref_kappa_1_m"]))
+    # The turn's acceleration V_g^2 kappa is square to the track; the bank carries its
+    # part square to the air velocity (the crab angle's cosine), thrust the rest.
+    v_air = v - np.array([float(first[k]) for k in ("wind_x_m_s", "wind_y_m_s", "wind_z_m_s")])
+    cos_crab = float(v_air[:2] @ v[:2]) / (np.linalg.norm(v_air[:2]) * np.linalg.norm(v[:2]))
+    expected_roll_deg = math.degrees(math.atan(v_ground**2 * kappa * cos_crab / G_M_S2))
+    assert abs(math.degrees(float(first["roll_rad"]))) == pytest.approx(expected_roll_deg, abs=0.2)
+    # And it stays on it: within 1 m, banked within the limit, for the first 2 s.
+    for row in rows:
+        p = np.array([float(row[k]) for k in ("x_m", "y_m", "z_m")])
+        r = np.array([float(row[k]) for k in ("ref_x_m", "ref_y_m", "ref_z_m")])
+        assert np.linalg.norm(p - r) < 1.0, row["t_s"]
+        assert abs(math.degrees(float(row["roll_rad"]))) <= 35.5, row["t_s"]

@@ -460,24 +460,41 @@ class FlightRunner:
                     self._delivery.close()
 
     def _initial_condition(self) -> InitialCondition:
-        """Airborne at the reference's start, at its speed as an *airspeed* along its
-        direction, carried over the ground by the simulator's steady wind.
+        """Airborne at the reference's start at cruise *airspeed*, crabbed into the
+        simulator's steady wind so that its track runs along the path, and banked for the
+        path's turn at the ground speed that gives.
 
         The reference is planned at the cruise speed in still air; in wind its ground
         velocity is an airspeed of anything between cruise - wind and cruise + wind (6 to
-        22 m/s in 8 m/s of wind), which the aircraft may not fly or trim. Starting at
-        cruise airspeed along the path is where a real aircraft handed over would be.
+        22 m/s in 8 m/s of wind), which the aircraft may not fly or trim. An aircraft
+        handed over on the path flies cruise airspeed, heading off the path by its crab
+        angle, at the ground speed ``V_g`` along the path that leaves: ``|V_g t - w| = V``.
+        Its turn over the ground then needs ``V_g^2 kappa``: started pointing along the
+        path and banked for the still-air turn instead, it set off across the path with
+        too little bank downwind (in 8 m/s, a roll to 44 deg in the first two seconds).
+        A wind at or above cruise leaves no crab that holds the track: then it points
+        along the path and is carried by the wind.
         """
         s = self._ref.sample(0.0)
-        att = flat_state(s.v_enu_m_s, s.a_enu_m_s2)
-        roll, _, _ = euler_from_R_world(att.R_world_vel)
-        v_air = np.asarray(s.v_enu_m_s, dtype=float)
+        v_ref = np.asarray(s.v_enu_m_s, dtype=float)
         wind = (
             np.asarray(self.vehicle.wind_enu_m_s, dtype=float).reshape(3)
             if isinstance(self.vehicle, SteadyWind)
             else np.zeros(3)
         )
-        v_ground = v_air + wind
+        speed = float(np.linalg.norm(v_ref))
+        tangent = v_ref / max(speed, 1e-9)
+        along = float(tangent @ wind)
+        disc = along * along - float(wind @ wind) + speed * speed
+        v_track = along + math.sqrt(disc) if disc > 0.0 else 0.0
+        if v_track > 0.1 * speed:
+            v_ground = v_track * tangent
+            a_ground = np.asarray(s.a_enu_m_s2, dtype=float) * (v_track / speed) ** 2
+        else:
+            v_ground = v_ref + wind
+            a_ground = np.asarray(s.a_enu_m_s2, dtype=float)
+        att = flat_state(v_ground - wind, a_ground)
+        roll, _, _ = euler_from_R_world(att.R_world_vel)
         return InitialCondition(p_enu_m=s.p_enu_m, v_enu_m_s=v_ground, roll_rad=float(roll))
 
     def _loop(self) -> None:
