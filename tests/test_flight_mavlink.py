@@ -33,8 +33,7 @@ from gcs.flight import (
     NoticeEvent,
     ReplanEvent,
 )
-from gcs.flight.events import FlightEvent
-from gcs.flight.windwatch import WIND_OVER_PLAN
+from gcs.flight.events import WIND_OVER_PLAN, FlightEvent
 from gcs.vehicle.pointmass import PointMassVehicle
 from gcs.vehicle.px4 import MavlinkVehicle
 from gcs.vehicle.sitl import MavlinkSitl, SitlParams

@@ -23,7 +23,8 @@ from gcs.cli import main
 from gcs.core.units import G_M_S2
 from gcs.core.wind import parse_wind
 from gcs.flight import FlightConfig, FlightRunner, NoticeEvent
-from gcs.flight.windwatch import WIND_OVER_PLAN, WindWatch, turns_fly_up_to_m_s
+from gcs.flight.events import WIND_OVER_PLAN
+from gcs.flight.windwatch import WindWatch, turns_fly_up_to_m_s
 from gcs.mission import Loiter, Mission, MissionError, dumps_json, load_mission, validate
 from gcs.mission.formats.native import loads_json
 from gcs.mission.formats.plan import dumps_plan, loads_plan

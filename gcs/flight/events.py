@@ -55,6 +55,10 @@ class NoticeEvent:
 #: goes back to paused on it).
 RESUME_REFUSED = "resume_refused"
 
+#: The kind of the notice a flight leaves, once, when the vehicle's wind is more than the
+#: mission's tightest turn flies in within the bank limit (:mod:`gcs.flight.windwatch`).
+WIND_OVER_PLAN = "wind_over_plan"
+
 #: Everything a listener of :class:`gcs.flight.FlightRunner` receives.
 FlightEvent = ReplanEvent | StatusEvent | DoneEvent | NoticeEvent
 

@@ -91,6 +91,7 @@ from gcs.planner.replanner import ReplanDiagnostics, Replanner, ReplanResult
 from .config import FlightConfig
 from .events import (
     RESUME_REFUSED,
+    WIND_OVER_PLAN,
     DoneEvent,
     FlightEvent,
     FlightSnapshot,
@@ -115,7 +116,7 @@ from .outcome import FlightOutcome, Outcome
 from .progress import FlightStatus, flight_status, is_completed, should_stop, status_changed
 from .result import FlightResult
 from .safety import OutcomeJudge
-from .windwatch import WIND_OVER_PLAN, WindWatch
+from .windwatch import WindWatch
 
 #: Reference seconds past its switch time after which a replan is not applied.
 MAX_LATE_S = 0.3

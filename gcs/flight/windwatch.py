@@ -23,9 +23,6 @@ AVERAGE_S = 20.0
 #: Told once the average is this much (m/s) above the strongest wind the turns fly in.
 MARGIN_M_S = 0.5
 
-#: The kind of the notice (:class:`gcs.flight.events.NoticeEvent`).
-WIND_OVER_PLAN = "wind_over_plan"
-
 
 def tightest_turn(mission: Mission) -> tuple[float, str]:
     """The mission's tightest planned turn: its curvature (1/m) and what it is."""
