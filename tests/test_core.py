@@ -20,7 +20,7 @@ from gcs.core.frames import (
     wrap_pi,
 )
 from gcs.core.geodesy import R_enu_ecef
-from gcs.core.wind import Wind
+from gcs.core.wind import Wind, ground_speed_along_m_s
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 
@@ -48,6 +48,36 @@ def test_wind_round_trip(speed: float, from_deg: float) -> None:
     if speed > 1e-6:
         assert abs(wrap_pi(math.radians(back.from_deg - from_deg))) < 1e-6
     assert 0.0 <= back.from_deg < 360.0
+
+
+@given(
+    heading_deg=st.floats(0.0, 360.0),
+    climb_deg=st.floats(-10.0, 10.0),
+    wind_m_s=st.floats(0.0, 30.0),
+    wind_from_deg=st.floats(0.0, 360.0),
+)
+def test_a_crab_holds_the_track_at_the_airspeed(
+    heading_deg: float, climb_deg: float, wind_m_s: float, wind_from_deg: float
+) -> None:
+    """The ground speed along a track of an aircraft at 14 m/s crabbed into the wind: its
+    air velocity is 14 m/s, and there is one whenever the wind is below the airspeed."""
+    h, c = math.radians(heading_deg), math.radians(climb_deg)
+    tangent = np.array([math.sin(h) * math.cos(c), math.cos(h) * math.cos(c), math.sin(c)])
+    wind = Wind(wind_m_s, wind_from_deg).enu_m_s
+    v_track = ground_speed_along_m_s(tangent, 14.0, wind)
+    if wind_m_s < 14.0 - 1e-9:
+        assert v_track is not None and v_track > 0.0
+    if v_track is not None:
+        assert np.linalg.norm(v_track * tangent - wind) == pytest.approx(14.0, rel=1e-9)
+        # Downwind the ground speed is cruise + wind, upwind cruise - wind.
+        assert 14.0 - wind_m_s - 1e-9 <= v_track <= 14.0 + wind_m_s + 1e-9
+
+
+def test_no_crab_holds_a_track_into_a_wind_stronger_than_the_airspeed() -> None:
+    north = np.array([0.0, 1.0, 0.0])
+    assert ground_speed_along_m_s(north, 14.0, Wind(20.0, 0.0).enu_m_s) is None  # headwind
+    assert ground_speed_along_m_s(north, 14.0, Wind(20.0, 90.0).enu_m_s) is None  # across
+    assert ground_speed_along_m_s(north, 14.0, Wind(20.0, 180.0).enu_m_s) == pytest.approx(34.0)
 
 
 def test_calm_wind_has_no_direction() -> None:

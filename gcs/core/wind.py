@@ -37,6 +37,22 @@ class Wind:
         return cls(speed, (math.degrees(math.atan2(east, north)) + 180.0) % 360.0)
 
 
+def ground_speed_along_m_s(
+    tangent_enu: np.ndarray, airspeed_m_s: float, wind_enu_m_s: np.ndarray
+) -> float | None:
+    """The ground speed along the unit vector ``tangent_enu`` of an aircraft that flies
+    ``airspeed_m_s`` crabbed into the wind so that its track holds that direction:
+    ``V_g`` with ``|V_g t - w| = V``, the positive root. None when no crab holds the track
+    (a wind at or above the airspeed, blowing across or against it).
+    """
+    along = float(np.dot(tangent_enu, wind_enu_m_s))
+    disc = along * along - float(np.dot(wind_enu_m_s, wind_enu_m_s)) + airspeed_m_s**2
+    if disc <= 0.0:
+        return None
+    v_track = along + math.sqrt(disc)
+    return v_track if v_track > 0.0 else None
+
+
 def parse_wind(text: str) -> Wind:
     """``SPEED@FROM_DEG``, e.g. ``2@45`` (2 m/s from the north-east)."""
     speed_text, sep, from_text = text.partition("@")

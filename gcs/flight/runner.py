@@ -66,6 +66,7 @@ from gcs.core.vehicle import (
     VehicleEvents,
     VehicleState,
 )
+from gcs.core.wind import ground_speed_along_m_s
 from gcs.mission import Mission, validate
 from gcs.planner.airframe import check_mission
 from gcs.planner.interventions import (
@@ -484,11 +485,9 @@ class FlightRunner:
             else np.zeros(3)
         )
         speed = float(np.linalg.norm(v_ref))
-        tangent = v_ref / max(speed, 1e-9)
-        along = float(tangent @ wind)
-        disc = along * along - float(wind @ wind) + speed * speed
-        v_track = along + math.sqrt(disc) if disc > 0.0 else 0.0
-        if v_track > 0.1 * speed:
+        v_track = ground_speed_along_m_s(v_ref / max(speed, 1e-9), speed, wind)
+        if v_track is not None and v_track > 0.1 * speed:
+            tangent = v_ref / speed
             v_ground = v_track * tangent
             a_ground = np.asarray(s.a_enu_m_s2, dtype=float) * (v_track / speed) ** 2
         else:
