@@ -324,6 +324,7 @@ class FlightRunner:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._done = threading.Event()
+        self._told = threading.Event()  # done, and the listeners have every event
         # Operator requests and what they left behind.
         self._requests: deque[Request] = deque()
         self._paused_from: tuple[MissionReference, float] | None = None  # (reference, t_ref)
@@ -371,7 +372,8 @@ class FlightRunner:
         return self._result
 
     def join(self, timeout: float | None = None) -> bool:
-        return self._done.wait(timeout)
+        """Wait until the flight is done and its listeners have every event."""
+        return self._told.wait(timeout)
 
     @property
     def done(self) -> bool:
@@ -460,6 +462,7 @@ class FlightRunner:
                 if self._delivery is not None:
                     # The caller of run() has every event once it returns, as unpaced.
                     self._delivery.close()
+                self._told.set()
 
     def _initial_condition(self) -> InitialCondition:
         """Airborne at the reference's start at cruise *airspeed*, crabbed into the
