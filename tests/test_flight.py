@@ -42,7 +42,7 @@ from gcs.planner.plan import plan_mission
 from gcs.planner.reference import MissionReference
 from gcs.planner.replanner import Replanner, ReplanResult
 from gcs.vehicle.registry import make_vehicle
-from tests.support.missions import unlimited_loiter_mission
+from tests.support.missions import enu_mission, unlimited_loiter_mission
 from tests.support.wait import wait_until
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -346,6 +346,27 @@ def test_a_resume_planned_for_seconds_never_holds_the_control_loop(tmp_path, pap
         utc_s = np.array([float(row["utc_s"]) for row in csv.DictReader(f)])
     # Ticks every 5 ms of wall time; a busy machine delays some, never by the solve's 1.5 s.
     assert np.diff(utc_s).max() < 1.0, np.diff(utc_s).max()
+
+
+def test_join_returns_once_a_slow_listener_has_the_end() -> None:
+    """A paced flight's listeners lag behind it; join() waits for them to have every
+    event, the end last, as run() does."""
+    heard: list[FlightEvent] = []
+
+    def slow(event: FlightEvent) -> None:
+        time.sleep(0.3)
+        heard.append(event)
+
+    mission = enu_mission([("loiter", 0, 0, 100, 80, True, 1)])
+    runner = FlightRunner(
+        mission,
+        make_vehicle("pointmass", mission.home),
+        FlightConfig(duration_s=2.0, speed=4.0, replan=False),
+    )
+    runner.add_listener(slow)
+    runner.start()
+    assert runner.join(timeout=60.0)
+    assert runner.done and heard and isinstance(heard[-1], DoneEvent)
 
 
 @pytest.mark.jsbsim

@@ -177,25 +177,6 @@ def test_a_slow_listener_never_holds_the_control_loop(tmp_path: Path) -> None:
     assert replan_t_s == sorted(replan_t_s)
 
 
-def test_join_returns_once_a_slow_listener_has_the_end() -> None:
-    """A paced flight's listeners lag behind it; join() waits for them to have every
-    event, the end last, as run() does."""
-    heard: list[FlightEvent] = []
-
-    def slow(event: FlightEvent) -> None:
-        time.sleep(0.3)
-        heard.append(event)
-
-    mission = enu_mission([("loiter", 0, 0, 100, 80, True, 1)])
-    runner = FlightRunner(
-        mission, PointMassVehicle(), FlightConfig(duration_s=2.0, speed=4.0, replan=False)
-    )
-    runner.add_listener(slow)
-    runner.start()
-    assert runner.join(timeout=60.0)
-    assert runner.done and heard and isinstance(heard[-1], DoneEvent)
-
-
 def test_the_wind_px4_estimates_is_told_when_the_turns_were_not_planned_for_it() -> None:
     """8 m/s of wind, from PX4's WIND_COV, against a 45 m loiter planned for still air
     (it flies in up to 3.6 m/s): the flight says so, and the operator aborts."""
