@@ -63,3 +63,17 @@ def test_no_progress_with_json() -> None:
     with Progress("fly", total=10.0, stream=out, enabled=False) as p:
         p.update(completed=5.0)
     assert out.getvalue() == ""
+
+
+def test_a_note_shows_above_a_live_bar_and_through_the_log_otherwise(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    out = _Terminal()
+    with Progress("fly", total=10.0, unit="s", stream=out) as p:
+        p.note("T+1.0 s statustext: CRITICAL: Failsafe enabled: no RC [x]")
+    assert "CRITICAL: Failsafe enabled: no RC [x]" in out.getvalue()  # no markup eaten
+    quiet = Progress("fly", total=10.0, stream=io.StringIO(), enabled=False)
+    with caplog.at_level("INFO", logger="gcs.cli"), quiet as p:
+        p.note("T+2.0 s wind_over_plan: the wind is 8.0 m/s")
+    assert [r.levelname for r in caplog.records] == ["WARNING"]
+    assert "wind_over_plan" in caplog.records[0].getMessage()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -239,3 +240,13 @@ def test_a_simulated_start_in_wind_is_crabbed_onto_the_path(tmp_path: Path, wind
         r = np.array([float(row[k]) for k in ("ref_x_m", "ref_y_m", "ref_z_m")])
         assert np.linalg.norm(p - r) < 1.0, row["t_s"]
         assert abs(math.degrees(float(row["roll_rad"]))) <= 35.5, row["t_s"]
+
+
+def test_gcs_fly_tells_the_operator_on_stderr(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["fly", "paper_mission", "--vehicle", "pointmass", "--wind", "8@0", "--duration", "2"]
+    assert main([*args, "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["status"] == "completed"  # stdout stays the report
+    lines = [line for line in err.splitlines() if WIND_OVER_PLAN in line]
+    assert len(lines) == 1 and "WARNING" in lines[0] and "T+0.0 s" in lines[0], err
+    assert "48 deg of bank" in lines[0] and "70.5 m" in lines[0]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -16,7 +17,7 @@ from gcs.cli.airframe import add_aircraft_argument, add_scale_argument, mission_
 from gcs.cli.missionfile import add_mission_arguments, read_mission
 from gcs.cli.progress import Progress
 from gcs.core.wind import parse_wind
-from gcs.flight import FlightConfig, FlightRunner, Outcome, write_plots
+from gcs.flight import FlightConfig, FlightRunner, NoticeEvent, Outcome, write_plots
 from gcs.mission import MissionError
 from gcs.planner.airframe import check_mission, scaled_for
 from gcs.planner.join import join_refusal
@@ -191,10 +192,22 @@ def run(args: argparse.Namespace) -> int:
     return 0 if Outcome(report["status"]).ok else 1
 
 
+#: Notices that are not a warning: PX4's informational STATUSTEXT ("Takeoff detected").
+_INFO_SEVERITIES = ("INFO", "NOTICE", "DEBUG")
+
+
 def _progress_listener(runner: FlightRunner, progress: Progress) -> Callable[[object], None]:
-    """Flight time, lap, leg, tracking error and replans, from the runner's events."""
+    """Flight time, lap, leg, tracking error and replans, from the runner's events; what
+    the vehicle or the flight says (a failsafe, a link lost, a wind stronger than the
+    turns were planned for), as it comes."""
 
     def listen(event: object) -> None:
+        if isinstance(event, NoticeEvent):
+            info = event.kind == "statustext" and event.detail.startswith(_INFO_SEVERITIES)
+            progress.note(
+                f"T+{event.t_s:.1f} s {event.kind}: {event.detail}",
+                logging.INFO if info else logging.WARNING,
+            )
         snap = runner.snapshot()
         if snap is None:
             return

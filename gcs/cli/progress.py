@@ -3,6 +3,7 @@ otherwise (a log file or CI gets a line every few seconds, not a bar's redraws).
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
 from types import TracebackType
@@ -10,6 +11,8 @@ from typing import IO, Any
 
 #: Seconds between two plain progress lines.
 PLAIN_EVERY_S = 5.0
+
+_log = logging.getLogger("gcs.cli")
 
 
 def _fields_text(fields: dict[str, Any]) -> str:
@@ -85,6 +88,16 @@ class Progress:
         if now - self._last_line_s >= PLAIN_EVERY_S:
             self._last_line_s = now
             self._line()
+
+    def note(self, text: str, level: int = logging.WARNING) -> None:
+        """A line to read beside the progress (a vehicle's failsafe, a warning): above a
+        live bar, else through the log on stderr (``--json`` too: stdout stays the
+        report)."""
+        if self._rich is not None:
+            if level >= _log.getEffectiveLevel():
+                self._rich.console.print(text, markup=False, highlight=False)
+            return
+        _log.log(level, "%s", text)
 
     def _line(self) -> None:
         text = f"{self.label}: {time.monotonic() - self._start_s:.0f} s wall"
