@@ -223,6 +223,45 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
     errors.assert_clean()
 
 
+def test_a_wind_stronger_than_the_turns_were_planned_for_is_a_warning_on_the_page(
+    context: tuple[Any, HostGuard], server: Server
+) -> None:
+    """The paper mission (its turns fly in up to 3.6 m/s) in 8 m/s of simulated wind: the
+    flight's notice is listed among the vehicle messages as a warning, with what would
+    fly."""
+    ctx, guard = context
+    page = ctx.new_page()
+    guard.watch(page)
+    errors = PageErrors(page)
+    page.goto(server.url + "/#plan")
+    page.wait_for_selector("body.ready")
+    page.locator(".mission-row[data-name='paper_mission']").click()
+    page.wait_for_function("() => gcs.draft.mission.name === 'paper_mission'")
+    page.locator("a[data-tab=fly]").click()
+    page.wait_for_function("() => document.body.dataset.view === 'fly'")
+    page.locator("#backend-select").select_option("pointmass")
+    page.locator("#btn-connect").click()
+    page.wait_for_function(
+        "() => document.querySelector('#vehicle-spec').textContent.includes('pointmass')"
+    )
+    page.locator("#wind-speed").fill("8")
+    page.locator("#wind-from").fill("0")
+    page.locator("#speed-select").select_option("10")
+    page.locator("#btn-start").click()
+    warning = page.locator("#fly-messages li.vehicle-message.warn", has_text="wind_over_plan")
+    warning.wait_for(timeout=DEADLINE_MS)
+    text = warning.inner_text()
+    assert "48 deg of bank" in text and "plan_wind_m_s 8" in text and "70.5 m" in text, text
+    page.locator("#btn-abort").click()
+    page.wait_for_function(
+        "() => ['aborted', 'completed'].includes("
+        "document.querySelector('#flight-pill').dataset.state)",
+        timeout=DEADLINE_MS,
+    )
+    errors.assert_clean()
+    page.close()
+
+
 def test_a_real_vehicle_needs_a_confirmation_to_start(
     context: tuple[Any, HostGuard], server: Server
 ) -> None:
