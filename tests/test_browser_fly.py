@@ -25,8 +25,10 @@ from tests.support.browser import (
     PageErrors,
     Server,
     artifact,
+    connect_simulator,
     gcs_serve,
     guarded_browser,
+    open_mission_in_fly_view,
 )
 from tests.support.wait import wait_until
 
@@ -108,19 +110,10 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
     frames = FrameCounter(page)
     tap = TelemetryTap()
     page.route_web_socket("**/ws/telemetry", tap)
-    page.goto(server.url + "/#plan")
-    page.wait_for_selector("body.ready")
-    page.locator(".mission-row[data-name='paper_mission']").click()
-    page.wait_for_function("() => gcs.draft.mission.name === 'paper_mission'")
 
     # The fly view: the 3D view loads, the point-mass simulator is chosen and connected.
-    page.locator("a[data-tab=fly]").click()
-    page.wait_for_function("() => document.body.dataset.view === 'fly'")
-    page.locator("#backend-select").select_option("pointmass")
-    page.locator("#btn-connect").click()
-    page.wait_for_function(
-        "() => document.querySelector('#vehicle-spec').textContent.includes('pointmass')"
-    )
+    open_mission_in_fly_view(page, server, "paper_mission")
+    connect_simulator(page, "pointmass")
     scene = page.frame_locator("#scene-frame")
     scene.locator("canvas").first.wait_for()
     page.locator("#speed-select").select_option("10")
@@ -233,17 +226,8 @@ def test_a_wind_stronger_than_the_turns_were_planned_for_is_a_warning_on_the_pag
     page = ctx.new_page()
     guard.watch(page)
     errors = PageErrors(page)
-    page.goto(server.url + "/#plan")
-    page.wait_for_selector("body.ready")
-    page.locator(".mission-row[data-name='paper_mission']").click()
-    page.wait_for_function("() => gcs.draft.mission.name === 'paper_mission'")
-    page.locator("a[data-tab=fly]").click()
-    page.wait_for_function("() => document.body.dataset.view === 'fly'")
-    page.locator("#backend-select").select_option("pointmass")
-    page.locator("#btn-connect").click()
-    page.wait_for_function(
-        "() => document.querySelector('#vehicle-spec').textContent.includes('pointmass')"
-    )
+    open_mission_in_fly_view(page, server, "paper_mission")
+    connect_simulator(page, "pointmass")
     page.locator("#wind-speed").fill("8")
     page.locator("#wind-from").fill("0")
     page.locator("#speed-select").select_option("10")

@@ -16,6 +16,7 @@ from tests.support.browser import (
     PageErrors,
     Server,
     artifact,
+    connect_simulator,
     gcs_serve,
     guarded_browser,
 )
@@ -61,11 +62,7 @@ def test_from_zero_to_a_flight_in_the_browser(server: Server) -> None:
         # 3. The fly view: the point-mass simulator, ten times real time, two laps.
         page.locator("a[data-tab=fly]").click()
         page.wait_for_function("() => document.body.dataset.view === 'fly'")
-        page.locator("#backend-select").select_option("pointmass")
-        page.locator("#btn-connect").click()
-        page.wait_for_function(
-            "() => document.querySelector('#vehicle-spec').textContent.includes('pointmass')"
-        )
+        connect_simulator(page, "pointmass")
         page.locator("#speed-select").select_option("10")
         page.locator("#laps-input").fill("2")
         page.locator("#btn-start").click()

@@ -26,8 +26,10 @@ from tests.support.browser import (
     PageErrors,
     Server,
     artifact,
+    connect_simulator,
     gcs_serve,
     guarded_browser,
+    open_mission_in_fly_view,
 )
 from tests.support.server import ROOT, end_process, free_port, stderr_file
 from tests.support.wait import wait_until
@@ -114,17 +116,11 @@ def test_real_vehicle_flight_at_three_widths(server: Server) -> None:
         guard.watch(page)
         errors = PageErrors(page)
         page.set_viewport_size({"width": 1440, "height": 900})
-        page.goto(server.url + "/#plan")
-        page.wait_for_selector("body.ready")
-        page.locator(".mission-row[data-name='paper_mission']").click()
-        page.wait_for_function("() => gcs.draft.mission.name === 'paper_mission'")
-        page.locator("a[data-tab=fly]").click()
-        page.wait_for_function("() => document.body.dataset.view === 'fly'")
+        open_mission_in_fly_view(page, server, "paper_mission")
 
         # A simulator first; then a connect that is cancelled and one that fails: the
         # simulator stays, and the box holds one error, the latest, in words.
-        page.locator("#backend-select").select_option("pointmass")
-        page.locator("#btn-connect").click()
+        connect_simulator(page, "pointmass")
         page.wait_for_function("() => gcs.fly.vehicle && gcs.fly.vehicle.spec === 'pointmass'")
         page.locator("#backend-select").select_option("mavlink")
         page.locator("#connection-input").fill(f"udpout:127.0.0.1:{dead_port}")

@@ -189,6 +189,25 @@ def open_page(context: Any, url: str) -> Any:
     return page
 
 
+def open_mission_in_fly_view(page: Any, server: Server, mission: str) -> None:
+    """The plan view, the example ``mission`` opened, then the fly view."""
+    page.goto(server.url + "/#plan")
+    page.wait_for_selector("body.ready")
+    page.locator(f".mission-row[data-name='{mission}']").click()
+    page.wait_for_function("(n) => gcs.draft.mission.name === n", arg=mission)
+    page.locator("a[data-tab=fly]").click()
+    page.wait_for_function("() => document.body.dataset.view === 'fly'")
+
+
+def connect_simulator(page: Any, kind: str = "pointmass") -> None:
+    """In the fly view: the simulator ``kind`` chosen and connected."""
+    page.locator("#backend-select").select_option(kind)
+    page.locator("#btn-connect").click()
+    page.wait_for_function(
+        "(k) => document.querySelector('#vehicle-spec').textContent.includes(k)", arg=kind
+    )
+
+
 def draft_of(page: Any) -> dict[str, Any]:
     """The editor's mission document, id and revision, read from the live page."""
     return page.evaluate(
