@@ -197,6 +197,8 @@ def test_simulator_flight_from_the_page_moves_pauses_resumes_aborts(
     text = detail.inner_text()
     rmse = f"{done['metrics']['rmse_pos_m']:.3f} m"
     assert "RMSE position" in text and rmse in text and "Roll range" in text
+    past = f"{100 * done['metrics']['over_bank_fraction']:.1f} % of the flight"
+    assert "Past the bank limit" in text and past in text, text
     assert "Solve time mean" in text
     page.wait_for_function(
         "() => [...document.querySelectorAll('#flight-detail .plots img')]"

@@ -47,6 +47,9 @@ const METRIC_ROWS = [
   ["RMSE velocity", (m) => fmt(m.rmse_vel_m_s, 3, "m/s")],
   ["RMSE position (timetable)", (m) => fmt(m.rmse_pos_timetable_m, 3, "m")],
   ["Roll range", rollRange],
+  // How long the bank ran out (a turn planned too tight for the wind); flights from
+  // before the figure have none.
+  ["Past the bank limit", (m) => (Number.isFinite(m.over_bank_fraction) ? `${(100 * m.over_bank_fraction).toFixed(1)} % of the flight` : "—")],
   ["Min airspeed", (m) => fmt(m.airspeed_min_m_s, 2, "m/s")],
   // The runner measures |κ| on the legs through waypoints only: a flight that flew none
   // (a hold, a join, loiters) has no figure, which is not a curvature of zero.
