@@ -488,9 +488,9 @@ class FlightRunner:
             else np.zeros(3)
         )
         speed = float(np.linalg.norm(v_ref))
-        v_track = ground_speed_along_m_s(v_ref / max(speed, 1e-9), speed, wind)
+        tangent = v_ref / max(speed, 1e-9)
+        v_track = ground_speed_along_m_s(tangent, speed, wind)
         if v_track is not None and v_track > 0.1 * speed:
-            tangent = v_ref / speed
             v_ground = v_track * tangent
             a_ground = np.asarray(s.a_enu_m_s2, dtype=float) * (v_track / speed) ** 2
         else:

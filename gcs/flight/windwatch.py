@@ -11,12 +11,14 @@ count, and the operator is told once per flight, with what would fly.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from gcs.core.units import G_M_S2
 from gcs.mission import Loiter, Mission
+from gcs.planner.plan import bank_angle_deg
 
 #: Time constant (s) of the wind's running average: a steady wind, not a gust.
 AVERAGE_S = 20.0
@@ -74,11 +76,9 @@ class WindWatch:
         self.told = True
         s = self._mission.settings
         kappa, what = tightest_turn(self._mission)
-        v = s.cruise_airspeed_m_s + w
-        bank_deg = math.degrees(math.atan(v * v * kappa / G_M_S2))
+        bank_deg = float(bank_angle_deg(np.array(kappa), s.cruise_airspeed_m_s + w))
         plan_for_m_s = math.ceil(w)
-        v_plan = s.cruise_airspeed_m_s + plan_for_m_s
-        radius_m = v_plan * v_plan / (G_M_S2 * math.tan(math.radians(s.bank_limit_deg)))
+        radius_m = dataclasses.replace(s, plan_wind_m_s=float(plan_for_m_s)).min_loiter_radius_m
         return (
             f"the wind is {w:.1f} m/s, more than the mission's turns fly in "
             f"({max(self._limit_m_s, 0.0):.1f} m/s; planned for {s.plan_wind_m_s:g} m/s): "
