@@ -184,3 +184,50 @@ def test_a_campaign_stopped_half_way_resumes_to_the_end(server: LiveServer, pape
         )
         rows = client.get(f"/api/campaigns/{cid}/flights").json()
         assert done["done"] == 6 and len({r["flight_id"] for r in rows}) == 6
+
+
+def _campaign_to_the_end(client: Any, body: dict[str, Any]) -> dict[str, Any]:
+    started = client.post("/api/campaigns", json=body)
+    assert started.status_code == 201, started.text
+    cid = started.json()["id"]
+    return wait_until(
+        lambda: (c := client.get(f"/api/campaigns/{cid}").json())["state"] == "done" and c,
+        DEADLINE_S,
+        "the campaign to finish",
+        poll_s=0.2,
+    )
+
+
+def test_a_flight_that_diverged_is_filed_in_history_as_diverged(
+    server: LiveServer, paper_id: int
+) -> None:
+    # 20 m/s of headwind against 14 m/s of airspeed: the aircraft is carried off its path.
+    body = {
+        "mission_id": paper_id,
+        "vehicle": "pointmass",
+        "duration_s": 40.0,
+        "wind_speeds_m_s": [20.0],
+        "wind_from_deg": [0.0],
+        "workers": 1,
+    }
+    with server.client() as client:
+        done = _campaign_to_the_end(client, body)
+        assert done["by_status"] == {"diverged": 1}, done
+        (row,) = client.get(f"/api/campaigns/{done['id']}/flights").json()
+        r = client.post(f"/api/campaigns/{done['id']}/flights/{row['flight_id']}/history")
+        assert r.status_code == 201, r.text
+        flight_id = r.json()["id"]
+        record = wait_until(
+            lambda: (
+                (f := client.get(f"/api/flights/{flight_id}").json())["state"]
+                not in ("starting", "flying")
+                and f
+            ),
+            DEADLINE_S,
+            "the History flight to end",
+            poll_s=0.2,
+        )
+    # Not "aborted": what the campaign's row says, with its reason.
+    assert record["state"] == "diverged", record
+    assert record["error"] == row["reason"] and "tracking error" in record["error"]
+    assert record["metrics"]["rmse_pos_m"] == row["rmse_pos_m"]

@@ -24,7 +24,7 @@ import logging
 import math
 import sqlite3
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -33,6 +33,7 @@ from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict
 
+from gcs.flight.outcome import Outcome
 from gcs.mission import Mission, MissionError, dumps_json, load_mission, loads_json
 
 from .lock import DataDirLock
@@ -56,9 +57,9 @@ _log = logging.getLogger(__name__)
 
 DB_NAME = "gcs.sqlite3"
 #: A flight's state: in the air (the first three), then how it ended: the runner's
-#: status (gcs.flight.outcome; its ``error`` is filed as ``failed``, as a flight the
-#: server itself could not fly is), or ``interrupted`` (the server stopped). Records of
-#: older servers hold only the first seven.
+#: status (gcs.flight.outcome, :func:`ended_state`; ``error`` also when the server itself
+#: could not fly it), or ``interrupted`` (the server stopped). Records of older servers
+#: hold only the first seven, and ``failed`` for ``error``.
 FlightState = Literal[
     "starting",
     "flying",
@@ -80,6 +81,23 @@ ENDED_FLIGHT_STATES: tuple[str, ...] = tuple(
     s for s in get_args(FlightState) if s not in ACTIVE_FLIGHT_STATES
 )
 _EXAMPLE_SUFFIXES = (".plan", ".waypoints", ".json")
+
+
+def ended_state(report: Mapping[str, Any]) -> tuple[str, str]:
+    """The state and error a flight's report files it with (see :data:`FlightState`).
+
+    The runner's status is the state (``crashed``, ``diverged``, ...), its reason the
+    error; a report without one (an older runner's) says only error, aborted or completed.
+    """
+    error = str(report.get("error") or "")
+    status = str(report.get("status") or "")
+    if status:
+        return status, error or str(report.get("reason") or "")
+    if error:
+        return Outcome.ERROR.value, error
+    if report.get("aborted") or not report.get("completed", True):
+        return "aborted", ""
+    return "completed", ""
 
 
 class NotFoundError(KeyError):

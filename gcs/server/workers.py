@@ -51,7 +51,7 @@ from gcs.vehicle.registry import kind_of, make_vehicle
 
 from .messages import FlightEventKind, FlightLive, flight_live
 from .preview import init_worker, worker_memory_limit_bytes
-from .storage import FlightRecord, Store, utc_now
+from .storage import FlightRecord, Store, ended_state, utc_now
 
 __all__ = [
     "ConnectCancelledError",
@@ -751,20 +751,10 @@ class FlightManager:
     def _file_result(self, active: ActiveFlight, run: FlightRun) -> None:
         result = run.result()
         report = dict(result.report) if result is not None else {}
-        error = str(report.get("error") or "")
-        status = str(report.get("status") or "")
+        state, error = ended_state(report)
         if active.state == "stopping":
-            state, error = "interrupted", error or "the server was stopped during the flight"
-        elif status:
-            # The runner's status is the record's state (crashed, lost_control, ...);
-            # its reason goes where an error goes.
-            state, error = status, error or str(report.get("reason") or "")
-        elif error:
-            state = Outcome.ERROR
-        elif report.get("aborted"):
-            state = "aborted"
-        else:
-            state = "completed" if report.get("completed", True) else "aborted"
+            error = str(report.get("error") or "") or "the server was stopped during the flight"
+            state = "interrupted"
         if result is not None and self.write_plots and active.state != "stopping":
             try:
                 folder = self.store.flight_dir(active.id) / "plots"

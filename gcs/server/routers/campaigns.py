@@ -32,12 +32,13 @@ from gcs.campaign.service import (
     CampaignState,
     nice_command,
 )
+from gcs.flight.outcome import Outcome
 from gcs.mission import loads_json
 
 from ..dependencies import FlightsDep, StoreDep
 from ..errors import REFUSALS, problem, problem_response
 from ..models import MAX_ID, ErrorResponse, FlightOut, ProblemResponse, RowId
-from ..storage import ConflictError, NotFoundError, Store, utc_now
+from ..storage import ConflictError, NotFoundError, Store, ended_state, utc_now
 from .flights import flight_out
 
 _log = logging.getLogger(__name__)
@@ -113,8 +114,10 @@ class CampaignFlights:
         self._threads: list[threading.Thread] = []
         self._processes: list[subprocess.Popen[bytes]] = []
         self._lock = threading.Lock()
+        self._closing = threading.Event()
 
     def close(self) -> None:
+        self._closing.set()
         self.service.close()
         with self._lock:
             processes = list(self._processes)
@@ -168,13 +171,16 @@ class CampaignFlights:
             _, err = process.communicate()
             report_path = folder / "report.json"
             report = json.loads(report_path.read_text()) if report_path.exists() else None
-            if report is None:
+            if self._closing.is_set():
+                # Stopped with the server: whatever it wrote is a flight cut short.
+                error = "the server was stopped during the flight"
+                state = "interrupted"
+            elif report is None:
                 error = err.decode(errors="replace").strip()[-500:] or "no report"
-                state = "failed"
-            elif report.get("error"):
-                error, state = str(report["error"]), "failed"
+                state = Outcome.ERROR.value
             else:
-                error, state = "", "completed" if report.get("completed") else "aborted"
+                # As a live flight's: crashed, diverged, ... with the reason.
+                state, error = ended_state(report)
             for kind, path in (
                 ("log", folder / "flight.csv"),
                 ("replans", folder / "flight.replans.csv"),
@@ -190,7 +196,7 @@ class CampaignFlights:
             _log.exception("campaign flight %s", flight_id)
             with contextlib.suppress(Exception):
                 self.store.update_flight(
-                    flight_id, state="failed", error=f"{type(exc).__name__}: {exc}"
+                    flight_id, state=Outcome.ERROR.value, error=f"{type(exc).__name__}: {exc}"
                 )
         finally:
             with self._lock:
