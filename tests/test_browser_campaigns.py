@@ -42,13 +42,8 @@ def test_every_campaign_field_the_view_reads_is_in_the_openapi_document(server: 
     assert read and not read - set(fields), sorted(read - set(fields))
 
 
-def test_a_campaign_from_the_page_to_a_flight_in_history(
-    context: tuple[Any, HostGuard], server: Server
-) -> None:
-    ctx, guard = context
-    page = ctx.new_page()
-    guard.watch(page)
-    errors = PageErrors(page)
+def _start_from_the_page(page: Any, server: Server, values: dict[str, str]) -> None:
+    """Open the Campaigns view, fill its form for the paper mission, start, wait to the end."""
     page.goto(server.url + "/#campaigns")
     page.wait_for_selector("body.ready")
     page.wait_for_function(
@@ -59,21 +54,37 @@ def test_a_campaign_from_the_page_to_a_flight_in_history(
         ".find((o) => o.textContent === 'paper_mission').value"
     )
     page.evaluate(
-        """(paper) => {
+        """([paper, values]) => {
             const f = gcs.campaigns.form;
             f.mission.value = paper;
-            f.speeds.value = "2,5";
             f.froms.value = "0";
             f.turbulence.value = "none";
             f.seeds.value = "1";
             f.vehicle.value = "pointmass";
+            for (const [name, value] of Object.entries(values)) f[name].value = value;
         }""",
-        paper,
+        [paper, values],
     )
+    campaigns = len(server.get("/api/campaigns"))
     page.locator("#btn-campaign-start").click()
-    # Two laps of the paper mission at nice +10 and below: on a loaded machine minutes (a
+    page.wait_for_function(
+        "(n) => (document.querySelector('#campaign-detail h2')?.textContent ?? '')"
+        ".startsWith(`Campaign ${n}:`)",
+        arg=campaigns + 1,
+    )
+    # Laps of the paper mission at nice +10 and below: on a loaded machine minutes (a
     # deadline to catch a hang, not a speed).
     page.wait_for_selector("#campaign-detail .state-done", timeout=CAMPAIGN_DEADLINE_MS)
+
+
+def test_a_campaign_from_the_page_to_a_flight_in_history(
+    context: tuple[Any, HostGuard], server: Server
+) -> None:
+    ctx, guard = context
+    page = ctx.new_page()
+    guard.watch(page)
+    errors = PageErrors(page)
+    _start_from_the_page(page, server, {"speeds": "2,5"})
     assert "2 / 2 flights" in page.locator("#campaign-detail").inner_text()
     page.wait_for_function(
         "() => [...document.querySelectorAll('#campaign-detail .plots img')]"
@@ -87,5 +98,27 @@ def test_a_campaign_from_the_page_to_a_flight_in_history(
         "() => [...document.querySelectorAll('#flights-table tbody tr')]"
         ".some((r) => r.textContent.includes('(campaign'))"
     )
+    errors.assert_clean()
+    guard.assert_clean()
+
+
+def test_a_refused_combination_is_listed_apart_with_its_reason(
+    context: tuple[Any, HostGuard], server: Server
+) -> None:
+    ctx, guard = context
+    page = ctx.new_page()
+    guard.watch(page)
+    errors = PageErrors(page)
+    # The aerosonde's envelope starts above the paper mission's 14 m/s cruise.
+    _start_from_the_page(page, server, {"speeds": "0", "aircraft": "bixler3,aerosonde"})
+    detail = page.locator("#campaign-detail")
+    assert "1 refused" in page.locator("#campaign-detail .campaign-counts").inner_text()
+    assert page.locator("#campaign-detail .campaign-counts .state-refused").count() == 1
+    refused = page.locator("#campaign-refused").inner_text()
+    assert "1 ×" in refused and "outside the aerosonde's" in refused, refused
+    assert "--aircraft aerosonde" in refused
+    # The worst flights are of flights that flew.
+    assert page.locator("#campaign-worst tbody tr").count() == 1
+    assert "aerosonde" not in detail.locator("#campaign-worst").inner_text()
     errors.assert_clean()
     guard.assert_clean()

@@ -312,7 +312,7 @@ def test_local_executor_flies_in_process_pool_and_stops(tmp_path: Path) -> None:
 
 
 def test_the_aircraft_axis_flies_each_airframe_and_refuses_what_one_cannot_fly(
-    tmp_path: Path,
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     # A Bixler whose envelope ends below the mission's 14 m/s cruise: refused, as a row.
     bixler = load_airframe("bixler3")
@@ -332,9 +332,26 @@ def test_the_aircraft_axis_flies_each_airframe_and_refuses_what_one_cannot_fly(
     rows = {r["aircraft"]: r for r in read_results(out / "results.csv")}
     assert set(rows) == {"bixler3", str(profile)}
     assert rows["bixler3"]["status"] == Outcome.COMPLETED.value
-    assert rows[str(profile)]["status"] == Outcome.ERROR.value
-    assert "cruise airspeed 14 m/s is outside the slow's" in rows[str(profile)]["reason"]
-    assert f"--aircraft {profile}" in rows[str(profile)]["fly_command"]
+    # Refused, not failed: it never took off. The reason is the mission's, as `gcs fly`
+    # gives it, without a source line.
+    refused = rows[str(profile)]
+    assert refused["status"] == Outcome.REFUSED.value
+    assert refused["reason"] == (
+        "settings: cruise airspeed 14 m/s is outside the slow's 9.5..12 m/s"
+    ), refused["reason"]
+    assert f"--aircraft {profile}" in refused["fly_command"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["by_status"] == {"completed": 1, "refused": 1}
+    assert summary["losses"] == 0
+    # No one's worst flight, and no loss: the one condition's rate is of the one flown.
+    assert [w["aircraft"] for w in summary["worst"]] == ["bixler3"]
+    assert summary["conditions"][0]["loss_rate"] == 0.0
+    assert summary["conditions"][0]["refused"] == 1
+    assert summary["refused"] == [
+        {"reason": refused["reason"], "flights": 1, "fly_command": refused["fly_command"]}
+    ]
+    printed = capsys.readouterr().out
+    assert "refused, not flown" in printed and refused["reason"] in printed
 
 
 def test_local_workers_start_with_one_blas_and_openmp_thread() -> None:

@@ -231,3 +231,31 @@ def test_a_flight_that_diverged_is_filed_in_history_as_diverged(
     assert record["state"] == "diverged", record
     assert record["error"] == row["reason"] and "tracking error" in record["error"]
     assert record["metrics"]["rmse_pos_m"] == row["rmse_pos_m"]
+
+
+def test_a_refused_flight_is_counted_apart_and_not_flown_in_history(
+    server: LiveServer, paper_id: int
+) -> None:
+    # The aerosonde's envelope starts above the paper mission's 14 m/s cruise.
+    body = {
+        "mission_id": paper_id,
+        "vehicle": "pointmass",
+        "duration_s": 3.0,
+        "aircraft": ["bixler3", "aerosonde"],
+        "workers": 1,
+    }
+    with server.client() as client:
+        done = _campaign_to_the_end(client, body)
+        assert done["by_status"] == {"completed": 1, "refused": 1}, done
+        summary = done["summary"]
+        assert [w["aircraft"] for w in summary["worst"]] == ["bixler3"]
+        (refusal,) = summary["refused"]
+        assert refusal["flights"] == 1 and "outside the aerosonde's" in refusal["reason"]
+        rows = client.get(f"/api/campaigns/{done['id']}/flights").json()
+        refused = next(r for r in rows if r["status"] == "refused")
+        before = client.get("/api/flights").json()
+        r = client.post(f"/api/campaigns/{done['id']}/flights/{refused['flight_id']}/history")
+        assert r.status_code == 422, r.text
+        (problem,) = r.json()["problems"]
+        assert problem["field"] == "flight_id" and refusal["reason"] in problem["reason"]
+        assert client.get("/api/flights").json() == before

@@ -80,7 +80,9 @@ def _cells(
             if r["turbulence"] != turbulence:
                 continue
             si = int(np.searchsorted(speeds, float(r["wind_speed_m_s"])))
-            if value == "loss":
+            if r["status"] == Outcome.REFUSED.value:
+                x = math.nan  # never in the air: neither a loss nor a failure
+            elif value == "loss":
                 x = 1.0 if Outcome(r["status"]) in LOSS_STATUSES else 0.0
             elif value == "failed":
                 x = 0.0 if r["status"] == Outcome.COMPLETED.value else 1.0

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from gcs.flight.outcome import Outcome
 from gcs.mission import Mission, dumps_json
 
 from .grid import (
@@ -371,10 +372,13 @@ class CampaignService:
         return path
 
     def fly_command(self, campaign_id: int, flight_id: str) -> list[str]:
-        """The `gcs fly` arguments that fly one of its flights again (KeyError: none)."""
+        """The `gcs fly` arguments that fly one of its flights again (KeyError: none;
+        ValueError: it was refused, so there is no flight to fly again)."""
         row = self.store(campaign_id).rows().get(flight_id)
         if row is None or not row.get("fly_command"):
             raise KeyError(flight_id)
+        if row.get("status") == Outcome.REFUSED.value:
+            raise ValueError(f"was refused, not flown: {row.get('reason', '')}")
         words = shlex.split(row["fly_command"])
         return words[1:]  # without the leading "gcs"
 

@@ -2,7 +2,9 @@
 
 A flight that did not complete (crashed, lost control, diverged, failed) is worse than
 any that did, however far off its path the latter flew; among flights of the same kind,
-the larger position RMSE is worse.
+the larger position RMSE is worse. A refused flight (the mission cannot be flown with
+that aircraft at that field) was never in the air: it is no one's worst case and no loss,
+and the summary lists the refusals apart, one line per reason.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from gcs.flight import Outcome
 
 from .grid import FlightSpec
 
-__all__ = ["LOSS_STATUSES", "summarise", "worst_cases"]
+__all__ = ["LOSS_STATUSES", "refusals", "summarise", "worst_cases"]
 
 #: The ends counted as "crash or loss" in the plots and the summary.
 LOSS_STATUSES = frozenset(
@@ -55,7 +57,11 @@ def worst_cases(
     n: int = 10,
 ) -> list[dict[str, Any]]:
     """The ``n`` worst flights, worst first, each with the `gcs fly` command that repeats it."""
-    flown = [(s, rows[s.flight_id]) for s in specs if s.flight_id in rows]
+    flown = [
+        (s, rows[s.flight_id])
+        for s in specs
+        if s.flight_id in rows and rows[s.flight_id]["status"] != Outcome.REFUSED.value
+    ]
     flown.sort(key=lambda sr: _badness(sr[1]), reverse=True)
     out = []
     for spec, row in flown[:n]:
@@ -75,6 +81,19 @@ def worst_cases(
     return out
 
 
+def refusals(specs: Sequence[FlightSpec], rows: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """The refused flights by reason, most first: how many, and the first one's command."""
+    groups: dict[str, list[FlightSpec]] = defaultdict(list)
+    for spec in specs:
+        row = rows.get(spec.flight_id)
+        if row is not None and row["status"] == Outcome.REFUSED.value:
+            groups[str(row.get("reason", ""))].append(spec)
+    return [
+        {"reason": reason, "flights": len(members), "fly_command": members[0].fly_command()}
+        for reason, members in sorted(groups.items(), key=lambda g: -len(g[1]))
+    ]
+
+
 def summarise(
     specs: Sequence[FlightSpec],
     rows: dict[str, dict[str, Any]],
@@ -91,14 +110,17 @@ def summarise(
     for (turbulence, speed), members in sorted(groups.items()):
         ok = [m for m in members if m["status"] == Outcome.COMPLETED.value]
         losses = sum(Outcome(m["status"]) in LOSS_STATUSES for m in members)
+        in_air = sum(m["status"] != Outcome.REFUSED.value for m in members)
         conditions.append(
             {
                 "turbulence": turbulence,
                 "wind_speed_m_s": speed,
                 "flights": len(members),
+                "refused": len(members) - in_air,
                 "completed": len(ok),
                 "losses": losses,
-                "loss_rate": losses / len(members),
+                # Of the flights that took off; None when every one was refused.
+                "loss_rate": losses / in_air if in_air else None,
                 "rmse_pos_m": _stats(_finite(m["rmse_pos_m"] for m in ok)),
                 "roll_max_abs_rad": _stats(
                     _finite(
@@ -126,4 +148,5 @@ def summarise(
         "campaign_wall_s": wall_s,
         "conditions": conditions,
         "worst": worst_cases(specs, rows),
+        "refused": refusals(specs, rows),
     }

@@ -19,8 +19,9 @@ from typing import Any
 
 from gcs.aircraft.airframe import Airframe, parse_airframe_text
 from gcs.flight import FlightConfig, FlightRunner, Outcome
-from gcs.mission import Mission, loads_json
+from gcs.mission import Mission, MissionError, loads_json
 from gcs.planner.airframe import check_mission
+from gcs.planner.plan import MissionPlan, PlanningError, plan_mission
 from gcs.vehicle.registry import make_vehicle
 
 from .grid import FlightSpec, with_field_altitude
@@ -134,6 +135,27 @@ def _empty_figures() -> dict[str, Any]:
     }
 
 
+def _flown(
+    spec: FlightSpec, mission: Mission, plan: MissionPlan, airframe: Airframe
+) -> dict[str, Any]:
+    """The report of the flight ``spec`` names, of ``mission`` as planned."""
+    vehicle = make_vehicle(
+        spec.vehicle, mission.home, spec.wind, spec.turbulence, spec.seed, airframe=airframe
+    )
+    config = FlightConfig(
+        speed=None,
+        laps=spec.laps if spec.duration_s is None else None,
+        duration_s=spec.duration_s,
+        controller_mode=spec.controller,
+        hold_unlimited=False,  # nobody to say "continue": one turn, as `gcs fly` does
+    )
+    vehicle.connect()
+    try:
+        return FlightRunner(mission, vehicle, config, plan=plan, airframe=airframe).run().report
+    finally:
+        vehicle.close()
+
+
 def fly(spec: FlightSpec) -> dict[str, Any]:
     """Fly one flight of a campaign and return its row (never raises for a bad flight)."""
     wall0 = time.perf_counter()
@@ -144,28 +166,25 @@ def fly(spec: FlightSpec) -> dict[str, Any]:
     }
     try:
         mission = _mission(spec.mission.json_text)
-        if spec.field_alt_m is not None:
-            mission = with_field_altitude(mission, spec.field_alt_m)
         airframe = _airframe(spec.airframe.toml_text)
-        # As `gcs fly` does, so that its printed command flies the same flight.
-        mission = check_mission(mission, airframe)
-        vehicle = make_vehicle(
-            spec.vehicle, mission.home, spec.wind, spec.turbulence, spec.seed, airframe=airframe
-        )
-        config = FlightConfig(
-            speed=None,
-            laps=spec.laps if spec.duration_s is None else None,
-            duration_s=spec.duration_s,
-            controller_mode=spec.controller,
-            hold_unlimited=False,  # nobody to say "continue": one turn, as `gcs fly` does
-        )
-        vehicle.connect()
         try:
-            report = FlightRunner(mission, vehicle, config, airframe=airframe).run().report
-        finally:
-            vehicle.close()
-        status, reason = outcome_of(report)
-        row.update(status=status.value, reason=reason, **_figures(report))
+            if spec.field_alt_m is not None:
+                mission = with_field_altitude(mission, spec.field_alt_m)
+            # As `gcs fly` does, so that its printed command flies the same flight.
+            mission = check_mission(mission, airframe)
+            plan = plan_mission(mission)
+        except (MissionError, PlanningError) as exc:
+            # This mission cannot be flown with this aircraft at this field, as `gcs fly`
+            # says before it flies: no flight failed, none took off.
+            refused = str(exc)
+        else:
+            refused = ""
+        if refused:
+            row.update(status=Outcome.REFUSED.value, reason=refused, **_empty_figures())
+        else:
+            report = _flown(spec, mission, plan, airframe)
+            status, reason = outcome_of(report)
+            row.update(status=status.value, reason=reason, **_figures(report))
     except Exception as exc:  # planning refused the mission, JSBSim would not load...
         last = traceback.extract_tb(exc.__traceback__)[-1:]
         where = f" ({last[0].filename.rsplit('/', 1)[-1]}:{last[0].lineno})" if last else ""

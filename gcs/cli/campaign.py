@@ -255,8 +255,12 @@ def format_summary(s: dict[str, Any]) -> str:
         f"p95 {stat(s['rmse_pos_m'], 'p95')} m, max {stat(s['rmse_pos_m'], 'max')} m",
         f"{s['simulated_s']:.0f} s flown in {s['campaign_wall_s'] or 0:.1f} s"
         + (f" ({rate:.0f}x real time per flight)" if rate else ""),
-        "worst flights:",
     ]
+    refused = s.get("refused") or []
+    if refused:
+        lines.append("refused, not flown (the mission cannot be flown so):")
+        lines += [f"  {r['flights']:>4} x {r['reason']}  e.g. {r['fly_command']}" for r in refused]
+    lines.append("worst flights:" if s["worst"] else "worst flights: none flown")
     for c in s["worst"][:5]:
         rmse = c.get("rmse_pos_m")
         rmse_text = "-" if rmse is None else f"{rmse:.2f} m"

@@ -30,6 +30,10 @@ class Outcome(StrEnum):
     """The vehicle stopped answering (link lost, telemetry stale)."""
     ERROR = "error"
     """The ground station failed (planner, runner, disk); the reason names what."""
+    REFUSED = "refused"
+    """Not flown: the mission cannot be flown as asked (an airframe's limits, the field's
+    altitude, a leg the planner cannot make); the reason says why. A campaign's grid can
+    hold such combinations; `gcs fly` and the server refuse them before any flight."""
 
     @property
     def ok(self) -> bool:

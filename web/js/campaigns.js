@@ -29,6 +29,20 @@ function field(label, input, unit = "") {
   return h("label", { class: "field" }, h("span", { class: "field-label" }, label), input, unit ? h("span", { class: "unit" }, unit) : null);
 }
 
+/** A status's badge: completed and refused (never in the air) have their own. */
+function stateClass(status) {
+  return status === "completed" || status === "refused" ? status : "failed";
+}
+
+/** The grid's combinations that cannot be flown, one line per reason. */
+function refusedList(refused) {
+  return h("div", { class: "campaign-refused", id: "campaign-refused" },
+    h("h3", {}, "Refused, not flown"),
+    h("ul", {}, refused.map((r) => h("li", {},
+      h("span", { class: "num" }, `${r.flights} × `), r.reason, " ",
+      h("code", { class: "muted" }, r.fly_command)))));
+}
+
 export class CampaignsView {
   /** `openFlight(id)` shows a flight of History. */
   constructor({ openFlight }) {
@@ -185,7 +199,7 @@ export class CampaignsView {
     if (id !== this.selected) return;
     const running = c.state === "running" || c.state === "stopping";
     const pct = c.total ? (100 * c.done) / c.total : 0;
-    const counts = Object.entries(c.by_status).map(([k, v]) => h("span", { class: `state state-${k === "completed" ? "completed" : "failed"}` }, `${v} ${k}`));
+    const counts = Object.entries(c.by_status).map(([k, v]) => h("span", { class: `state state-${stateClass(k)}` }, `${v} ${k}`));
     const s = c.summary;
     fill(this.detail,
       h("div", { class: "card-head" }, h("h2", {}, `Campaign ${c.id}: ${c.name}`), h("span", { class: `state state-${c.state}` }, c.state)),
@@ -202,6 +216,7 @@ export class CampaignsView {
         const url = `/api/campaigns/${c.id}/plots/${encodeURIComponent(name)}`;
         return h("figure", {}, h("a", { href: url, target: "_blank", rel: "noopener" }, h("img", { src: url, alt: name, loading: "lazy" })), h("figcaption", {}, name.replace(/\.png$/, "")));
       })) : null,
+      s && s.refused && s.refused.length ? refusedList(s.refused) : null,
       s ? this.worstTable(c.id, s.worst) : null,
     );
   }
@@ -214,7 +229,7 @@ export class CampaignsView {
         h("thead", {}, h("tr", {}, head.map((t) => h("th", {}, t)))),
         h("tbody", {}, worst.map((w) =>
           h("tr", { dataset: { flight: w.flight_id } },
-            h("td", {}, h("span", { class: `state state-${w.status === "completed" ? "completed" : "failed"}` }, w.status)),
+            h("td", {}, h("span", { class: `state state-${stateClass(w.status)}` }, w.status)),
             h("td", { class: "num" }, fmt(w.rmse_pos_m, 2, "m")),
             h("td", { class: "num" }, `${w.wind_speed_m_s} m/s from ${w.wind_from_deg}°`),
             h("td", {}, w.turbulence),

@@ -350,6 +350,7 @@ def campaign_plot(campaign_id: CampaignIdPath, name: str, campaigns: CampaignsDe
     "/{campaign_id}/flights/{flight_id}/history",
     response_model=FlightOut,
     status_code=status.HTTP_201_CREATED,
+    responses=_422,
     summary="Fly one of its flights again, with log and plots, as a flight of History",
 )
 def open_in_history(
@@ -358,11 +359,13 @@ def open_in_history(
     campaigns: CampaignsDep,
     store: StoreDep,
     flights: FlightsDep,
-) -> FlightOut:
+) -> FlightOut | JSONResponse:
     try:
         new_id = campaigns.fly_in_history(campaign_id, flight_id)
     except KeyError:
         raise NotFoundError(f"flight {flight_id!r} of campaign {campaign_id}") from None
+    except ValueError as exc:
+        return problem_response([problem(None, "flight_id", str(exc))])
     return flight_out(store.get_flight(new_id), flights)
 
 
