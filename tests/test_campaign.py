@@ -9,6 +9,7 @@ import multiprocessing
 import os
 import shlex
 import signal
+import socket
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -191,6 +192,27 @@ def test_bad_options_exit_2_with_the_reason(
     assert code == 2
     assert message in err, err
     assert not (tmp_path / "c").exists()
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize("form", ["{port}", "ray://{port}"])
+def test_a_ray_address_where_nothing_answers_exits_2_in_seconds(
+    form: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Ray itself retries such an address for minutes; nothing is flown, no folder made.
+    address = form.format(port=f"127.0.0.1:{_closed_port()}")
+    out = tmp_path / "c"
+    code = main(["campaign", str(PAPER), "--vehicle", "pointmass", "--duration", "3",
+                 "--ray", address, "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"--ray {address}: nothing answers at 127.0.0.1:" in err, err
+    assert not out.exists()
 
 
 def test_axes_and_ranges() -> None:

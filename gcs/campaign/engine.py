@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import socket
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
@@ -33,6 +34,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
+from urllib.parse import urlsplit
 
 from gcs.flight import Outcome
 
@@ -93,6 +95,10 @@ def _duration(seconds: float) -> str:
 
 class Executor(Protocol):
     """Flies specs and hands back each row as it comes; ``stop()`` ends it early."""
+
+    def connect(self) -> None:
+        """Reach what flies the flights, before any is asked for (ConnectionError with the
+        reason if it cannot be reached); ``run`` connects itself if this was not called."""
 
     def run(self, specs: Sequence[FlightSpec], on_row: RowCallback) -> None: ...
 
@@ -159,6 +165,9 @@ class LocalExecutor:
             raise ValueError("workers must be 1 or more")
         self.workers = workers
         self._stopped = False
+
+    def connect(self) -> None:
+        """Nothing to reach: the processes start with the run."""
 
     def stop(self) -> None:
         self._stopped = True
@@ -228,19 +237,28 @@ class RayExecutor:
         self.address = address
         self.num_cpus = num_cpus
         self._stopped = False
+        self._connected = False
+        self._started = False
 
     def stop(self) -> None:
         self._stopped = True
 
-    def run(self, specs: Sequence[FlightSpec], on_row: RowCallback) -> None:
+    def connect(self) -> None:
+        """Join the cluster (or start the local Ray), or say why not (ConnectionError).
+
+        A ``HOST:PORT`` where nothing listens is told in seconds: Ray itself would keep
+        trying for minutes. ``auto`` finds a cluster this machine runs, or says there is
+        none.
+        """
+        if self._connected:
+            return
         try:
             import ray
         except ImportError:
             raise RuntimeError(
                 "Ray is not installed: pip install 'gcs[cluster]' for --ray"
             ) from None
-        started = not ray.is_initialized()
-        if started:
+        if not ray.is_initialized():
             if self.address is None:
                 ray.init(
                     num_cpus=self.num_cpus,
@@ -249,7 +267,23 @@ class RayExecutor:
                     configure_logging=False,
                 )
             else:
-                ray.init(address=self.address, log_to_driver=False, configure_logging=False)
+                _probe(self.address)
+                try:
+                    ray.init(address=self.address, log_to_driver=False, configure_logging=False)
+                except ConnectionError as exc:
+                    if self.address == "auto":
+                        raise ConnectionError(
+                            "no Ray cluster runs on this machine (start one with `ray start "
+                            "--head`, or give the cluster's HOST:PORT)"
+                        ) from None
+                    raise ConnectionError(f"no Ray cluster answers: {exc}") from None
+            self._started = True
+        self._connected = True
+
+    def run(self, specs: Sequence[FlightSpec], on_row: RowCallback) -> None:
+        import ray
+
+        self.connect()
         try:
             remote = ray.remote(num_cpus=1, max_retries=1)(_ray_fly)
             by_ref = {remote.remote(spec): spec for spec in specs}
@@ -265,8 +299,32 @@ class RayExecutor:
             for ref in waiting:
                 ray.cancel(ref)
         finally:
-            if started:
+            if self._started:
                 ray.shutdown()
+                self._started = self._connected = False
+
+
+#: How long a cluster's address may take to accept a connection.
+PROBE_TIMEOUT_S = 5.0
+
+
+def _probe(address: str) -> None:
+    """ConnectionError unless something accepts a connection at ``address``'s host and port
+    (``auto`` and an address without a port are left to Ray)."""
+    if address == "auto":
+        return
+    parts = urlsplit(address if "://" in address else f"//{address}")
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        raise ConnectionError("not HOST:PORT or ray://HOST:PORT") from None
+    if not host or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=PROBE_TIMEOUT_S).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ConnectionError(f"nothing answers at {host}:{port} ({reason})") from None
 
 
 def _ray_fly(spec: FlightSpec) -> dict[str, Any]:

@@ -217,6 +217,11 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError("gcs campaign: --workers must be in [1, 1024]")
         executor = LocalExecutor(workers)
         where = f"on {workers} local worker{'s' if workers > 1 else ''}"
+    try:
+        # Before the folder is made: a cluster that cannot be reached leaves nothing behind.
+        executor.connect()
+    except (ConnectionError, RuntimeError) as exc:
+        raise UsageError(f"gcs campaign: --ray {args.ray}: {exc}") from None
     campaign = Campaign(
         grid,
         args.out,
