@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.aircraft.airframe import Airframe, load_airframe
+from gcs.campaign.worker import outcome_of
 from gcs.control.airframe import controller_params_of
 from gcs.core.resources import resolve_mission
 from gcs.core.wind import parse_wind
@@ -64,15 +65,8 @@ def fly(aircraft: Airframe, model: Airframe, laps: int = 1, seed: int = 0) -> di
 
 
 def _outcome(report: dict[str, Any]) -> str:
-    """What the flight came to, in the flight outcome's words."""
-    if "outcome" in report:
-        return str(report["outcome"])
-    error = str(report.get("error") or "")
-    if "hitting the ground" in error:
-        return "crashed"
-    if error:
-        return "diverged" if "diverged" in error else "error"
-    return "completed" if report.get("completed") else "aborted"
+    """What the flight came to, in the flight outcome's words (as a campaign's row)."""
+    return outcome_of(report)[0].value
 
 
 def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict[str, Any]:
@@ -87,7 +81,7 @@ def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict[str, Any
                     "profile": model_name,
                     "right_profile": name == model_name,
                     "outcome": _outcome(r),
-                    "error": r.get("error", ""),
+                    "reason": outcome_of(r)[1],
                     "rmse_pos_m": r["rmse_pos_m"],
                     "rmse_vel_m_s": r["rmse_vel_m_s"],
                     "airspeed_min_m_s": r["airspeed_min_m_s"],
@@ -109,6 +103,6 @@ def format_table(result: dict[str, Any]) -> str:
         lines.append(
             f"{r['aircraft']:<10} {r['profile']:<10} {r['rmse_pos_m']:>7.2f} "
             f"{r['rmse_vel_m_s']:>8.2f} {r['airspeed_min_m_s']:>6.1f} {r['thrust_mean_n']:>8.2f}"
-            f"  {r['outcome']}{'  ' + r['error'] if r['error'] else ''}"
+            f"  {r['outcome']}{'  ' + r['reason'] if r['reason'] else ''}"
         )
     return "\n".join(lines) + "\n"
