@@ -259,3 +259,46 @@ def test_a_refused_flight_is_counted_apart_and_not_flown_in_history(
         (problem,) = r.json()["problems"]
         assert problem["field"] == "flight_id" and refusal["reason"] in problem["reason"]
         assert client.get("/api/flights").json() == before
+
+
+def test_a_stored_airframe_is_flown_by_name_and_again_in_history(
+    server: LiveServer, paper_id: int
+) -> None:
+    with server.client() as client:
+        # The operator's own aircraft, imported into the ground station: a heavier Bixler.
+        toml = client.get("/api/airframes/bixler3/toml").text
+        toml = toml.replace('name = "bixler3"', 'name = "my-bixler"', 1)
+        toml = toml.replace("mass_kg = 1.2", "mass_kg = 1.4", 1)
+        stored = client.post("/api/airframes", json={"toml": toml, "replace": True})
+        assert stored.status_code == 201, stored.text
+        body = {
+            "mission_id": paper_id,
+            "vehicle": "pointmass",
+            "duration_s": 5.0,
+            "aircraft": ["bixler3", "my-bixler"],
+            "workers": 1,
+        }
+        done = _campaign_to_the_end(client, body)
+        assert done["by_status"] == {"completed": 2}, done
+        rows = {r["aircraft"]: r for r in client.get(f"/api/campaigns/{done['id']}/flights").json()}
+        assert set(rows) == {"bixler3", "my-bixler"}
+        # Another airframe, another flight.
+        assert rows["my-bixler"]["rmse_pos_m"] != rows["bixler3"]["rmse_pos_m"]
+        mine = rows["my-bixler"]
+        assert "--aircraft my-bixler" in mine["fly_command"]
+        r = client.post(f"/api/campaigns/{done['id']}/flights/{mine['flight_id']}/history")
+        assert r.status_code == 201, r.text
+        flight_id = r.json()["id"]
+        record = wait_until(
+            lambda: (
+                (f := client.get(f"/api/flights/{flight_id}").json())["state"]
+                not in ("starting", "flying")
+                and f
+            ),
+            DEADLINE_S,
+            "the History flight to end",
+            poll_s=0.2,
+        )
+    # Flown again with the same stored profile: the same flight.
+    assert record["state"] == "completed", record
+    assert record["metrics"]["rmse_pos_m"] == mine["rmse_pos_m"]

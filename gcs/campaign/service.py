@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from gcs.aircraft.airframe import load_airframe
 from gcs.flight.outcome import Outcome
 from gcs.mission import Mission, dumps_json
 
@@ -117,8 +118,11 @@ class CampaignOptions:
             args += ["--laps", str(self.laps or 1)]
         return args
 
-    def grid(self, mission: Mission, mission_path: str) -> CampaignGrid:
-        """The grid these options give for ``mission`` (ValueError with the reason)."""
+    def grid(
+        self, mission: Mission, mission_path: str, airframe_dirs: tuple[Path, ...] = ()
+    ) -> CampaignGrid:
+        """The grid these options give for ``mission`` (ValueError with the reason); an
+        aircraft is a built-in or a profile saved in ``airframe_dirs``, by name."""
         if self.vehicle not in CAMPAIGN_VEHICLES:
             raise ValueError(f"vehicle {self.vehicle!r}: a campaign flies a simulator only")
         if self.vehicle == "pointmass" and set(self.turbulence) != {"none"}:
@@ -133,7 +137,9 @@ class CampaignOptions:
             winds=winds,
             turbulence=self.turbulence,
             seeds=self.seeds,
-            aircraft=tuple(AirframeSource.builtin(a) for a in self.aircraft),
+            aircraft=tuple(
+                AirframeSource.of(load_airframe(a, airframe_dirs), a) for a in self.aircraft
+            ),
             field_alts_m=tuple(self.field_alts_m) or (None,),
             controllers=self.controllers,
             vehicle=self.vehicle,
@@ -172,12 +178,28 @@ class _Run:
 
 
 class CampaignService:
-    """Campaigns in folders under ``root``: start, watch, stop, resume, read results."""
+    """Campaigns in folders under ``root``: start, watch, stop, resume, read results.
 
-    def __init__(self, root: Path) -> None:
+    ``data_dir``: the data directory whose saved airframe profiles a campaign may fly by
+    name (its ``airframes/``); the processes this starts are given it (``GCS_DATA``), so
+    that they, and a flight's `gcs fly` command flown again, find the same profiles.
+    """
+
+    def __init__(self, root: Path, data_dir: Path | None = None) -> None:
         self.root = Path(root)
+        self.data_dir = Path(data_dir) if data_dir is not None else None
         self._lock = threading.Lock()
         self._runs: dict[int, _Run] = {}
+
+    def child_env(self) -> dict[str, str] | None:
+        """The environment of the processes this starts (None: this process's own)."""
+        if self.data_dir is None:
+            return None
+        return {**os.environ, "GCS_DATA": str(self.data_dir)}
+
+    @property
+    def airframe_dirs(self) -> tuple[Path, ...]:
+        return (self.data_dir / "airframes",) if self.data_dir is not None else ()
 
     # ------------------------------------------------------------------ paths
     def folder(self, campaign_id: int) -> Path:
@@ -201,7 +223,7 @@ class CampaignService:
     def start(self, mission: Mission, options: CampaignOptions, name: str = "") -> CampaignStatus:
         """Start a campaign of ``mission`` (ValueError for options it cannot fly,
         CampaignBusyError while another runs)."""
-        grid = options.grid(mission, "mission.json")
+        grid = options.grid(mission, "mission.json", self.airframe_dirs)
         total = len(grid.flights())
         if total > MAX_FLIGHTS:
             raise ValueError(f"{total} flights: at most {MAX_FLIGHTS} per campaign")
@@ -256,6 +278,7 @@ class CampaignService:
                 stdout=subprocess.DEVNULL,
                 stderr=log,
                 start_new_session=True,  # its workers are stopped with it
+                env=self.child_env(),
             )
         finally:
             log.close()

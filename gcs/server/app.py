@@ -104,7 +104,9 @@ def create_app(
         )
         hub.start()
         # Campaigns run as processes of their own, below the server's priority.
-        app.state.campaigns = campaigns.CampaignFlights(store, config.data_dir / "campaigns")
+        app.state.campaigns = campaigns.CampaignFlights(
+            store, config.data_dir / "campaigns", config.data_dir
+        )
         # Tile fetches get threads of their own: a slow upstream never takes the API's.
         app.state.tile_fetcher = Fetcher(timeout_s=config.tile_fetch_timeout_s)
         try:

@@ -78,7 +78,7 @@ class CampaignStart(BaseModel):
     field_alts_m: Annotated[list[FieldAlt], Field(max_length=16)] = []
     aircraft: Annotated[
         list[Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{1,64}$")]],
-        Field(min_length=1, max_length=8, description="built-in airframes by name"),
+        Field(min_length=1, max_length=8, description="airframes by name: built-in or stored"),
     ] = ["bixler3"]
     vehicle: Literal["jsbsim", "pointmass"] = "jsbsim"
     laps: Annotated[int | None, Field(ge=1, le=100)] = 1
@@ -108,9 +108,10 @@ class CampaignOut(BaseModel):
 class CampaignFlights:
     """The campaigns of one server, and the History flights made from them."""
 
-    def __init__(self, store: Store, root: Path) -> None:
+    def __init__(self, store: Store, root: Path, data_dir: Path | None = None) -> None:
         self.store = store
-        self.service = CampaignService(root)
+        # The server's own saved airframes may be flown by name.
+        self.service = CampaignService(root, data_dir)
         self._threads: list[threading.Thread] = []
         self._processes: list[subprocess.Popen[bytes]] = []
         self._lock = threading.Lock()
@@ -155,6 +156,7 @@ class CampaignFlights:
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
+            env=self.service.child_env(),
         )
         self.store.update_flight(record.id, state="flying", started_at=utc_now())
         thread = threading.Thread(
