@@ -109,16 +109,22 @@ def test_a_refused_combination_is_listed_apart_with_its_reason(
     page = ctx.new_page()
     guard.watch(page)
     errors = PageErrors(page)
-    # The aerosonde's envelope starts above the paper mission's 14 m/s cruise.
-    _start_from_the_page(page, server, {"speeds": "0", "aircraft": "bixler3,aerosonde"})
+    # The aerosonde's envelope starts above the paper mission's 14 m/s cruise; two fields.
+    values = {"speeds": "0", "aircraft": "bixler3,aerosonde", "fieldAlts": "0,1500"}
+    _start_from_the_page(page, server, values)
+    offered = page.eval_on_selector_all("#campaign-airframes option", "os => os.map(o => o.value)")
+    assert {"bixler3", "aerosonde"} <= set(offered), offered
     detail = page.locator("#campaign-detail")
-    assert "1 refused" in page.locator("#campaign-detail .campaign-counts").inner_text()
+    assert "2 refused" in page.locator("#campaign-detail .campaign-counts").inner_text()
     assert page.locator("#campaign-detail .campaign-counts .state-refused").count() == 1
     refused = page.locator("#campaign-refused").inner_text()
-    assert "1 ×" in refused and "outside the aerosonde's" in refused, refused
+    assert "2 ×" in refused and "outside the aerosonde's" in refused, refused
     assert "--aircraft aerosonde" in refused
-    # The worst flights are of flights that flew.
-    assert page.locator("#campaign-worst tbody tr").count() == 1
-    assert "aerosonde" not in detail.locator("#campaign-worst").inner_text()
+    # The worst flights are of flights that flew, each with its aircraft and field.
+    worst = detail.locator("#campaign-worst tbody tr")
+    assert worst.count() == 2
+    text = detail.locator("#campaign-worst").inner_text()
+    assert "aerosonde" not in text and "bixler3" in text
+    assert "0 m" in text and "1500 m" in text, text
     errors.assert_clean()
     guard.assert_clean()

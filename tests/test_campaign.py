@@ -347,7 +347,7 @@ def test_the_aircraft_axis_flies_each_airframe_and_refuses_what_one_cannot_fly(
     profile.write_text(dumps_airframe(slow))
     out = tmp_path / "c"
     code = main(
-        ["campaign", str(PAPER), "--vehicle", "pointmass", "--duration", "3", "--no-plots",
+        ["campaign", str(PAPER), "--vehicle", "pointmass", "--duration", "3",
          "--aircraft", f"bixler3,{profile}", "--workers", "1", "--out", str(out)]
     )  # fmt: skip
     assert code == 0
@@ -374,6 +374,13 @@ def test_the_aircraft_axis_flies_each_airframe_and_refuses_what_one_cannot_fly(
     ]
     printed = capsys.readouterr().out
     assert "refused, not flown" in printed and refused["reason"] in printed
+    # Figures of the airframe that flew, none of the one that was refused.
+    plots = sorted(p.name for p in out.glob("*.png"))
+    assert plots == [
+        f"{kind}_paper-mission-bixler3-path.png" for kind in ("failed", "loss", "rmse")
+    ]
+    worst = (out / "worst.md").read_text()
+    assert "| aircraft | field (m) |" in worst and "| bixler3 | mission's |" in worst
 
 
 def test_local_workers_start_with_one_blas_and_openmp_thread() -> None:

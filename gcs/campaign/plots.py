@@ -138,13 +138,13 @@ def _polar_figure(rows: list[dict[str, Any]], value: str, title: str, path: Path
     cells, vmax = _cells(rows, value)
     n = len(cells)
     fig, axes = plt.subplots(
-        1, n, figsize=(4.8 * n + 1.2, 4.6), subplot_kw={"projection": "polar"}, squeeze=False
+        1, n, figsize=(4.8 * n + 1.2, 5.2), subplot_kw={"projection": "polar"}, squeeze=False
     )
-    # Room between the discs: one's 90 deg label and the next one's 270 deg overlapped.
-    fig.subplots_adjust(wspace=0.45)
+    # Room between the discs (one's 90 deg label and the next one's 270 deg overlapped),
+    # and above them for the two lines of the figure's title, clear of each disc's own.
+    fig.subplots_adjust(wspace=0.45, top=0.75)
     rate = value in _RATES
-    cmap = matplotlib.colormaps["Reds" if rate else "viridis"].copy()
-    cmap.set_bad("lightgrey")
+    cmap = matplotlib.colormaps["Reds" if rate else "viridis"].with_extremes(bad="lightgrey")
     norm = matplotlib.colors.Normalize(0.0, 1.0 if rate else max(vmax, 1e-3))
     mesh = None
     for ax, (turbulence, (theta, radius, grid)) in zip(axes[0], cells.items(), strict=True):
@@ -164,7 +164,9 @@ def _polar_figure(rows: list[dict[str, Any]], value: str, title: str, path: Path
     label = _RATES.get(value, "position RMSE of completed flights (m)")
     if mesh is not None:
         fig.colorbar(mesh, ax=list(axes[0]), label=label, shrink=0.8, pad=0.08)
-    fig.suptitle(f"{title}\nangle: wind from (deg, north up); radius: wind speed (m/s)", y=1.06)
+    fig.suptitle(
+        f"{title}\nangle: wind from (deg, north up); radius: wind speed (m/s)", y=0.98, va="top"
+    )
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
@@ -188,6 +190,8 @@ def write_campaign_plots(
     paths: list[Path] = []
     several = len(groups) > 1
     for key, members in groups.items():
+        if all(m["status"] == Outcome.REFUSED.value for m in members):
+            continue  # nothing of it flew: the summary lists its refusal
         suffix = f"_{_slug(key)}" if several else ""
         what = ", ".join(f"{a} {v}" for a, v in zip(_GROUP_AXES, key, strict=True) if v is not None)
         n = len(members)
@@ -210,16 +214,17 @@ def worst_table(cases: list[dict[str, Any]]) -> str:
     """The worst flights as a Markdown table, each with the command that flies it again."""
     lines = [
         "| # | status | RMSE (m) | wind (m/s @ from deg) | turbulence | seed | controller "
-        "| reason | reproduce |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| aircraft | field (m) | reason | reproduce |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for i, c in enumerate(cases, 1):
         rmse = c.get("rmse_pos_m")
         rmse_text = f"{rmse:.2f}" if isinstance(rmse, float) and math.isfinite(rmse) else "-"
         reason = str(c.get("reason") or "").replace("|", "/")
+        field = "mission's" if c.get("field_alt_m") is None else f"{c['field_alt_m']:g}"
         lines.append(
             f"| {i} | {c['status']} | {rmse_text} | {c['wind_speed_m_s']:g} @ "
             f"{c['wind_from_deg']:g} | {c['turbulence']} | {c['seed']} | {c['controller']} "
-            f"| {reason[:120]} | `{c['fly_command']}` |"
+            f"| {c['aircraft']} | {field} | {reason[:120]} | `{c['fly_command']}` |"
         )
     return "\n".join(lines) + "\n"

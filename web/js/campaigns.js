@@ -63,7 +63,9 @@ export class CampaignsView {
       turbulence: h("input", { type: "text", value: "none,light,moderate" }),
       seeds: h("input", { class: "num", type: "number", value: "2", min: "1", max: "100" }),
       controllers: h("input", { type: "text", value: "path" }),
-      aircraft: h("input", { type: "text", value: "bixler3" }),
+      aircraft: h("input", { type: "text", value: "bixler3", list: "campaign-airframes" }),
+      airframes: h("datalist", { id: "campaign-airframes" }),
+      fieldAlts: h("input", { type: "text", value: "", placeholder: "the mission's" }),
       vehicle: h("select", {}, h("option", { value: "jsbsim" }, "JSBSim"), h("option", { value: "pointmass" }, "Point mass")),
       laps: h("input", { class: "num", type: "number", value: "1", min: "1", max: "100" }),
       workers: h("input", { class: "num", type: "number", value: "1", min: "1", max: "64" }),
@@ -84,6 +86,8 @@ export class CampaignsView {
           field("Seeds", f.seeds),
           field("Controller", f.controllers, "path,time"),
           field("Aircraft", f.aircraft),
+          f.airframes,
+          field("Field altitudes", f.fieldAlts, "m AMSL"),
           field("Vehicle", f.vehicle),
           field("Laps", f.laps),
           field("Workers", f.workers),
@@ -102,6 +106,7 @@ export class CampaignsView {
     this.timer = null;
     if (!visible) return;
     await this.loadMissions();
+    await this.loadAirframes();
     await this.refresh();
     this.timer = setInterval(() => this.poll(), POLL_MS);
   }
@@ -117,6 +122,16 @@ export class CampaignsView {
     }
   }
 
+  async loadAirframes() {
+    // Built-in and stored profiles, offered in the aircraft field (a comma list).
+    try {
+      const airframes = await api.get("/api/airframes");
+      fill(this.form.airframes, airframes.map((a) => h("option", { value: a.name }, a.description || a.name)));
+    } catch (err) {
+      toast(`Airframes could not be listed: ${err.message}`, "error");
+    }
+  }
+
   body() {
     const f = this.form;
     return {
@@ -127,6 +142,7 @@ export class CampaignsView {
       seeds: Number(f.seeds.value),
       controllers: words(f.controllers.value),
       aircraft: words(f.aircraft.value),
+      field_alts_m: numbers(f.fieldAlts.value),
       vehicle: f.vehicle.value,
       laps: Number(f.laps.value),
       workers: Number(f.workers.value),
@@ -222,7 +238,7 @@ export class CampaignsView {
   }
 
   worstTable(campaignId, worst) {
-    const head = ["status", "RMSE", "wind", "turbulence", "seed", "roll", "reason", ""];
+    const head = ["status", "RMSE", "wind", "turbulence", "seed", "aircraft", "field", "roll", "reason", ""];
     return h("div", { class: "campaign-worst" },
       h("h3", {}, "Worst flights"),
       h("table", { class: "flights", id: "campaign-worst" },
@@ -234,6 +250,8 @@ export class CampaignsView {
             h("td", { class: "num" }, `${w.wind_speed_m_s} m/s from ${w.wind_from_deg}°`),
             h("td", {}, w.turbulence),
             h("td", { class: "num" }, w.seed),
+            h("td", {}, w.aircraft),
+            h("td", { class: "num" }, w.field_alt_m === null || w.field_alt_m === undefined ? "mission's" : `${w.field_alt_m} m`),
             h("td", { class: "num" }, Number.isFinite(w.roll_min_rad) ? `${(w.roll_min_rad * DEG).toFixed(0)}° … ${(w.roll_max_rad * DEG).toFixed(0)}°` : "—"),
             h("td", { class: "reason", title: w.reason }, w.reason ? w.reason.slice(0, 60) : ""),
             h("td", {},
