@@ -38,6 +38,7 @@ from tests.support.browser import (
     mission_equal,
     write_json,
 )
+from tests.support.server import DATA
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
@@ -224,6 +225,39 @@ def test_malformed_plan_gives_a_readable_error_and_changes_nothing(
     assert server.get("/api/missions") == before_list
     after = draft_of(page)
     assert after == before
+
+
+def test_a_plan_too_steep_to_fly_opens_as_a_draft_to_fix_and_save(
+    page: Page, server: Server
+) -> None:
+    open_example(page, "paper_mission")
+    before_list = server.get("/api/missions")
+    # Mission Planner's file climbs 20 m into its loiter over 160 m: 7.9 deg, past 7.
+    text = (DATA / "mission_planner.waypoints").read_text()
+    drop_file(page, "#map", "steep.waypoints", text)
+    page.wait_for_function("() => gcs.draft.mission.name === 'steep'")
+    draft = draft_of(page)
+    assert draft["id"] is None and draft["dirty"]  # not stored
+    assert server.get("/api/missions") == before_list
+    error = page.locator("#library-error")
+    error.wait_for(state="visible")
+    assert "steep.waypoints cannot be flown as written: opened as a draft" in error.inner_text()
+    assert "steeper than max_climb_deg 7 deg" in error.inner_text()
+    # The editor marks the item, and the preview says why.
+    verdict = wait_preview(page)
+    assert verdict["error"] and "steeper than max_climb_deg" in verdict["error"]
+    assert page.locator("#item-list li.bad[data-index='3']").count() == 1
+
+    # Brought down to the waypoint before it, it plans, and Save stores it.
+    page.locator("#item-list li[data-index='3']").click()
+    before_it = draft["mission"]["items"][2]["altitude_m"]
+    set_field(page, "#inspector input[name=altitude_m]", f"{before_it:g}")
+    verdict = wait_preview(page)
+    assert not verdict["error"], verdict
+    page.locator("#btn-save").click()
+    page.wait_for_function("() => gcs.draft.id !== null && !gcs.draft.dirty")
+    stored = server.get(f"/api/missions/{draft_of(page)['id']}")
+    assert stored["name"] == "steep" and stored["mission"]["items"][3]["altitude_m"] == before_it
 
 
 def test_dropped_waypoints_file_is_imported_and_opened(page: Page, server: Server) -> None:

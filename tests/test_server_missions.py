@@ -98,6 +98,47 @@ def test_import_refuses_a_climb_steeper_than_the_limit(client: httpx.Client) -> 
     assert "7.9 deg, steeper than max_climb_deg 7 deg" in problems[0]["reason"]
 
 
+def test_a_file_that_cannot_be_flown_opens_as_a_draft_to_fix(client: httpx.Client) -> None:
+    before = _stored_state(client)
+    text = (DATA / STEEP).read_bytes()
+    r = client.post("/api/missions/import/draft", params={"filename": STEEP}, content=text)
+    assert r.status_code == 200, r.text
+    draft = r.json()
+    # The file as written, with what to change; nothing stored.
+    assert [(p["item"], p["field"]) for p in draft["problems"]] == [(3, "altitude_m")]
+    assert draft["mission"]["name"] == Path(STEEP).stem
+    assert _stored_state(client) == before
+    # The draft with that item brought down to its neighbours is a mission to plan.
+    mission = draft["mission"]
+    mission["items"][3]["altitude_m"] = mission["items"][2]["altitude_m"]
+    fixed = client.post("/api/missions/preview", json=mission)
+    assert fixed.status_code == 200, fixed.text
+
+
+def test_a_draft_of_a_valid_file_is_what_import_stores(client: httpx.Client) -> None:
+    text = (EXAMPLES / "paper_mission.plan").read_text()
+    r = client.post("/api/missions/import/draft", params={"filename": "p.plan"}, content=text)
+    assert r.status_code == 200 and r.json()["problems"] == []
+    stored = client.post("/api/missions/import", params={"filename": "p.plan"}, content=text)
+    assert stored.status_code == 201
+    assert r.json()["mission"] == stored.json()["mission"]
+    client.delete(f"/api/missions/{stored.json()['id']}")
+
+
+def test_a_file_that_is_no_mission_is_422_as_a_draft_too(client: httpx.Client) -> None:
+    # A latitude of 200 deg is a broken file, not a mission to fix.
+    plan = json.loads((EXAMPLES / "paper_mission.plan").read_text())
+    plan["mission"]["items"][2]["params"][4] = 200.0
+    broken = json.dumps(plan).encode()
+    r = client.post("/api/missions/import/draft", params={"filename": "b.plan"}, content=broken)
+    assert r.status_code == 422, r.text
+    assert "latitude_deg 200" in r.json()["problems"][0]["reason"]
+    for name, content in (("x.plan", b'{"fileType": "Plan", "mission": 3}'), ("x.plan", b"\xff")):
+        r = client.post("/api/missions/import/draft", params={"filename": name}, content=content)
+        assert r.status_code == 422, r.text
+        assert r.json()["problems"][0]["item"] is None  # the file's, not an item's
+
+
 @pytest.mark.parametrize("path", MISSION_FILES, ids=lambda p: p.name)
 def test_import_export_round_trips(client: httpx.Client, path: Path) -> None:
     original = load_mission(path)

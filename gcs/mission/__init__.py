@@ -16,6 +16,7 @@ from .formats import dumps_plan as dumps_plan
 from .formats import dumps_wpl as dumps_wpl
 from .formats import from_mav_items as from_mav_items
 from .formats import load_mission as load_mission
+from .formats import loads_draft as loads_draft
 from .formats import loads_json as loads_json
 from .formats import loads_mission as loads_mission
 from .formats import loads_plan as loads_plan

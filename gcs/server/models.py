@@ -218,6 +218,18 @@ class MissionOut(MissionSummary):
     mission: MissionBody
 
 
+class DraftOut(BaseModel):
+    """A mission file as it was read, to fix in the editor: nothing is stored."""
+
+    mission: dict[str, Any] = Field(
+        description="the mission as the file has it (the API's mission body, not checked "
+        "against its bounds: the problems say what to change)"
+    )
+    problems: list[Problem] = Field(
+        description="what keeps it from being flown; empty: import stores it as it is"
+    )
+
+
 class RevisionOut(BaseModel):
     revision: int
     created_at: str

@@ -267,9 +267,30 @@ export class Library extends EventTarget {
       if (kept.length) toast(`Kept from ${file.name}, not flown here (skipped in flight, exported back): ${kept.map((k) => k.label).join(", ")}`, "info", 9000);
       return true;
     } catch (err) {
+      if (await this.openAsDraft(file, err)) return false;
       this.showError(`Could not import ${file.name}`, err);
       return false;
     }
+  }
+
+  /** A file refused for what it asks of the aircraft (a climb too steep, loiters too
+   *  close) is opened as an unsaved draft to fix, its problems shown: true if it was. */
+  async openAsDraft(file, err) {
+    if (err.status !== 422 || !(err.problems || []).some((p) => p.item !== null && p.item !== undefined)) return false;
+    let draft;
+    try {
+      draft = await api.post(`/api/missions/import/draft?filename=${encodeURIComponent(file.name)}`, await file.text(), {
+        headers: { "content-type": "text/plain; charset=utf-8" },
+      });
+    } catch {
+      return false;
+    }
+    if (!draft.problems.length) return false;
+    this.draft.load({ mission: draft.mission });
+    this.render();
+    this.dispatchEvent(new CustomEvent("opened", { detail: null }));
+    this.showError(`${file.name} cannot be flown as written: opened as a draft, not saved. Fix it and save.`, err);
+    return true;
   }
 
   async exportAs(format) {

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import MissionError
+from ..errors import MissionError, Problem
 from ..model import Mission
 from ..validate import validate
 from ._json import parse_json
@@ -36,6 +36,7 @@ __all__ = [
     "dumps_wpl",
     "from_mav_items",
     "load_mission",
+    "loads_draft",
     "loads_json",
     "loads_mission",
     "loads_plan",
@@ -94,6 +95,26 @@ def loads_mission(text: str, filename_hint: str = "") -> Mission:
         return validate(_parse(text, filename_hint))
     except MissionError as err:
         raise err.with_source(source) if source else err from None
+
+
+def loads_draft(text: str, filename_hint: str = "") -> tuple[Mission, tuple[Problem, ...]]:
+    """A mission from file text as it is, and what keeps it from being flown (nothing: a
+    valid mission, the one :func:`loads_mission` gives).
+
+    For an editor to open a file that cannot be flown as written (a climb too steep for
+    the airframe, loiters too close together) and have it fixed, instead of refusing the
+    file. A text that is no mission at all (unreadable, an unknown command) is still a
+    MissionError.
+    """
+    source = Path(filename_hint).name if filename_hint else None
+    try:
+        mission = _parse(text, filename_hint)
+    except MissionError as err:
+        raise err.with_source(source) if source else err from None
+    try:
+        return validate(mission), ()
+    except MissionError as err:
+        return mission, err.problems
 
 
 def load_mission(path: str | os.PathLike[str]) -> Mission:

@@ -19,6 +19,7 @@ from gcs.mission import (
     MissionError,
     dumps_json,
     dumps_mission,
+    loads_draft,
     loads_json,
     loads_mission,
 )
@@ -27,9 +28,10 @@ from gcs.mission.formats.native import FORMAT_NAME, FORMAT_VERSION
 from gcs.planner.airframe import check_mission
 
 from ..dependencies import Services, ServicesDep, StoreDep
-from ..errors import REFUSALS, problem_response, validation_problems
+from ..errors import REFUSALS, problem, problem_response, validation_problems
 from ..models import (
     MAX_ID,
+    DraftOut,
     ErrorResponse,
     MissionBody,
     MissionIdPath,
@@ -159,22 +161,26 @@ def create_mission(
     return mission_out(record)
 
 
+#: The body of an import: the file's content, as text or bytes.
+_IMPORT_BODY: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "text/plain": {"schema": {"type": "string"}},
+            "application/json": {"schema": {"type": "object"}},
+            "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
+        },
+    }
+}
+
+
 @router.post(
     "/import",
     response_model=MissionOut,
     status_code=status.HTTP_201_CREATED,
     responses=_422,
     summary="Import a mission file (.plan, .waypoints, project JSON)",
-    openapi_extra={
-        "requestBody": {
-            "required": True,
-            "content": {
-                "text/plain": {"schema": {"type": "string"}},
-                "application/json": {"schema": {"type": "object"}},
-                "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
-            },
-        }
-    },
+    openapi_extra=_IMPORT_BODY,
 )
 async def import_mission(
     request: Request,
@@ -193,13 +199,7 @@ async def import_mission(
     ] = False,
 ) -> dict[str, Any] | Response:
     """The request body is the file's content; ``filename`` picks the format."""
-    raw = await request.body()
-    if len(raw) > MAX_IMPORT_BYTES:
-        raise MissionError.single(None, "file", f"{len(raw)} bytes is too large for a mission")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise MissionError.single(None, "file", f"is not UTF-8 text (byte {err.start})") from None
+    text = await _file_text(request)
     hint = Path(filename).name if filename else ""
     with quiet_numbers():
         mission = loads_mission(text, hint)
@@ -219,6 +219,50 @@ async def import_mission(
             if record.source == source and record.document == document:
                 return mission_out(record)
     return mission_out(store.create_mission(mission, source=source))
+
+
+async def _file_text(request: Request) -> str:
+    """A mission file's text from the request body (MissionError: too large, not UTF-8)."""
+    raw = await request.body()
+    if len(raw) > MAX_IMPORT_BYTES:
+        raise MissionError.single(None, "file", f"{len(raw)} bytes is too large for a mission")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise MissionError.single(None, "file", f"is not UTF-8 text (byte {err.start})") from None
+
+
+@router.post(
+    "/import/draft",
+    response_model=DraftOut,
+    responses=_422,
+    summary="Read a mission file as a draft to fix: nothing is stored",
+    openapi_extra=_IMPORT_BODY,
+)
+async def import_draft(
+    request: Request,
+    filename: Annotated[
+        str, Query(max_length=255, description="the file's name: picks format and name")
+    ] = "",
+) -> dict[str, Any]:
+    """The file as it is, and the problems that keep it from being flown (none: import
+    would store it as it is). 422 for a file that is no mission (unreadable, or a value
+    outside what the API takes, a latitude of 200 deg): that is not a draft to edit."""
+    text = await _file_text(request)
+    hint = Path(filename).name if filename else ""
+    with quiet_numbers():
+        mission, problems = loads_draft(text, hint)
+        try:
+            document = body_of(dumps_json(mission))
+            MissionBody.model_validate(document)
+        except (ValueError, ValidationError):
+            if not problems:
+                raise
+            raise MissionError(problems, source=hint or None) from None
+    return {
+        "mission": document,
+        "problems": [problem(p.item, p.field, p.reason, p.kind) for p in problems],
+    }
 
 
 _SAMPLE_ARRAY = "(t|p|v|a|j|kappa)"
