@@ -144,6 +144,8 @@ def test_a_file_that_is_no_flight_log_is_refused(tmp_path):
     bad.write_text("a,b\n1,2\n")
     out = gcs("airframe", "fit", str(bad), "--out", str(tmp_path / "x.toml"))
     assert out.returncode == 2 and "not a flight log" in out.stderr
+    # Said once, as what it is (not also as "a value is not a number").
+    assert "not a number" not in out.stderr, out.stderr
     assert not (tmp_path / "x.toml").exists()
 
 

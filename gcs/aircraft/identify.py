@@ -156,6 +156,8 @@ def read_flight_log(path: str | Path) -> FlightSamples:
             rows = [[float(r[c]) for c in columns] for r in reader]
     except OSError as exc:
         raise AirframeError("log", f"cannot read {path}: {exc.strerror}") from None
+    except AirframeError:
+        raise  # a ValueError too, already saying what is wrong
     except ValueError as exc:
         raise AirframeError("log", f"{path}: a value is not a number ({exc})") from None
     if len(rows) < 50:
