@@ -173,8 +173,8 @@ class CampaignFlights:
             _, err = process.communicate()
             report_path = folder / "report.json"
             report = json.loads(report_path.read_text()) if report_path.exists() else None
-            if self._closing.is_set():
-                # Stopped with the server: whatever it wrote is a flight cut short.
+            if report is None and self._closing.is_set():
+                # Stopped with the server before it had flown to its end.
                 error = "the server was stopped during the flight"
                 state = "interrupted"
             elif report is None:
