@@ -77,13 +77,23 @@ def _start_from_the_page(page: Any, server: Server, values: dict[str, str]) -> N
     page.wait_for_selector("#campaign-detail .state-done", timeout=CAMPAIGN_DEADLINE_MS)
 
 
-def test_a_campaign_from_the_page_to_a_flight_in_history(
-    context: tuple[Any, HostGuard], server: Server
-) -> None:
+@pytest.fixture
+def watched(context: tuple[Any, HostGuard]) -> Iterator[tuple[Any, PageErrors]]:
+    """A new page, with its errors and its requests to other hosts checked at the end."""
     ctx, guard = context
     page = ctx.new_page()
     guard.watch(page)
     errors = PageErrors(page)
+    yield page, errors
+    errors.assert_clean()
+    guard.assert_clean()
+    page.close()
+
+
+def test_a_campaign_from_the_page_to_a_flight_in_history(
+    watched: tuple[Any, PageErrors], server: Server
+) -> None:
+    page, _ = watched
     _start_from_the_page(page, server, {"speeds": "2,5"})
     assert "2 / 2 flights" in page.locator("#campaign-detail").inner_text()
     page.wait_for_function(
@@ -98,17 +108,12 @@ def test_a_campaign_from_the_page_to_a_flight_in_history(
         "() => [...document.querySelectorAll('#flights-table tbody tr')]"
         ".some((r) => r.textContent.includes('(campaign'))"
     )
-    errors.assert_clean()
-    guard.assert_clean()
 
 
 def test_a_refused_combination_is_listed_apart_with_its_reason(
-    context: tuple[Any, HostGuard], server: Server
+    watched: tuple[Any, PageErrors], server: Server
 ) -> None:
-    ctx, guard = context
-    page = ctx.new_page()
-    guard.watch(page)
-    errors = PageErrors(page)
+    page, _ = watched
     # The aerosonde's envelope starts above the paper mission's 14 m/s cruise; two fields.
     values = {"speeds": "0", "aircraft": "bixler3,aerosonde", "fieldAlts": "0,1500"}
     _start_from_the_page(page, server, values)
@@ -126,5 +131,3 @@ def test_a_refused_combination_is_listed_apart_with_its_reason(
     text = detail.locator("#campaign-worst").inner_text()
     assert "aerosonde" not in text and "bixler3" in text
     assert "0 m" in text and "1500 m" in text, text
-    errors.assert_clean()
-    guard.assert_clean()

@@ -198,6 +198,23 @@ def _campaign_to_the_end(client: Any, body: dict[str, Any]) -> dict[str, Any]:
     )
 
 
+def _flown_in_history(client: Any, campaign_id: int, flight_id: str) -> dict[str, Any]:
+    """The History record of a campaign's flight flown again, once it has ended."""
+    r = client.post(f"/api/campaigns/{campaign_id}/flights/{flight_id}/history")
+    assert r.status_code == 201, r.text
+    new_id = r.json()["id"]
+    return wait_until(
+        lambda: (
+            (f := client.get(f"/api/flights/{new_id}").json())["state"]
+            not in ("starting", "flying")
+            and f
+        ),
+        DEADLINE_S,
+        "the History flight to end",
+        poll_s=0.2,
+    )
+
+
 def test_a_flight_that_diverged_is_filed_in_history_as_diverged(
     server: LiveServer, paper_id: int
 ) -> None:
@@ -214,19 +231,7 @@ def test_a_flight_that_diverged_is_filed_in_history_as_diverged(
         done = _campaign_to_the_end(client, body)
         assert done["by_status"] == {"diverged": 1}, done
         (row,) = client.get(f"/api/campaigns/{done['id']}/flights").json()
-        r = client.post(f"/api/campaigns/{done['id']}/flights/{row['flight_id']}/history")
-        assert r.status_code == 201, r.text
-        flight_id = r.json()["id"]
-        record = wait_until(
-            lambda: (
-                (f := client.get(f"/api/flights/{flight_id}").json())["state"]
-                not in ("starting", "flying")
-                and f
-            ),
-            DEADLINE_S,
-            "the History flight to end",
-            poll_s=0.2,
-        )
+        record = _flown_in_history(client, done["id"], row["flight_id"])
     # Not "aborted": what the campaign's row says, with its reason.
     assert record["state"] == "diverged", record
     assert record["error"] == row["reason"] and "tracking error" in record["error"]
@@ -286,19 +291,7 @@ def test_a_stored_airframe_is_flown_by_name_and_again_in_history(
         assert rows["my-bixler"]["rmse_pos_m"] != rows["bixler3"]["rmse_pos_m"]
         mine = rows["my-bixler"]
         assert "--aircraft my-bixler" in mine["fly_command"]
-        r = client.post(f"/api/campaigns/{done['id']}/flights/{mine['flight_id']}/history")
-        assert r.status_code == 201, r.text
-        flight_id = r.json()["id"]
-        record = wait_until(
-            lambda: (
-                (f := client.get(f"/api/flights/{flight_id}").json())["state"]
-                not in ("starting", "flying")
-                and f
-            ),
-            DEADLINE_S,
-            "the History flight to end",
-            poll_s=0.2,
-        )
+        record = _flown_in_history(client, done["id"], mine["flight_id"])
     # Flown again with the same stored profile: the same flight.
     assert record["state"] == "completed", record
     assert record["metrics"]["rmse_pos_m"] == mine["rmse_pos_m"]
