@@ -584,3 +584,14 @@ def test_no_replan_reverses_the_reference_at_a_corner(tmp_path):
     # A 50 m circle at 14 m/s turns 0.3 deg a tick (50 Hz); a reversal, 180 at once.
     assert np.degrees(np.max(np.abs(np.diff(heading)))) < 20.0
     assert report["rmse_pos_m"] < 6.0
+
+
+@pytest.mark.jsbsim
+def test_the_benchmarks_replayed_controller_flies_the_same_flight() -> None:
+    # `gcs bench flight` bounds what a faster controller could give by replaying the
+    # controller's steps; the bound means something only if the flight is the same.
+    from gcs.bench.flight import controller_free
+
+    free = controller_free(duration_s=20.0)
+    assert free["same_flight"], free
+    assert free["controller_replayed_x"] > 0 and free["with_controller_x"] > 0

@@ -4,8 +4,10 @@ One lap of the paper mission on the JSBSim aircraft in 2 m/s of wind from the no
 as fast as possible, with 10 Hz replanning: the wall time of every controller step
 (``FlatnessController.update``, reference sampling included) and of the whole flight;
 the JSBSim aircraft alone, a minute of trimmed flight hands-off at the runner's step; one
-JSBSim ``run()`` alone (the floor of a physics step); and where a tick's time goes, phase
-by phase (:func:`phases`), in microseconds per 10 ms tick.
+JSBSim ``run()`` alone (the floor of a physics step); where a tick's time goes, phase
+by phase (:func:`phases`), in microseconds per 10 ms tick; and the same flight with the
+controller's steps replayed (:func:`controller_free`): the most a faster controller could
+give.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.control.controller import ControllerParams, FlatnessController
+from gcs.control.controller import ControllerParams, FlatnessController, LastStep
 from gcs.core.reference import Reference
 from gcs.core.resources import resolve_mission
 from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleState
@@ -41,6 +43,63 @@ class _TimedController(FlatnessController):
         out = super().update(t_s, state, reference)
         self.steps_s.append(time.perf_counter() - t0)
         return out
+
+
+class _RecordingController(FlatnessController):
+    """The flight's controller, keeping every step's command and what the loop reads."""
+
+    def __init__(self, params: ControllerParams) -> None:
+        super().__init__(params)
+        self.steps: list[tuple[AttitudeCommand, LastStep | None]] = []
+
+    def update(self, t_s: float, state: VehicleState, reference: Reference) -> AttitudeCommand:
+        out = super().update(t_s, state, reference)
+        self.steps.append((out, self.last_step))
+        return out
+
+
+class _ReplayedController(FlatnessController):
+    """Hands back a recorded flight's steps: a controller that costs nothing, so that the
+    same flight flown with it shows what the rest of the tick costs."""
+
+    def __init__(self, params: ControllerParams, steps: list[Any]) -> None:
+        super().__init__(params)
+        self._steps = iter(steps)
+
+    def update(self, t_s: float, state: VehicleState, reference: Reference) -> AttitudeCommand:
+        command, self._last_step = next(self._steps)
+        return command
+
+
+def controller_free(laps: int = 1, duration_s: float | None = None) -> dict[str, Any]:
+    """The path-form flight's CPU real-time factor with its controller and with the
+    controller's steps replayed (the most any faster controller could give), after a
+    warm-up flight that records them; ``same_flight``: the replay flew it to the last
+    digit (RMSE equal)."""
+
+    def fly(make: Callable[[ControllerParams], FlatnessController]) -> tuple[Any, float, Any]:
+        mission = load_mission(resolve_mission("paper_mission"))
+        vehicle = make_vehicle("jsbsim", mission.home, parse_wind("2@45"))
+        config = FlightConfig(
+            laps=laps if duration_s is None else None,
+            duration_s=duration_s,
+            controller_mode="path",
+        )
+        runner = FlightRunner(mission, vehicle, config)
+        controller = runner._controller = make(runner._controller.params)
+        t0 = time.process_time()
+        report = runner.run().report
+        return report, report["flight_time_s"] / (time.process_time() - t0), controller
+
+    _, _, recorder = fly(_RecordingController)
+    report, with_controller, _ = fly(FlatnessController)
+    replayed_report, replayed, _ = fly(lambda p: _ReplayedController(p, recorder.steps))
+    return {
+        "with_controller_x": with_controller,
+        "controller_replayed_x": replayed,
+        "ratio": replayed / with_controller,
+        "same_flight": replayed_report["rmse_pos_m"] == report["rmse_pos_m"],
+    }
 
 
 def _flight(controller_mode: str, laps: int) -> tuple[dict[str, Any], np.ndarray]:
@@ -160,6 +219,7 @@ def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict[str, Any
         "vehicle_realtime_factor": _vehicle_realtime_factor(10.0 if quick else 60.0),
         "jsbsim_run_us": _jsbsim_run_us(1200 if quick else 6000),
         "phases_us_per_tick": phases(),
+        "controller_free": controller_free(),
     }
 
 
@@ -181,4 +241,11 @@ def format_table(result: dict[str, Any]) -> str:
     lines.append("where a tick's time goes (us per 10 ms tick, path form):")
     for name, us in result["phases_us_per_tick"].items():
         lines.append(f"  {name:<20} {us:7.1f}")
+    free = result["controller_free"]
+    lines.append(
+        f"with the controller's steps replayed (it costs nothing): "
+        f"{free['controller_replayed_x']:.1f} x real time against "
+        f"{free['with_controller_x']:.1f} x (CPU time, x{free['ratio']:.2f}; "
+        f"same flight: {free['same_flight']})"
+    )
     return "\n".join(lines) + "\n"
