@@ -215,6 +215,15 @@ def test_a_ray_address_where_nothing_answers_exits_2_in_seconds(
     assert not out.exists()
 
 
+def test_a_ray_client_address_without_a_port_is_tried_at_ray_clients(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["campaign", str(PAPER), "--vehicle", "pointmass", "--duration", "3",
+                 "--ray", "ray://127.0.0.1", "--out", str(tmp_path / "c")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "nothing answers at 127.0.0.1:10001" in err, err
+
+
 def test_axes_and_ranges() -> None:
     assert parse_float_axis("0:8:2", "--wind-speed", 0, 30) == [0, 2, 4, 6, 8]
     assert parse_float_axis("1,2,2,5", "--x", 0, 30) == [1, 2, 5]

@@ -306,11 +306,13 @@ class RayExecutor:
 
 #: How long a cluster's address may take to accept a connection.
 PROBE_TIMEOUT_S = 5.0
+#: Ray Client's port when a ``ray://`` address names none.
+RAY_CLIENT_PORT = 10001
 
 
 def _probe(address: str) -> None:
     """ConnectionError unless something accepts a connection at ``address``'s host and port
-    (``auto`` and an address without a port are left to Ray)."""
+    (``ray://HOST`` at Ray Client's port; ``auto`` and a bare host are left to Ray)."""
     if address == "auto":
         return
     parts = urlsplit(address if "://" in address else f"//{address}")
@@ -318,6 +320,8 @@ def _probe(address: str) -> None:
         host, port = parts.hostname, parts.port
     except ValueError:
         raise ConnectionError("not HOST:PORT or ray://HOST:PORT") from None
+    if port is None and parts.scheme == "ray":
+        port = RAY_CLIENT_PORT
     if not host or port is None:
         return
     try:
