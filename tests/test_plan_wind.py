@@ -77,6 +77,16 @@ def test_a_mission_too_tight_for_the_wind_is_refused_with_the_radius_that_flies(
         validate(paper.with_settings(plan_wind_m_s=-1.0))
     with pytest.raises(MissionError, match="plan_wind_m_s"):
         validate(paper.with_settings(plan_wind_m_s=math.nan))
+    # As strong as the airspeed: upwind there is no headway, whatever the radius.
+    wide = paper.with_settings(kappa_max=0.001).with_items(
+        dataclasses.replace(item, radius_m=900.0) if isinstance(item, Loiter) else item
+        for item in paper.items
+    )
+    for wind in (14.0, 20.0):
+        with pytest.raises(MissionError) as headwind:
+            validate(wide.with_settings(plan_wind_m_s=wind))
+        (reason,) = [p.reason for p in headwind.value.problems if p.field.endswith("plan_wind_m_s")]
+        assert "not below the cruise airspeed 14 m/s" in reason and "no headway" in reason
 
 
 def test_an_airframe_checks_its_turns_at_the_ground_speed_too() -> None:
@@ -179,6 +189,15 @@ def test_the_wind_watch_tells_a_steady_wind_once_and_lets_a_gust_pass() -> None:
     assert said[0] is not None and said[1:] == [None] * 59
     assert "48 deg of bank" in said[0] and "45 m loiter" in said[0], said[0]
     assert "plan_wind_m_s 8" in said[0] and "70.5 m" in said[0], said[0]
+    # A wind the aircraft cannot fly against: no plan for it is offered.
+    storm = WindWatch(paper)
+    (told,) = [t for k in range(60) if (t := storm.update(float(k), np.array([0.0, -20.0, 0.0])))]
+    assert "no headway" in told and "plan_wind_m_s" not in told, told
+    # Just under the airspeed: the plan offered is one validation takes.
+    near = WindWatch(paper)
+    (told,) = [t for k in range(60) if (t := near.update(float(k), np.array([0.0, -13.3, 0.0])))]
+    offered = float(told.split("plan_wind_m_s ")[1].split(")")[0])
+    assert 13.3 <= offered < 14.0, told
 
 
 @pytest.mark.parametrize(

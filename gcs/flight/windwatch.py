@@ -75,9 +75,18 @@ class WindWatch:
             return None
         self.told = True
         s = self._mission.settings
+        if w >= s.cruise_airspeed_m_s - MARGIN_M_S:
+            # No plan for this wind: it refuses a wind the aircraft cannot fly against.
+            return (
+                f"the wind is {w:.1f} m/s, about the {s.cruise_airspeed_m_s:g} m/s airspeed "
+                "or more: upwind the aircraft makes no headway (it is carried downwind), "
+                "and no turn radius flies the mission in this wind"
+            )
         kappa, what = tightest_turn(self._mission)
         bank_deg = float(bank_angle_deg(np.array(kappa), s.cruise_airspeed_m_s + w))
         plan_for_m_s = math.ceil(w)
+        if plan_for_m_s >= s.cruise_airspeed_m_s:
+            plan_for_m_s = round(w, 1)  # below the airspeed, as a mission must plan for
         radius_m = dataclasses.replace(s, plan_wind_m_s=float(plan_for_m_s)).min_loiter_radius_m
         return (
             f"the wind is {w:.1f} m/s, more than the mission's turns fly in "

@@ -264,6 +264,18 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
         problems,
         "m/s",
     )
+    if wind_ok and airspeed_ok and settings.plan_wind_m_s >= settings.cruise_airspeed_m_s:
+        # Upwind, the ground speed is the airspeed less the wind: none, or backwards.
+        wind_ok = False
+        problems.append(
+            Problem(
+                None,
+                setting("plan_wind_m_s"),
+                f"plan_wind_m_s {_g(settings.plan_wind_m_s)} m/s is not below the cruise "
+                f"airspeed {_g(settings.cruise_airspeed_m_s)} m/s: upwind the aircraft "
+                "would make no headway, so no turn radius flies the mission in that wind",
+            )
+        )
     if _number(settings.kappa_max, None, setting("kappa_max"), problems):
         if settings.kappa_max < LIMITS.min_kappa_max:
             problems.append(
