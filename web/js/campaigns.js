@@ -192,7 +192,8 @@ export class CampaignsView {
       h("td", {}, c.name),
       h("td", {}, h("span", { class: `state state-${c.state}` }, c.state)),
       h("td", { class: "num" }, `${c.done} / ${c.total}`),
-      h("td", { class: "num" }, fmt(c.flights_per_s, 2)),
+      // A rate is of flights being flown: none once it has stopped.
+      h("td", { class: "num" }, c.state === "running" || c.state === "stopping" ? fmt(c.flights_per_s, 2) : "—"),
       h("td", { class: "num" }, c.eta_s === null ? "—" : fmtDuration(c.eta_s))));
     fill(this.list,
       h("thead", {}, h("tr", {}, head.map((t) => h("th", {}, t)))),
