@@ -84,7 +84,7 @@ class WindWatch:
             )
         kappa, what = tightest_turn(self._mission)
         bank_deg = float(bank_angle_deg(np.array(kappa), s.cruise_airspeed_m_s + w))
-        plan_for_m_s = math.ceil(w)
+        plan_for_m_s = float(math.ceil(w))
         if plan_for_m_s >= s.cruise_airspeed_m_s:
             plan_for_m_s = round(w, 1)  # below the airspeed, as a mission must plan for
         radius_m = dataclasses.replace(s, plan_wind_m_s=float(plan_for_m_s)).min_loiter_radius_m
