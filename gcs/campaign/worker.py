@@ -22,6 +22,7 @@ from gcs.flight import FlightConfig, FlightRunner, Outcome
 from gcs.mission import Mission, MissionError, loads_json
 from gcs.planner.airframe import check_mission
 from gcs.planner.plan import MissionPlan, PlanningError, plan_mission
+from gcs.vehicle.ground import ground_problem
 from gcs.vehicle.registry import make_vehicle
 
 from .grid import FlightSpec, with_field_altitude
@@ -172,6 +173,9 @@ def fly(spec: FlightSpec) -> dict[str, Any]:
                 mission = with_field_altitude(mission, spec.field_alt_m)
             # As `gcs fly` does, so that its printed command flies the same flight.
             mission = check_mission(mission, airframe)
+            below = ground_problem(mission)
+            if below is not None:
+                raise MissionError((below,))
             plan = plan_mission(mission)
         except (MissionError, PlanningError) as exc:
             # This mission cannot be flown with this aircraft at this field, as `gcs fly`

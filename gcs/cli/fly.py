@@ -22,7 +22,14 @@ from gcs.mission import MissionError
 from gcs.planner.airframe import check_mission, scaled_for
 from gcs.planner.join import join_refusal
 from gcs.planner.plan import PlanningError
-from gcs.vehicle.registry import DEFAULT_SPEC, TURBULENCE_LEVELS, make_vehicle, spec_help
+from gcs.vehicle.ground import ground_problem
+from gcs.vehicle.registry import (
+    DEFAULT_SPEC,
+    TURBULENCE_LEVELS,
+    kind_of,
+    make_vehicle,
+    spec_help,
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -125,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
         if args.scale_to_aircraft:
             mission = scaled_for(mission, airframe)
         mission = check_mission(mission, airframe)
+        if kind_of(args.vehicle).simulated and (below := ground_problem(mission)) is not None:
+            raise UsageError(f"gcs fly: refused: {below}")
         vehicle = make_vehicle(
             args.vehicle, mission.home, wind, args.turbulence, args.seed, airframe=airframe
         )

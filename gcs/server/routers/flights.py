@@ -14,6 +14,7 @@ from gcs.mission import dumps_json, loads_json
 from gcs.mission.export import Path3D
 from gcs.planner.airframe import check_mission
 from gcs.planner.join import join_refusal
+from gcs.vehicle.ground import ground_problem
 
 from ..dependencies import FlightsDep, ServicesDep, StoreDep
 from ..errors import REFUSALS, problem, problem_response
@@ -83,6 +84,8 @@ async def start_flight(
             field, why = "settings.airframe", f"the mission's airframe: {why}"
         return problem_response([problem(None, field, why)])
     mission = check_mission(mission, airframe)
+    if flights.vehicles.simulated and (below := ground_problem(mission)) is not None:
+        return problem_response([problem(below.item, below.field, below.reason, below.kind)])
     # Planned now, in a worker process with a deadline (about 20 ms for the paper's
     # mission): an unflyable mission is a 422 now, not a failed flight, and no plan is
     # ever made in the server's own process, where it would starve a flight in the air.

@@ -1,0 +1,38 @@
+"""The simulators' ground: flat, at the mission's home altitude.
+
+Neither simulator has terrain. JSBSim's ground is the field's elevation everywhere
+(``ic/terrain-elevation-ft``, set from home), and the point mass counts a flight under it
+as a crash. So a mission with an item at or below home (an AMSL altitude under the
+field's, a negative relative one: legitimate over a valley for a real aircraft) would be
+flown in the ground: JSBSim could not even trim there, and the point mass "crashed" at
+its first tick. Such a mission is refused for a simulator before it flies, with the item.
+"""
+
+from __future__ import annotations
+
+from gcs.mission import Mission, Problem
+
+#: Least height (m) above the simulators' ground an item may have: JSBSim's crash test is
+#: under 1 m above it.
+CLEARANCE_M = 1.0
+
+
+def ground_problem(mission: Mission) -> Problem | None:
+    """The first item a simulator would fly in the ground, or None."""
+    if not mission.items:
+        return None
+    up_m = mission.enu_positions()[:, 2].tolist()
+    low = [i for i, up in enumerate(up_m) if up < CLEARANCE_M]
+    if not low:
+        return None
+    index = low[0]
+    height_m = up_m[index]
+    where = f"{-height_m:.0f} m below home" if height_m < 0.0 else f"{height_m:.1f} m above home"
+    return Problem(
+        index,
+        "altitude_m",
+        f"{where}, in the simulators' ground (flat at home's "
+        f"{mission.home.altitude_amsl_m:g} m AMSL): check home's altitude against the "
+        "field's, or the item's altitude and frame",
+        mission.items[index].kind,
+    )

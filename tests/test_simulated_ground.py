@@ -1,0 +1,86 @@
+"""The simulators' ground is flat at home: a mission with an item at or below it is
+refused for a simulator, with the item, before it flies (gcs fly, campaigns, the server).
+
+Before, JSBSim could not trim there ("error: JSBSim cannot trim the aircraft") and the
+point mass "crashed" at its first tick.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from gcs.campaign.grid import AirframeSource, FlightSpec, MissionSource
+from gcs.campaign.worker import fly
+from gcs.cli import main
+from gcs.flight import Outcome
+from gcs.mission import AltitudeFrame, Mission, dumps_json, load_mission
+from gcs.vehicle.ground import ground_problem
+from tests.support.server import EXAMPLES, LiveServer, server_config
+
+PAPER = EXAMPLES / "paper_mission.plan"
+
+
+def _below_home() -> Mission:
+    """The paper mission with its items written as AMSL altitudes for its sea-level field
+    (53 m), and its home moved to a field at 488 m: every item 435 m under the ground."""
+    paper = load_mission(PAPER)
+    home = dataclasses.replace(paper.home, altitude_amsl_m=488.0)
+    items = [
+        dataclasses.replace(item, altitude_m=53.0, altitude_frame=AltitudeFrame.AMSL)
+        for item in paper.items
+    ]
+    return dataclasses.replace(paper, home=home).with_items(items)
+
+
+def test_the_first_item_under_the_ground_is_named() -> None:
+    assert ground_problem(load_mission(PAPER)) is None
+    problem = ground_problem(_below_home())
+    assert problem is not None and (problem.item, problem.field) == (0, "altitude_m")
+    assert "435 m below home, in the simulators' ground (flat at home's 488 m AMSL)" in str(problem)
+
+
+@pytest.mark.parametrize("vehicle", ["pointmass", "jsbsim"])
+def test_gcs_fly_refuses_it_on_a_simulator_with_exit_2(
+    vehicle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "low.json"
+    path.write_text(dumps_json(_below_home()))
+    code = main(["fly", str(path), "--vehicle", vehicle, "--duration", "5"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "gcs fly: refused: item 0 (loiter): 435 m below home" in err
+    assert "Traceback" not in err
+
+
+def test_a_campaign_row_of_it_is_refused() -> None:
+    low = _below_home()
+    spec = FlightSpec(
+        mission=MissionSource.of(low, "low.json"), vehicle="pointmass",
+        airframe=AirframeSource.builtin(), field_alt_m=None, controller="path",
+        wind_speed_m_s=0.0, wind_from_deg=0.0, turbulence="none", seed=0, laps=None,
+        duration_s=3.0,
+    )  # fmt: skip
+    row = fly(spec)
+    assert row["status"] == Outcome.REFUSED.value, row
+    assert "435 m below home" in row["reason"]
+
+
+def test_the_server_refuses_to_fly_it_on_its_simulator(tmp_path: Path) -> None:
+    body = json.loads(dumps_json(_below_home()))
+    body.pop("format")
+    body.pop("version")
+    with LiveServer(server_config(tmp_path)) as live, live.client() as client:
+        created = client.post("/api/missions", json=body)
+        assert created.status_code == 201, created.text
+        r = client.post(
+            "/api/flights", json={"mission_id": created.json()["id"], "duration_s": 5.0}
+        )
+        assert r.status_code == 422, r.text
+        (problem,) = r.json()["problems"]
+        assert (problem["item"], problem["field"]) == (0, "altitude_m")
+        assert "in the simulators' ground" in problem["reason"]
+        assert client.get("/api/flights").json() == []
