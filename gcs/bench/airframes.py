@@ -64,24 +64,21 @@ def fly(aircraft: Airframe, model: Airframe, laps: int = 1, seed: int = 0) -> di
     return report
 
 
-def _outcome(report: dict[str, Any]) -> str:
-    """What the flight came to, in the flight outcome's words (as a campaign's row)."""
-    return outcome_of(report)[0].value
-
-
 def run(out_dir: Path = Path("out/bench"), quick: bool = False) -> dict[str, Any]:
     rows = []
     for name in BUILTINS:
         aircraft = load_airframe(name)
         for model_name in BUILTINS:
             r = fly(aircraft, load_airframe(model_name))
+            # What the flight came to, in the flight outcome's words (as a campaign's row).
+            outcome, reason = outcome_of(r)
             rows.append(
                 {
                     "aircraft": name,
                     "profile": model_name,
                     "right_profile": name == model_name,
-                    "outcome": _outcome(r),
-                    "reason": outcome_of(r)[1],
+                    "outcome": outcome.value,
+                    "reason": reason,
                     "rmse_pos_m": r["rmse_pos_m"],
                     "rmse_vel_m_s": r["rmse_vel_m_s"],
                     "airspeed_min_m_s": r["airspeed_min_m_s"],

@@ -180,16 +180,12 @@ def fly(spec: FlightSpec) -> dict[str, Any]:
         except (MissionError, PlanningError) as exc:
             # This mission cannot be flown with this aircraft at this field, as `gcs fly`
             # says before it flies: no flight failed, none took off.
-            refused = str(exc)
-        else:
-            refused = ""
-        if refused:
-            row.update(status=Outcome.REFUSED.value, reason=refused, **_empty_figures())
+            row.update(status=Outcome.REFUSED.value, reason=str(exc), **_empty_figures())
         else:
             report = _flown(spec, mission, plan, airframe)
             status, reason = outcome_of(report)
             row.update(status=status.value, reason=reason, **_figures(report))
-    except Exception as exc:  # planning refused the mission, JSBSim would not load...
+    except Exception as exc:  # a spec that does not load, JSBSim would not start...
         last = traceback.extract_tb(exc.__traceback__)[-1:]
         where = f" ({last[0].filename.rsplit('/', 1)[-1]}:{last[0].lineno})" if last else ""
         row.update(

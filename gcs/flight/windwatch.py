@@ -87,7 +87,7 @@ class WindWatch:
         plan_for_m_s = float(math.ceil(w))
         if plan_for_m_s >= s.cruise_airspeed_m_s:
             plan_for_m_s = round(w, 1)  # below the airspeed, as a mission must plan for
-        radius_m = dataclasses.replace(s, plan_wind_m_s=float(plan_for_m_s)).min_loiter_radius_m
+        radius_m = dataclasses.replace(s, plan_wind_m_s=plan_for_m_s).min_loiter_radius_m
         return (
             f"the wind is {w:.1f} m/s, more than the mission's turns fly in "
             f"({max(self._limit_m_s, 0.0):.1f} m/s; planned for {s.plan_wind_m_s:g} m/s): "

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from gcs.mission import Mission, Problem
 
-#: Least height (m) above the simulators' ground an item may have: JSBSim's crash test is
-#: under 1 m above it.
+#: Least height (m) above the simulators' ground an item may have: the flight's judge
+#: calls a simulated aircraft under 1 m above it crashed (``crash_height_m``).
 CLEARANCE_M = 1.0
 
 
@@ -22,10 +22,9 @@ def ground_problem(mission: Mission) -> Problem | None:
     if not mission.items:
         return None
     up_m = mission.enu_positions()[:, 2].tolist()
-    low = [i for i, up in enumerate(up_m) if up < CLEARANCE_M]
-    if not low:
+    index = next((i for i, up in enumerate(up_m) if up < CLEARANCE_M), None)
+    if index is None:
         return None
-    index = low[0]
     height_m = up_m[index]
     where = f"{-height_m:.0f} m below home" if height_m < 0.0 else f"{height_m:.1f} m above home"
     return Problem(
