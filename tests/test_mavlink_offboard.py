@@ -204,6 +204,28 @@ def test_stale_commands_hand_the_aircraft_to_hold() -> None:
             vehicle.close()
 
 
+def test_a_lost_ack_of_the_switch_is_no_stalled_loop(sitl: MavlinkSitl) -> None:
+    """One COMMAND_ACK of the OFFBOARD switch lost: the switch is retried and accepted a
+    second later, and the controller's commands start only then (as the flight loop's
+    do). The watchdog must count from the accepted switch, not from the start of the
+    setpoint stream, or it hands the aircraft to Hold at once."""
+    with UdpRelay(sitl.port) as relay:
+        vehicle = MavlinkVehicle(relay.connection_string, command_timeout_s=1.0)
+        vehicle.connect()
+        try:
+            relay.drop_next(mavlink.MAVLINK_MSG_ID_COMMAND_ACK)
+            vehicle.start_offboard()
+            assert relay.counters().down_dropped == 1  # the retry was needed
+            with Feeder(vehicle):
+                time.sleep(2.0)  # twice the watchdog's timeout, commands flowing
+                events: list[VehicleEvent] = []
+                assert "command_timeout" not in seen_kinds(vehicle, events)
+                assert vehicle.offboard_active
+                assert sitl.mode is Px4Mode.OFFBOARD
+        finally:
+            vehicle.close()
+
+
 def test_arming_needs_confirmation(sitl: MavlinkSitl) -> None:
     vehicle = MavlinkVehicle(sitl.connection_string)
     vehicle.connect()

@@ -77,6 +77,7 @@ class UdpRelay:
         self._blocked_up = False
         self._blocked_down = False
         self._blocked_ids: frozenset[int] = frozenset()
+        self._drop_next: dict[int, int] = {}
         self._counts = [0, 0, 0, 0]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="udp-relay", daemon=True)
@@ -113,6 +114,12 @@ class UdpRelay:
             else:
                 self._blocked_up, self._blocked_down = up, down
 
+    def drop_next(self, message_id: int, count: int = 1) -> None:
+        """Drop the next ``count`` datagrams that carry ``message_id`` (either way): one
+        lost packet, where a random draw cannot say which."""
+        with self._lock:
+            self._drop_next[message_id] = self._drop_next.get(message_id, 0) + count
+
     def unblock(self) -> None:
         with self._lock:
             self._blocked_up = self._blocked_down = False
@@ -124,9 +131,13 @@ class UdpRelay:
 
     def _drop(self, datagram: bytes, up: bool) -> bool:
         with self._lock:
+            msg_id = message_id(datagram)
             if (self._blocked_up if up else self._blocked_down) or (
-                self._blocked_ids and message_id(datagram) in self._blocked_ids
+                self._blocked_ids and msg_id in self._blocked_ids
             ):
+                drop = True
+            elif msg_id is not None and self._drop_next.get(msg_id, 0) > 0:
+                self._drop_next[msg_id] -= 1
                 drop = True
             else:
                 drop = self.drop_fraction > 0.0 and self._rng.random() < self.drop_fraction

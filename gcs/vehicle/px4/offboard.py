@@ -198,6 +198,10 @@ class Offboard:
         with self._lock:
             self._active = True
             self._active_since = time.monotonic()
+            # The watchdog judges the controller's commands from here: until the switch
+            # was accepted the stream held the attitude by design, and an ack that took
+            # a retry (one lost packet, a second or more) is no stalled loop.
+            self._command_time = self._active_since
             self._hold_on_reconnect = False
 
     def release(self) -> None:
