@@ -13,7 +13,7 @@ import pytest
 
 from gcs.mavlink import GcsLink, LinkTimeoutError, StatusText
 from gcs.mavlink.connection import UdpInTransport, open_transport
-from gcs.mavlink.endpoint import mavlink
+from gcs.mavlink.endpoint import MavlinkEndpoint, mavlink
 from gcs.mavlink.relay import UdpRelay
 from gcs.vehicle.pointmass import PointMassVehicle
 from gcs.vehicle.sitl import MavlinkSitl
@@ -195,3 +195,58 @@ def test_udpbcast_talks_to_whoever_answers() -> None:
     # Sent to the address given until the vehicle answers, then to the vehicle (a
     # broadcast address works the same way; loopback keeps the test on this machine).
     _one_heartbeat_over("udpin://127.0.0.1:0", "udpbcast:127.0.0.1:{port}")
+
+
+class _TwoGroundStationsVehicle:
+    """A vehicle on a link shared with a second ground station (system 255): it answers
+    each request first to that one (DENIED, or a mission of 5 items), then to the one
+    that asked. Only the answers addressed to this ground station are its own."""
+
+    OTHER = (255, 190)
+
+    def __init__(self) -> None:
+        self.port = free_udp_port()
+        self.endpoint = MavlinkEndpoint(open_transport(f"udpin:127.0.0.1:{self.port}"), 1, 1)
+        self.endpoint.add_handler(self._on_message)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._heartbeats, daemon=True)
+
+    def __enter__(self) -> _TwoGroundStationsVehicle:
+        self.endpoint.start()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.endpoint.close()
+
+    def _heartbeats(self) -> None:
+        heartbeat = self.endpoint.mav.heartbeat_encode(
+            mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_PX4, 1, 0, 4
+        )
+        while not self._stop.wait(0.2):
+            self.endpoint.send(heartbeat)
+
+    def _on_message(self, msg: Any) -> None:
+        mav, send = self.endpoint.mav, self.endpoint.send
+        asker = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.get_type() == "COMMAND_LONG":
+            send(mav.command_ack_encode(msg.command, mavlink.MAV_RESULT_DENIED, 0, 0, *self.OTHER))
+            send(mav.command_ack_encode(msg.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, *asker))
+        elif msg.get_type() == "MISSION_REQUEST_LIST":
+            send(mav.mission_count_encode(*self.OTHER, 5, 0))
+            send(mav.mission_count_encode(*asker, 0, 0))
+
+
+def test_answers_to_another_ground_station_are_not_taken_for_ours() -> None:
+    """MAVLink's target fields name the recipient: an ack or a mission count a vehicle
+    sent to a second ground station on the link is not the answer to this one."""
+    with (
+        _TwoGroundStationsVehicle() as vehicle,
+        GcsLink(f"udpout:127.0.0.1:{vehicle.port}").open() as link,
+    ):
+        link.wait_for_vehicle(DEADLINE_S)
+        for _ in range(5):
+            link.set_mode("AUTO.RTL")  # the DENIED to system 255 came first each time
+        assert link.mission.download() == []  # not the other one's 5 items

@@ -15,6 +15,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 
 from gcs.core.frames import euler_from_quat_wxyz, quat_wxyz_from_euler
 from gcs.core.vehicle import AttitudeCommand, Vehicle, VehicleState
@@ -105,6 +106,31 @@ def test_mode_changes_are_acked(sitl: MavlinkSitl) -> None:
         texts = [t.text for t in link.statustexts()]
         assert "Switching to Offboard is currently not available" in texts
         assert "Disarming denied: not landed" in texts
+
+
+def test_set_mode_as_qgroundcontrol_sends_it(sitl: MavlinkSitl) -> None:
+    """QGroundControl's mode menu and its RTL and Hold buttons send SET_MODE (#11), not
+    DO_SET_MODE: PX4 runs it as a DO_SET_MODE and acknowledges that. A command for
+    another component (a camera) is left to it: the autopilot neither runs nor answers
+    it. A pymavlink client as system 255, QGroundControl's id."""
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{sitl.port}", source_system=255)
+    try:
+        conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        assert conn.wait_heartbeat(timeout=DEADLINE_S) is not None
+        rtl = Px4Mode.AUTO_RTL.do_set_mode_params()
+        custom_mode = int(rtl[1]) << 16 | int(rtl[2]) << 24
+        conn.mav.set_mode_send(1, int(rtl[0]), custom_mode)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=DEADLINE_S)
+        assert ack is not None and ack.command == mavlink.MAV_CMD_DO_SET_MODE
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        assert (ack.target_system, ack.target_component) == (255, 0)
+        assert sitl.mode is Px4Mode.AUTO_RTL
+        loiter = Px4Mode.AUTO_LOITER.do_set_mode_params()
+        conn.mav.command_long_send(1, 100, mavlink.MAV_CMD_DO_SET_MODE, 0, *loiter, 0, 0, 0, 0)
+        assert conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0) is None
+        assert sitl.mode is Px4Mode.AUTO_RTL
+    finally:
+        conn.close()
 
 
 def test_commands_to_a_silent_vehicle_time_out(sitl: MavlinkSitl) -> None:

@@ -148,6 +148,8 @@ class Subscription:
             self.source
         ):
             return
+        if not self._endpoint.addressed_to_me(msg):
+            return
         if self.predicate is not None and not self.predicate(msg):
             return
         with contextlib.suppress(queue.Full):  # a reader that stopped reading loses news
@@ -261,6 +263,15 @@ class MavlinkEndpoint:
         with self._subs_lock:
             self._subscriptions.append(sub)
         return sub
+
+    def addressed_to_me(self, msg: Message) -> bool:
+        """False for a message whose target names another system or component: a
+        COMMAND_ACK or MISSION_REQUEST a vehicle sent to another ground station on the
+        same link is not the answer to this one's request (0 is a broadcast; a message
+        without target fields is for everyone)."""
+        system = getattr(msg, "target_system", 0)
+        component = getattr(msg, "target_component", 0)
+        return system in (0, self.system_id) and component in (0, self.component_id)
 
     def _unsubscribe(self, sub: Subscription) -> None:
         with self._subs_lock, contextlib.suppress(ValueError):

@@ -149,9 +149,13 @@ class CommandHandlers:
             return mavlink.MAV_RESULT_FAILED
 
     def _set_mode(self, cmd: Command) -> int:
-        if not int(cmd.param(1)) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        return self.set_mode(int(cmd.param(1)), int(cmd.param(2)), int(cmd.param(3)))
+
+    def set_mode(self, base_mode: int, main: int, sub: int) -> int:
+        """DO_SET_MODE's parameters 1 to 3 (or SET_MODE's base mode and custom mode's
+        bytes): the MAV_RESULT."""
+        if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return mavlink.MAV_RESULT_UNSUPPORTED  # only PX4 custom modes are simulated
-        main, sub = int(cmd.param(2)), int(cmd.param(3))
         mode = mode_from_set_mode(main, sub)
         if mode is None:
             self._statustext(

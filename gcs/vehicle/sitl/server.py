@@ -273,9 +273,20 @@ class MavlinkSitl:
                 if setpoint is not None:
                     self._commander.receive_setpoint(setpoint)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if msg.target_component not in (0, self.params.component_id):
+                return  # PX4's commander leaves another component's commands to it
             with self._lock:
                 result = self._commands.handle(msg)
             self._ack(msg, result)
+        elif kind == "SET_MODE":
+            # QGroundControl's mode menu and its RTL and Hold buttons send SET_MODE, not
+            # DO_SET_MODE: PX4 runs it as a DO_SET_MODE and acknowledges that command.
+            custom = int(msg.custom_mode)
+            with self._lock:
+                result = self._commands.set_mode(
+                    int(msg.base_mode), (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+                )
+            self._ack(msg, result, mavlink.MAV_CMD_DO_SET_MODE)
         elif kind.startswith("PARAM_"):
             self._on_param(msg)
         elif kind == "MISSION_SET_CURRENT":
@@ -331,10 +342,15 @@ class MavlinkSitl:
             self._schedule.request("MISSION_CURRENT")
         return True
 
-    def _ack(self, msg: Message, result: int) -> None:
+    def _ack(self, msg: Message, result: int, command: int | None = None) -> None:
         self.endpoint.send(
             self.endpoint.mav.command_ack_encode(
-                msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+                msg.command if command is None else command,
+                result,
+                0,
+                0,
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
             )
         )
 
