@@ -6,6 +6,7 @@ import io
 
 import pytest
 
+from gcs.cli import main
 from gcs.cli import progress as progress_module
 from gcs.cli.fly import format_report
 from gcs.cli.progress import Progress
@@ -77,3 +78,18 @@ def test_a_note_shows_above_a_live_bar_and_through_the_log_otherwise(
         p.note("T+2.0 s wind_over_plan: the wind is 8.0 m/s")
     assert [r.levelname for r in caplog.records] == ["WARNING"]
     assert "wind_over_plan" in caplog.records[0].getMessage()
+
+
+@pytest.mark.realtime
+def test_progress_keeps_coming_while_no_event_does(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A paced flight settled in a loiter sends no event for minutes (its replans are
+    skipped, its status does not change): the progress line must come all the same. The
+    paper mission's first 4 s are in its first loiter."""
+    monkeypatch.setattr(progress_module, "PLAIN_EVERY_S", 0.0)
+    argv = ["fly", "paper_mission", "--vehicle", "pointmass", "--duration", "4", "--realtime"]
+    assert main(argv) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("fly: ")]
+    # One a second from the clock (a busy machine may lose one), the final one after.
+    assert len(lines) >= 4, lines

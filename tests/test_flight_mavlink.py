@@ -34,6 +34,7 @@ from gcs.flight import (
     ReplanEvent,
 )
 from gcs.flight.events import WIND_OVER_PLAN, FlightEvent
+from gcs.mavlink.relay import UdpRelay
 from gcs.vehicle.pointmass import PointMassVehicle
 from gcs.vehicle.px4 import MavlinkVehicle
 from gcs.vehicle.sitl import MavlinkSitl, SitlParams
@@ -91,9 +92,11 @@ def fly_over_mavlink(
     loiter_radius_m: float = 80.0,
     wind_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
     act: Callable[[FlightRunner, FlightEvent], None] | None = None,
+    link: Callable[[MavlinkSitl], str] | None = None,
 ) -> FlightResult:
     """A racetrack flown by the point mass behind the simulated PX4, both at SPEED;
-    ``act(runner, event)`` for each event, as an operator watching it."""
+    ``act(runner, event)`` for each event, as an operator watching it; ``link(sim)``
+    the connection string to reach the simulator by (a relay), if not directly."""
     mission = enu_mission(
         [
             ("loiter", 0, 0, 100, loiter_radius_m, True, 1),
@@ -104,7 +107,8 @@ def fly_over_mavlink(
     )
     simulator = PointMassVehicle(wind_enu_m_s=wind_enu_m_s)
     with MavlinkSitl(simulator, port=0, speed=SPEED, params=SitlParams(home=HOME)) as sim:
-        vehicle = vehicle_type(sim.connection_string, home=HOME)
+        connection = sim.connection_string if link is None else link(sim)
+        vehicle = vehicle_type(connection, home=HOME)
         vehicle.connect()
         try:
             runner = FlightRunner(mission, vehicle, config, log_path=log_path)
@@ -200,3 +204,34 @@ def test_the_wind_px4_estimates_is_told_when_the_turns_were_not_planned_for_it()
     # operator's abort then ends the flight long before its 120 s.
     assert report["status"] == "aborted", report
     assert report["flight_time_s"] < 60.0, report["flight_time_s"]
+
+
+def test_a_link_lost_in_flight_is_told_as_the_link_not_the_autopilot() -> None:
+    """The radio cut both ways in flight: the flight ends vehicle_lost for the link, not
+    for the autopilot leaving OFFBOARD (nothing was heard from it: it may well still be
+    in OFFBOARD); and the Hold that cannot reach it is said to have failed."""
+    relays: list[UdpRelay] = []
+    told: list[NoticeEvent] = []
+
+    def relayed(sim: MavlinkSitl) -> str:
+        relays.append(UdpRelay(sim.port).start())
+        return relays[0].connection_string
+
+    def cut(runner: FlightRunner, event: FlightEvent) -> None:
+        if isinstance(event, NoticeEvent):
+            told.append(event)
+        if isinstance(event, ReplanEvent):
+            relays[0].block()
+
+    try:
+        report = fly_over_mavlink(
+            FlightConfig(duration_s=60.0, speed=SPEED), act=cut, link=relayed
+        ).report
+    finally:
+        for relay in relays:
+            relay.close()
+    assert report["status"] == "vehicle_lost", report
+    reason = str(report["reason"])
+    assert "link to the aircraft was lost" in reason and "last mode heard" in reason, reason
+    assert "left OFFBOARD" not in reason, reason
+    assert any(e.kind == "hold_failed" for e in told), [e.kind for e in told]

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import math
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -174,8 +176,10 @@ def run(args: argparse.Namespace) -> int:
                 raise UsageError(f"gcs fly: refused: {reason}")
             _confirm(vehicle, mission.name, args)
         with Progress("fly", total=args.duration, unit="s", enabled=not args.json) as progress:
-            runner.add_listener(_progress_listener(runner, progress))
-            result = runner.run()
+            listen = _progress_listener(runner, progress)
+            runner.add_listener(listen)
+            with _every(1.0, lambda: listen(None)):
+                result = runner.run()
     except (MissionError, PlanningError) as exc:
         raise UsageError(f"gcs fly: {exc}") from None
     finally:
@@ -205,12 +209,36 @@ def run(args: argparse.Namespace) -> int:
 _INFO_SEVERITIES = ("INFO", "NOTICE", "DEBUG")
 
 
+@contextlib.contextmanager
+def _every(period_s: float, call: Callable[[], None]) -> Iterator[None]:
+    """``call()`` every ``period_s`` on a thread of its own while the block runs."""
+    stop = threading.Event()
+
+    def run() -> None:
+        while not stop.wait(period_s):
+            call()
+
+    thread = threading.Thread(target=run, name="progress", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
+
+
 def _progress_listener(runner: FlightRunner, progress: Progress) -> Callable[[object], None]:
-    """Flight time, lap, leg, tracking error and replans, from the runner's events; what
-    the vehicle or the flight says (a failsafe, a link lost, a wind stronger than the
-    turns were planned for), as it comes."""
+    """Flight time, lap, leg, tracking error and replans, from the runner's events and
+    from a clock (an aircraft settled in a loiter sends no events for minutes); what the
+    vehicle or the flight says (a failsafe, a link lost, a wind stronger than the turns
+    were planned for), as it comes."""
+    lock = threading.Lock()  # the clock's thread and the listeners' thread both call
 
     def listen(event: object) -> None:
+        with lock:
+            tell(event)
+
+    def tell(event: object) -> None:
         if isinstance(event, NoticeEvent):
             info = event.kind == "statustext" and event.detail.startswith(_INFO_SEVERITIES)
             progress.note(

@@ -27,9 +27,9 @@ crash).
 
 from __future__ import annotations
 
-import contextlib
 import enum
 import functools
+import logging
 import math
 import threading
 import time
@@ -139,6 +139,14 @@ REJOIN_GIVE_UP_S = 120.0
 REJOIN_LEAD_S = 1.0
 #: ... this far (a flight paced far faster than the machine can solve).
 REJOIN_LEAD_MAX_S = 120.0
+
+
+_log = logging.getLogger(__name__)
+
+#: The vehicle events that end OFFBOARD from this side (the link's command watchdog,
+#: the link's loss) or take the last one back (the link restored): what a flight that
+#: left OFFBOARD is reported for, rather than the autopilot's own switch.
+_OFFBOARD_ENDERS = frozenset({"command_timeout", "link_lost", "link_restored"})
 
 
 @dataclass
@@ -564,7 +572,7 @@ class FlightRunner:
         k = 0
         wall0 = time.perf_counter()
         tick_due = wall0  # when the next tick is due, on a vehicle's own clock
-        watchdog: VehicleEvent | None = None  # the link's command watchdog acted
+        watchdog: VehicleEvent | None = None  # the link's command watchdog acted, or it was lost
         late = 0
         status = self._status(0.0)
         self._emit(StatusEvent(status))
@@ -672,13 +680,23 @@ class FlightRunner:
                     now_mode = self.vehicle.state().mode
                     if notices is not None:
                         watchdog = self._tell_notices(notices, t) or watchdog
-                    if watchdog is not None:
+                    if watchdog is not None and watchdog.kind == "command_timeout":
                         # Not the vehicle: this loop sent no command for the link's
                         # timeout, and the link's own watchdog handed the aircraft over.
                         self._outcome = FlightOutcome(
                             Outcome.ERROR,
                             f"the ground station's control loop stalled before t = {t:.1f} s "
                             f"({watchdog.detail}); the aircraft is in {now_mode}",
+                            t,
+                        )
+                    elif watchdog is not None and watchdog.kind == "link_lost":
+                        # Nothing is heard from the aircraft: its mode is the last one
+                        # heard, and what it does now is its own failsafe's choice.
+                        self._outcome = FlightOutcome(
+                            Outcome.VEHICLE_LOST,
+                            f"the link to the aircraft was lost at t = {t:.1f} s "
+                            f"({watchdog.detail}); commands stopped, the aircraft flies its "
+                            f"own failsafe (last mode heard: {now_mode})",
                             t,
                         )
                     else:
@@ -725,26 +743,36 @@ class FlightRunner:
             self._ticks, self._late_ticks = k, late
             if not simulated and isinstance(self.vehicle, OffboardControl):
                 # Whatever ended the loop (mission done, abort, shutdown, an error), a
-                # real aircraft is handed back to the autopilot's own loiter.
-                with contextlib.suppress(Exception):
+                # real aircraft is handed back to the autopilot's own loiter; if that
+                # fails (the link is gone), the operator must hear it.
+                try:
                     self.vehicle.hold()
+                except Exception as exc:
+                    self._hand_back_failed(t, tr, exc)
             if notices is not None:
                 self._tell_notices(notices, t)  # what the hand-back made PX4 say
 
     def _tell_notices(self, vehicle: VehicleEvents, t_s: float) -> VehicleEvent | None:
         """The vehicle's events since the last look: to the events log and listeners.
-        Returns the last of them that says the link's command watchdog acted."""
-        watchdog = None
+        Returns the last of them that says why OFFBOARD may end from this side: the
+        link's command watchdog acted, or the link was lost (or is back)."""
+        cause = None
         for event in vehicle.events():
-            if event.kind == "command_timeout":
-                watchdog = event
+            if event.kind in _OFFBOARD_ENDERS:
+                cause = event
             if self._event_log is not None:
                 detail = event.detail.replace("\n", " ")  # one row per event
                 self._event_log.write_row(
                     {"t_s": round(t_s, 3), "kind": event.kind, "detail": detail}
                 )
             self._emit(NoticeEvent(t_s, event.kind, event.detail))
-        return watchdog
+        return cause
+
+    def _hand_back_failed(self, t: float, tr: float, exc: Exception) -> None:
+        detail = f"could not hand the aircraft to Hold: {exc}; it flies its own failsafe"
+        _log.warning("%s", detail)
+        self._event(t, tr, "vehicle", "hold_failed", detail)
+        self._emit(NoticeEvent(t, "hold_failed", detail))
 
     def _take_control(self) -> VehicleState:
         """Stream a command that holds the current attitude, then switch to OFFBOARD."""
