@@ -7,8 +7,10 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from gcs.mission import load_mission
+from gcs.cli import main
+from gcs.mission import MissionError, dumps_json, load_mission
 from gcs.planner.pieces import horizontal_curvature
 from gcs.planner.plan import MissionPlan, PlannedPiece, plan_mission
 from gcs.planner.report import OVER_KAPPA_STATUS, leg_windows, plan_report, sample_window
@@ -30,7 +32,7 @@ def hairpin_plan() -> MissionPlan:
         ],
         loop_to=0,
     )
-    return plan_mission(mission, check_climb=False)
+    return plan_mission(mission, check_climb=False, check_turns=False)
 
 
 def reference_max_kappa(plan: MissionPlan, number: int) -> float:
@@ -89,3 +91,28 @@ def test_legs_easing_into_tighter_loiters_stay_solved() -> None:
     assert not report["violations"]
     assert all(leg["kappa_bound"] > plan.kappa_max for leg in legs)
     assert report["max_abs_kappa"] > plan.kappa_max  # the loiters' 1/45 m, not 0
+
+
+def test_a_leg_too_sharp_for_the_bank_limit_is_refused_for_flight() -> None:
+    """The hairpin's cusp cannot be flown within the bank limit (flown, the aircraft
+    banked to its cap and the flight still ended completed): planning it for flight is
+    a MissionError naming the waypoint at the turn, and `gcs plan` (the preview) shows
+    it flagged with exit 1, not 0."""
+    mission = hairpin_plan().mission
+    with pytest.raises(MissionError) as caught:
+        plan_mission(mission)
+    (problem,) = caught.value.problems
+    assert problem.item in (1, 2) and problem.kind == "waypoint", problem
+    assert "too close together" in problem.reason and "bank limit" in problem.reason
+    # The paper mission's legs are well inside: planned for flight as before.
+    plan_mission(load_mission(EXAMPLES / "paper_mission.plan"))
+
+
+def test_gcs_plan_exits_1_for_a_plan_with_violations(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "hairpin.json"
+    path.write_text(dumps_json(hairpin_plan().mission))
+    assert main(["plan", str(path)]) == 1
+    assert "VIOLATION" in capsys.readouterr().out
+    assert main(["plan", str(EXAMPLES / "paper_mission.plan")]) == 0

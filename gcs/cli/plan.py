@@ -77,16 +77,18 @@ def run(args: argparse.Namespace) -> int:
     except MemoryError:
         raise UsageError("gcs plan: out of memory while planning") from None
     write_report(report, args.json, format_report)
-    return 0
+    # Planned but not flyable as planned (a leg over a limit): a script must not read
+    # that as a plan to fly.
+    return 1 if report["violations"] else 0
 
 
 def _plan(args: argparse.Namespace, mission: Mission, airframe: Airframe) -> dict[str, Any]:
     if args.scale_to_aircraft:
         mission = scaled_for(mission, airframe)
     mission = check_mission(mission, airframe)
-    # A leg steeper than the climb limits is shown, flagged, not refused: this is the
-    # preview (a flight refuses it).
-    plan = plan_mission(mission, check_climb=False)
+    # A leg steeper than the climb limits, or turning tighter than the bank limit, is
+    # shown, flagged, not refused: this is the preview (a flight refuses it).
+    plan = plan_mission(mission, check_climb=False, check_turns=False)
     ref = plan.reference()
     replans: dict[int, list[ReplanDiagnostics]] = {}
     if args.replan_iterations:

@@ -15,6 +15,7 @@ never ends (a fixed-wing cannot stop): its last loiter, or a circle of radius
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import time
@@ -33,8 +34,13 @@ from .legs import (
     chord_durations,
     refined_durations,
 )
-from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece, loiter_at
+from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece, loiter_at, segment_turns
 from .reference import MissionReference, PieceInfo, Scheduled
+
+#: How far past its bound (a fraction of kappa_max) a leg's |kappa| may go before the
+#: leg is reported over it: the curvature rows hold at the QP's samples only and the
+#: curve between them overshoots by about 2 % (gcs.planner.legs, ROW_MARGIN).
+KAPPA_TOLERANCE = 0.05
 
 #: Re-linearisation passes at a fixed start when a leg is first planned.
 DEFAULT_REFINE_ITERATIONS = 10
@@ -170,13 +176,15 @@ def plan_mission(
     refine_iterations: int = DEFAULT_REFINE_ITERATIONS,
     solver: LegSolver | None = None,
     check_climb: bool = True,
+    check_turns: bool = True,
 ) -> MissionPlan:
     """Validate and plan a mission (raises MissionError or PlanningError, never NaN).
 
     With ``check_climb`` a leg whose planned flight-path angle exceeds the mission's
     climb or descent limit is refused (MissionError naming the item at its steepest
-    point): no reference the controller receives asks for more. Previews pass False
-    to show the leg, flagged, in the plan report instead.
+    point): no reference the controller receives asks for more. With ``check_turns`` so
+    is a leg that turns tighter than the bank limit can fly (:func:`turn_problem`).
+    Previews pass False to show the leg, flagged, in the plan report instead.
     """
     mission = validate(mission)
     s = mission.settings
@@ -217,14 +225,22 @@ def plan_mission(
         return MissionPlan(mission, (only,), (), enu, solver)
 
     planned_legs = [_plan_leg(mission, enu, spec, solver, refine_iterations) for spec in legs]
-    if check_climb:
-        problems = [
-            problem
-            for spec, (piece, _) in zip(legs, planned_legs, strict=True)
-            if (problem := climb_problem(mission, spec, piece, solver)) is not None
-        ]
-        if problems:
-            raise MissionError(problems)
+    checks = [
+        check
+        for check, wanted in (
+            (functools.partial(climb_problem, solver=solver), check_climb),
+            (turn_problem, check_turns),
+        )
+        if wanted
+    ]
+    problems = [
+        problem
+        for spec, (piece, _) in zip(legs, planned_legs, strict=True)
+        for check in checks
+        if (problem := check(mission, spec, piece)) is not None
+    ]
+    if problems:
+        raise MissionError(problems)
 
     # Loiter visits: entry from the leg before, exit towards the leg after.
     pieces: list[PlannedPiece] = []
@@ -398,6 +414,51 @@ def climb_problem(
         "altitude_m",
         f"the leg to it {verb} at up to {abs(gamma[k]):.1f} deg as planned, steeper than "
         f"{name} {limit:g} deg; move it farther or change its altitude",
+        mission.items[item].kind,
+    )
+
+
+def turn_problem(mission: Mission, spec: _LegSpec, piece: LegPiece) -> Problem | None:
+    """The problem of a leg planned to turn tighter than the bank limit allows at the
+    turn speed (``kappa_bank``, paper Sec. IV-B), naming the item nearest its sharpest
+    point; None if it does not.
+
+    The QP bounds the curvature at its samples only, linearised: waypoints too close
+    for the turn between them (10 m apart at right angles, a hairpin) come back as a leg
+    with a cusp, |kappa| of 1 to 3000 1/m. The replans cannot mend it (the leg must
+    pass the same points), and flown, the aircraft banks to its cap and is carried off
+    the path while the flight reports it completed. Sampled evenly in each segment's
+    own parameter, which crowds where a hairpin is (:func:`segment_turns`); a leg's
+    eased ends (the loiters it joins, within the bank limit by validation) are inside
+    the bound. ``KAPPA_TOLERANCE`` of kappa_max is the overshoot between the QP's rows.
+    """
+    s = mission.settings
+    bound = max(s.kappa_bank, s.kappa_max) + KAPPA_TOLERANCE * s.kappa_max
+    if piece.horizontal_curvature_bound() <= bound:
+        return None  # bounded over the whole curve: no sample can be above it
+    level, turns = segment_turns(piece)
+    sharp = np.where(level > 0.5, np.abs(turns), 0.0)
+    k = int(np.argmax(sharp))
+    if sharp[k] <= bound:
+        return None
+    per_segment = sharp.size // piece.poly.n_segments
+    seg, u = np.array([k // per_segment]), np.array([(k % per_segment) / (per_segment - 1)])
+    at = piece.poly.derivatives(seg, u, orders=(0,))[0][0]
+    enu = mission.enu_positions()
+    candidates = list(spec.items) + [
+        visit.item for visit in (spec.start_visit, spec.end_visit) if visit is not None
+    ]
+    item = min(candidates, key=lambda i: float(np.linalg.norm(enu[i][:2] - at[:2])))
+    radius_m = 1.0 / sharp[k]
+    # Near a cusp the figure depends on where the samples fall: it is no design value.
+    radius = "under 1 m" if radius_m < 1.0 else f"of {radius_m:.0f} m"
+    return Problem(
+        item,
+        "latitude_deg",
+        f"the leg turns here at a radius {radius} as planned, tighter than the "
+        f"{s.min_loiter_radius_m:.0f} m the {s.bank_limit_deg:g} deg bank limit allows at "
+        f"{s.turn_speed_m_s:g} m/s: its waypoints are too close together for the turn "
+        "between them; space them farther apart or make the turn gentler",
         mission.items[item].kind,
     )
 

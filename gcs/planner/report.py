@@ -15,7 +15,7 @@ from gcs.core.reference import ReferenceSample
 
 from .legs import CLIMB_TOLERANCE_DEG
 from .pieces import TWO_PI, LoiterPiece, horizontal_curvature
-from .plan import MissionPlan, bank_angle_deg
+from .plan import KAPPA_TOLERANCE, MissionPlan, bank_angle_deg
 from .reference import MissionReference, Scheduled
 from .replanner import ReplanDiagnostics, Replanner
 
@@ -23,10 +23,6 @@ from .replanner import ReplanDiagnostics, Replanner
 METRIC_DT_S = 0.02
 #: Step of the samples behind a loiter's figures.
 LOITER_METRIC_DT_S = 0.4
-#: How far past its bound (a fraction of kappa_max) a leg's |kappa| may go before the
-#: leg is reported over it: the curvature rows hold at the QP's samples only and the
-#: curve between them overshoots by about 2 % (gcs.planner.legs, ROW_MARGIN).
-KAPPA_TOLERANCE = 0.05
 #: A leg's ``status`` when its reference breaks the curvature bound, whatever the
 #: solver said (its ``solver_status``): such a leg is not flyable as planned.
 OVER_KAPPA_STATUS = "over the curvature bound"

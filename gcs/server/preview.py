@@ -86,9 +86,10 @@ def preview_document(
     with np.errstate(all="ignore"):
         mission = loads_json(mission_json)
         with planning_errors():
-            # A leg steeper than the climb limits is drawn and flagged in the report's
-            # violations; starting a flight refuses it (plan_checked).
-            plan = plan_mission(mission, check_climb=False)
+            # A leg steeper than the climb limits, or turning tighter than the bank
+            # limit, is drawn and flagged in the report's violations; starting a flight
+            # refuses it (plan_checked).
+            plan = plan_mission(mission, check_climb=False, check_turns=False)
             report = plan_report(plan)
             doc = None
             if samples:
