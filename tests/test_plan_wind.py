@@ -269,3 +269,61 @@ def test_gcs_fly_tells_the_operator_on_stderr(capsys: pytest.CaptureFixture[str]
     lines = [line for line in err.splitlines() if WIND_OVER_PLAN in line]
     assert len(lines) == 1 and "WARNING" in lines[0] and "T+0.0 s" in lines[0], err
     assert "48 deg of bank" in lines[0] and "70.5 m" in lines[0]
+
+
+def _qgc_plan(cruise_m_s: float, loiter_radius_m: float) -> str:
+    """A plan as QGroundControl writes it (no "gcs" block): a loiter and three waypoints."""
+    items = [
+        {"type": "SimpleItem", "command": 17, "frame": 3, "doJumpId": 1, "autoContinue": True,
+         "params": [0, 0, loiter_radius_m, None, 40.0, -105.0, 100]},
+        *[
+            {"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 2 + k,
+             "autoContinue": True, "params": [0, 0, 0, None, lat, lon, 100]}
+            for k, (lat, lon) in enumerate(((40.006, -105.0), (40.006, -104.992), (40.0, -104.99)))
+        ],
+    ]  # fmt: skip
+    return json.dumps(
+        {
+            "fileType": "Plan",
+            "version": 1,
+            "groundStation": "QGroundControl",
+            "geoFence": {"circles": [], "polygons": [], "version": 2},
+            "rallyPoints": {"points": [], "version": 2},
+            "mission": {
+                "cruiseSpeed": cruise_m_s,
+                "firmwareType": 12,
+                "vehicleType": 1,
+                "version": 2,
+                "plannedHomePosition": [40.0, -105.0, 1600],
+                "items": items,
+            },
+        }
+    )
+
+
+def test_a_plan_naming_no_bound_gets_one_its_speed_leaves_room_for(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """QGroundControl writes no kappa_max: at 19 m/s the bank limit allows 0.019 1/m, and
+    the default 0.02 refused every such plan for a setting its author never saw. A file
+    that names none gets the default's share of what the bank limit allows; a file that
+    names one keeps it; the paper's speed keeps the paper's 0.02."""
+    fast = loads_plan(_qgc_plan(19.0, 80.0))
+    s = fast.settings
+    assert s.kappa_max == pytest.approx(
+        0.02 * s.kappa_bank / (G_M_S2 * math.tan(math.radians(35)) / 14**2)
+    )
+    assert s.kappa_max < s.kappa_bank < 0.02
+    plan_mission(fast)
+    assert loads_plan(_qgc_plan(14.0, 80.0)).settings.kappa_max == pytest.approx(0.02)
+    assert loads_plan(_qgc_plan(12.0, 80.0)).settings.kappa_max == 0.02  # never above it
+    assert load_mission(PAPER).settings.kappa_max == 0.02  # named in its "gcs" block
+    # Planned for a wind on the command line, the fitted bound is fitted to the wind.
+    path = tmp_path / "qgc.plan"
+    path.write_text(_qgc_plan(14.0, 120.0))
+    assert main(["plan", str(path), "--plan-wind", "6"]) == 0
+    assert "allows 0.0172 in 6 m/s of wind" in capsys.readouterr().out
+    # A bound the file names and the wind leaves no room for: refused, with the fix.
+    named = validate(load_mission(PAPER).with_settings(kappa_max=0.03))
+    with pytest.raises(MissionError, match=r"lower kappa_max to 0\.0\d+"):
+        validate(named.with_settings(cruise_airspeed_m_s=18.0))

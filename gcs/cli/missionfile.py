@@ -4,6 +4,7 @@ bundled example's name, items not flown warned about (or refused with ``--strict
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 
 from gcs.cli import UsageError
@@ -41,7 +42,13 @@ def read_mission(args: argparse.Namespace, command: str) -> Mission:
         mission = load_mission(resolve_mission(args.mission))
         plan_wind_m_s = getattr(args, "plan_wind", None)
         if plan_wind_m_s is not None:
-            mission = validate(mission.with_settings(plan_wind_m_s=plan_wind_m_s))
+            s = mission.settings
+            windy = dataclasses.replace(s, plan_wind_m_s=plan_wind_m_s)
+            if s.kappa_max == s.fitted_kappa_max():
+                # The file's bound is the one fitted to its speeds (or none was named):
+                # fitted again to the wind, as it would be had the file named the wind.
+                windy = dataclasses.replace(windy, kappa_max=windy.fitted_kappa_max())
+            mission = validate(dataclasses.replace(mission, settings=windy))
     except (MissionError, FileNotFoundError) as exc:
         raise UsageError(f"gcs {command}: {exc}") from None
     warnings = mission.kept.warnings()

@@ -191,6 +191,10 @@ DEFAULT_MAX_DESCENT_DEG = 6.0
 DEFAULT_MAX_JOIN_DISTANCE_M = 20_000.0
 
 
+#: The curvature the default bank limit allows at the default cruise airspeed (1/m).
+_DEFAULT_KAPPA_BANK = G_M_S2 * math.tan(math.radians(35.0)) / 14.0**2
+
+
 @dataclass(frozen=True)
 class MissionSettings:
     """How the mission is flown and planned.
@@ -235,6 +239,22 @@ class MissionSettings:
         """Largest curvature (1/m) of the ground path the bank limit allows at the turn
         speed: g tan(phi) / (V + w)^2 (paper Sec. IV-B, with w = 0)."""
         return G_M_S2 * math.tan(math.radians(self.bank_limit_deg)) / self.turn_speed_m_s**2
+
+    def fitted_kappa_max(self) -> float:
+        """The curvature bound a mission gets when its file names none: the default 0.02
+        1/m, or less where the bank limit at the turn speed allows less, keeping the
+        default's share of what it allows (0.02 of 0.035 1/m at 14 m/s and 35 deg) as
+        the margin the linearised bound and the controller's feedback fly in. A
+        QGroundControl plan at 19 m/s has no room for 0.02 (the bank limit allows 0.019)
+        and would otherwise be refused for a setting its author never saw."""
+        default = MissionSettings.kappa_max
+        try:
+            bank = self.kappa_bank
+        except (ArithmeticError, TypeError, ValueError):
+            return default  # the speeds themselves are wrong: validation says which
+        if not (math.isfinite(bank) and bank > 0.0):
+            return default
+        return min(default, bank * default / _DEFAULT_KAPPA_BANK)
 
     @property
     def min_loiter_radius_m(self) -> float:

@@ -216,7 +216,7 @@ def _settings(raw: object) -> MissionSettings:
     settings = Reader(raw, where="settings.", what="'settings'", quote_where=False)
     settings.reject_unknown(tuple(field.name for field in dataclasses.fields(MissionSettings)))
     defaults = MissionSettings()
-    return MissionSettings(
+    read = MissionSettings(
         cruise_airspeed_m_s=settings.number("cruise_airspeed_m_s", defaults.cruise_airspeed_m_s),
         bank_limit_deg=settings.number("bank_limit_deg", defaults.bank_limit_deg),
         kappa_max=settings.number("kappa_max", defaults.kappa_max),
@@ -230,6 +230,10 @@ def _settings(raw: object) -> MissionSettings:
         airframe=None if settings.raw("airframe", None) is None else settings.string("airframe"),
         plan_wind_m_s=settings.number("plan_wind_m_s", defaults.plan_wind_m_s),
     )
+    if settings.raw("kappa_max", None) is None:
+        # None named: the one its speeds and bank limit leave room for.
+        return dataclasses.replace(read, kappa_max=read.fitted_kappa_max())
+    return read
 
 
 def _item(index: int, raw: object) -> Item:

@@ -255,7 +255,7 @@ def _settings(top: Reader, mission: Reader) -> tuple[MissionSettings, str | None
         values["cruise_airspeed_m_s"] = mission.number("cruiseSpeed")
     raw_gcs = top.raw("gcs", None)
     if raw_gcs is None:
-        return MissionSettings(**values), None
+        return _fitted(MissionSettings(**values)), None
     gcs = Reader(raw_gcs, where="gcs.", what="'gcs'")
     version = gcs.integer("version")
     if version != GCS_BLOCK_VERSION:
@@ -269,13 +269,20 @@ def _settings(top: Reader, mission: Reader) -> tuple[MissionSettings, str | None
     for key in _GCS_SETTINGS:
         if key == "degree":
             values[key] = gcs.integer(key, defaults.degree)
-        else:
+        elif key != "kappa_max" or gcs.raw(key, None) is not None:
             values[key] = gcs.number(key, getattr(defaults, key))
     if gcs.raw("airframe", None) is not None:
         values["airframe"] = gcs.string("airframe")
     values["plan_wind_m_s"] = gcs.number("plan_wind_m_s", defaults.plan_wind_m_s)
     name = gcs.string("name") if "name" in gcs.obj else None
-    return MissionSettings(**values), name
+    settings = MissionSettings(**values)
+    return (settings if "kappa_max" in values else _fitted(settings)), name
+
+
+def _fitted(settings: MissionSettings) -> MissionSettings:
+    """A plan that names no kappa_max gets the one its speeds and bank limit leave room
+    for (:meth:`MissionSettings.fitted_kappa_max`)."""
+    return replace(settings, kappa_max=settings.fitted_kappa_max())
 
 
 def _params(reader: Reader) -> list[float | None]:
