@@ -788,6 +788,25 @@ def test_wpl_details_that_are_accepted() -> None:
     assert (mission.settings.loop_to, mission.settings.loop_repeat) == (0, -1)
 
 
+def test_a_loiter_radius_of_0_is_the_planners_default_in_every_mavlink_format() -> None:
+    """Mission Planner and QGroundControl write 0 for the autopilot's default loiter
+    radius: it is flown at the planner's own turn radius (1 / kappa_max, 50 m by
+    default), not refused as a zero radius; the sign still gives the direction."""
+    zero = WPL_LOITER.replace("\t45\t", "\t0\t")
+    assert zero != WPL_LOITER
+    (loiter, _) = loads_wpl(wpl(WPL_HOME, zero, WPL_WAYPOINT), "zero").items
+    assert isinstance(loiter, Loiter) and loiter.radius_m == pytest.approx(50.0)
+    (loiter, _) = loads_plan(
+        plan_text(
+            simple(17, [0, 0, 0, None, 40.589, -73.999, 50]),
+            simple(16, [0, 0, 0, None, 40.5910, -73.9980, 55]),
+            gcs={"version": 1, "kappa_max": 0.01},
+        )
+    ).items
+    assert isinstance(loiter, Loiter) and loiter.radius_m == pytest.approx(100.0)
+    assert loiter.clockwise
+
+
 def ours(**changes: Any) -> str:
     data: dict[str, Any] = json.loads(dumps_json(GOLDEN))
     for key, value in changes.items():

@@ -23,7 +23,7 @@ refused with its MAVLink name, so that a mission the planner cannot fly never lo
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from functools import cache
 
@@ -58,6 +58,7 @@ __all__ = [
     "MavMissionItem",
     "command_from_item",
     "command_name",
+    "default_radii",
     "frame_name",
     "from_mav_items",
     "item_from_command",
@@ -215,7 +216,8 @@ def item_from_command(
         longitude_deg=float(longitude_deg),
         altitude_m=float(altitude_m),
         radius_m=abs(radius),
-        # MAVLink: positive radius = clockwise; a zero radius keeps the default.
+        # MAVLink: positive radius = clockwise; a zero radius is the autopilot's default,
+        # made the planner's by default_radii once the mission's settings are known.
         clockwise=not radius < 0.0,
         exit=exit_,
         turns=_or(p1, 1.0) if exit_ is LoiterExit.TURNS else 1.0,
@@ -337,6 +339,28 @@ def to_mav_items(mission: Mission) -> list[MavMissionItem]:
     return out
 
 
+def default_radii(items: Iterable[Item], settings: MissionSettings) -> tuple[Item, ...]:
+    """The items with every loiter of radius 0 at the planner's own turn radius.
+
+    Mission Planner and QGroundControl write 0 for "the autopilot's default" (PX4's
+    NAV_LOITER_RAD): here that is the circle the planner gives a lone waypoint, 1 /
+    kappa_max, or the bank limit's smallest where that is wider. Settings too broken to
+    give one leave the 0 for validation to name.
+    """
+    try:
+        radius_m = max(1.0 / settings.kappa_max, settings.min_loiter_radius_m)
+    except (ArithmeticError, TypeError, ValueError):
+        return tuple(items)
+    if not math.isfinite(radius_m):
+        return tuple(items)
+    return tuple(
+        replace(item, radius_m=radius_m)
+        if isinstance(item, Loiter) and item.radius_m == 0.0
+        else item
+        for item in items
+    )
+
+
 def from_mav_items(
     items: Sequence[MavMissionItem],
     home: Home,
@@ -393,4 +417,5 @@ def from_mav_items(
     if problems:
         raise MissionError(problems)
     settings = replace(settings, loop_to=loop_to, loop_repeat=loop_repeat)
-    return validate(Mission(name=name, home=home, items=tuple(ours), settings=settings))
+    items = default_radii(ours, settings)
+    return validate(Mission(name=name, home=home, items=items, settings=settings))

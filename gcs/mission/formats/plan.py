@@ -34,6 +34,7 @@ from .mav import (
     FLOWN_COMMANDS,
     FRAME_MISSION,
     command_from_item,
+    default_radii,
     item_from_command,
     jump_not_last_problem,
     jump_target_problem,
@@ -208,7 +209,7 @@ def mission_from_plan(data: object, name: str | None = None) -> Mission:
     return Mission(
         name=gcs_name if gcs_name is not None else (name or "mission"),
         home=home,
-        items=tuple(items),
+        items=default_radii(items, settings),
         settings=settings,
         kept=Kept(
             items=tuple(kept_items),

@@ -31,6 +31,7 @@ from .mav import (
     FRAME_MISSION,
     NAV_WAYPOINT,
     command_from_item,
+    default_radii,
     item_from_command,
     jump_not_last_problem,
     jump_target_problem,
@@ -259,7 +260,7 @@ def mission_from_wpl(
     return Mission(
         name=name or "mission",
         home=home,
-        items=tuple(items),
+        items=default_radii(items, settings),
         settings=settings,
         kept=Kept(items=tuple(kept)),
     )
