@@ -93,3 +93,23 @@ def test_progress_keeps_coming_while_no_event_does(
     lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("fly: ")]
     # One a second from the clock (a busy machine may lose one), the final one after.
     assert len(lines) >= 4, lines
+
+
+def test_a_flight_past_its_limits_says_so() -> None:
+    """A flight can complete its mission banked past the bank limit or slower than the
+    envelope keeps: the report says both, and nothing for a flight within them."""
+    report = _empty_report() | {
+        "roll_min_rad": -0.85,
+        "roll_max_rad": 0.80,
+        "over_bank_fraction": 0.239,
+        "bank_limit_deg": 35.0,
+        "airspeed_min_m_s": 8.72,
+        "min_airspeed_m_s": 10.66,
+        "stall_speed_m_s": 8.2,
+    }
+    text = format_report(report)
+    assert "banked over 35 deg for 23.9 % of the flight, up to 48.7 deg" in text
+    assert "down to 8.72 m/s, under the 10.7 m/s the envelope keeps (stall 8.2 m/s)" in text
+    within = report | {"over_bank_fraction": 0.0, "airspeed_min_m_s": 13.9}
+    assert "past the bank limit" not in format_report(within)
+    assert "under the minimum" not in format_report(within)

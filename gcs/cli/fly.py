@@ -20,6 +20,7 @@ from gcs.cli.missionfile import add_mission_arguments, read_mission
 from gcs.cli.progress import Progress
 from gcs.core.wind import parse_wind
 from gcs.flight import FlightConfig, FlightRunner, NoticeEvent, Outcome, write_plots
+from gcs.flight.config import laps_of_file, laps_refusal
 from gcs.mission import MissionError
 from gcs.planner.airframe import check_mission, scaled_for
 from gcs.planner.join import join_refusal
@@ -58,7 +59,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     stop = p.add_mutually_exclusive_group()
     stop.add_argument(
-        "--laps", type=int, default=None, metavar="N", help="laps to fly (default: 1)"
+        "--laps",
+        type=int,
+        default=None,
+        metavar="N",
+        help="laps to fly (default: what the file's DO_JUMP asks for, its repeat count + 1; "
+        "else 1)",
     )
     stop.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to fly")
     clock = p.add_mutually_exclusive_group()
@@ -149,7 +155,10 @@ def run(args: argparse.Namespace) -> int:
         hold_unlimited=False,  # no operator here to say "continue"
     )
     if config.laps is None and config.duration_s is None:
-        config = FlightConfig(**{**config.__dict__, "laps": 1})
+        # The laps the file's DO_JUMP asks for, as PX4 would fly them.
+        config = FlightConfig(**{**config.__dict__, "laps": laps_of_file(mission) or 1})
+    if (refusal := laps_refusal(mission, config.laps)) is not None:
+        raise UsageError(f"gcs fly: --laps: {refusal}")
     _set_gcs_ids(vehicle, args)
     try:
         vehicle.connect()
@@ -349,6 +358,28 @@ def _replans(counts: object) -> str:
     return ", ".join(f"{n} {action}" for action, n in sorted(counts.items(), key=lambda kv: -kv[1]))
 
 
+def past_limits(r: dict) -> list[str]:
+    """Lines for where the flight went past its limits (none if it stayed within, or
+    the report is from before reports carried them): a flight can complete its mission
+    banked past the bank limit or slow under the envelope's minimum, and must say so."""
+    lines = []
+    over = r.get("over_bank_fraction")
+    limit = r.get("bank_limit_deg")
+    if over and limit is not None and r.get("roll_min_rad") is not None:
+        peak = math.degrees(max(abs(r["roll_min_rad"]), abs(r["roll_max_rad"])))
+        lines.append(
+            f"past the bank limit: banked over {limit:g} deg for {100 * over:.1f} % of the "
+            f"flight, up to {peak:.1f} deg"
+        )
+    lowest, minimum = r.get("airspeed_min_m_s"), r.get("min_airspeed_m_s")
+    if lowest is not None and minimum is not None and lowest < minimum:
+        lines.append(
+            f"under the minimum airspeed: down to {lowest:.2f} m/s, under the "
+            f"{minimum:.1f} m/s the envelope keeps (stall {r['stall_speed_m_s']:.1f} m/s)"
+        )
+    return lines
+
+
 def format_report(r: dict, compare_paper: bool = False) -> str:
     # Reports written before flights had a status (old server records) say only completed.
     status = r.get("status") or ("completed" if r.get("completed") else "not completed")
@@ -369,6 +400,7 @@ def format_report(r: dict, compare_paper: bool = False) -> str:
         f"replans: {_replans(r.get('replans'))}; t_opt mean {_f(r.get('t_opt_mean_ms'), 2, 'ms')}"
         f", p95 {_f(r.get('t_opt_p95_ms'), 2, 'ms')}",
     ]
+    lines.extend(past_limits(r))
     if compare_paper:
         lines.append(PAPER_FIGURES)
     if r.get("plots"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from gcs.core.vehicle import InitialCondition
+from gcs.mission import Mission
 
 
 @dataclass(frozen=True)
@@ -45,3 +46,24 @@ class FlightConfig:
     # Envelope protection in the controller, and the leg back onto the mission after a
     # recovery (off: the paper's controller and saturations only).
     protect_envelope: bool = True
+
+
+def laps_refusal(mission: Mission, laps: int | None) -> str | None:
+    """Why ``laps`` laps cannot be flown on ``mission`` (None: they can). A mission that
+    does not loop is flown once, to its final loiter: more laps would quietly be one."""
+    if laps is not None and laps > 1 and mission.settings.loop_to is None:
+        return (
+            f"the mission does not loop (no DO_JUMP back to an item): it is flown once, "
+            f"not {laps} laps; add a loop or fly it for a duration"
+        )
+    return None
+
+
+def laps_of_file(mission: Mission) -> int | None:
+    """The laps a mission file's DO_JUMP asks for: its repeat count plus the first pass,
+    as PX4 counts it (the jump is taken ``repeat`` times; 0: never). None where the
+    file asks for none (no loop) or for ever (-1)."""
+    s = mission.settings
+    if s.loop_to is None or s.loop_repeat < 0:
+        return None
+    return s.loop_repeat + 1

@@ -1190,15 +1190,21 @@ class FlightRunner:
         status = self._status(tr_end)
         outcome = self._decide_outcome(error, status)
         completed = outcome.status is Outcome.COMPLETED
+        # A mission that does not loop is one lap once it reached its final loiter: a
+        # flight of a set duration can complete before that.
+        ended = is_completed(
+            replace(self.config, duration_s=None), t_end, tr_end, self._ref, status, False
+        )
         self._event(t_end, tr_end, "outcome", outcome.status.value, outcome.reason)
         for log in (self._tick_log, self._replan_log, self._event_log):
             if log is not None:
                 log.close()
+        envelope = self._controller.envelope
         report = self.metrics.report(
             aircraft=self.airframe.name if self.airframe is not None else DEFAULT_AIRFRAME,
             wall_s=self._wall_s,
             t_end_s=t_end,
-            laps_completed=status.laps_completed if self._loops else int(completed),
+            laps_completed=status.laps_completed if self._loops else int(completed and ended),
             status=outcome.status.value,
             reason=outcome.reason,
             completed=completed,
@@ -1206,6 +1212,11 @@ class FlightRunner:
             error=error if outcome.status is Outcome.ERROR else "",
             ticks=self._ticks,
             late_ticks=self._late_ticks,
+            # The limits the flight is judged against, beside what it did (`gcs fly`
+            # says when it went past them).
+            bank_limit_deg=self.mission.settings.bank_limit_deg,
+            stall_speed_m_s=envelope.stall_speed_m_s,
+            min_airspeed_m_s=envelope.airspeed_margin_ratio * envelope.stall_speed_m_s,
         )
         self._result = FlightResult(
             report=report,

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Body, Query, Request, Response, status
 from fastapi.responses import FileResponse, JSONResponse
 
 from gcs.aircraft.airframe import AirframeError
+from gcs.flight.config import laps_refusal
 from gcs.flight.log import read_paths
 from gcs.mission import dumps_json, loads_json
 from gcs.mission.export import Path3D
@@ -84,6 +85,8 @@ async def start_flight(
             field, why = "settings.airframe", f"the mission's airframe: {why}"
         return problem_response([problem(None, field, why)])
     mission = check_mission(mission, airframe)
+    if (refusal := laps_refusal(mission, body.laps)) is not None:
+        return problem_response([problem(None, "laps", refusal)])
     if flights.vehicles.simulated and (below := ground_problem(mission)) is not None:
         return problem_response([problem(below.item, below.field, below.reason, below.kind)])
     # Planned now, in a worker process with a deadline (about 20 ms for the paper's
