@@ -186,6 +186,38 @@ def test_a_campaign_stopped_half_way_resumes_to_the_end(server: LiveServer, pape
         assert done["done"] == 6 and len({r["flight_id"] for r in rows}) == 6
 
 
+def test_resuming_a_campaign_that_is_running_is_409_at_once(
+    server: LiveServer, paper_id: int
+) -> None:
+    body = {
+        "mission_id": paper_id,
+        "vehicle": "pointmass",
+        "duration_s": 20.0,
+        "wind_speeds_m_s": [1.0, 2.0, 3.0],
+        "workers": 1,
+    }
+    # A short timeout: the resume once held the campaigns' lock and waited on it forever,
+    # and every campaign request after it hung behind it.
+    with server.client(timeout=10.0) as client:
+        started = client.post("/api/campaigns", json=body)
+        assert started.status_code == 201, started.text
+        cid = started.json()["id"]
+        try:
+            r = client.post(f"/api/campaigns/{cid}/resume")
+            assert r.status_code == 409, r.text
+            assert r.json()["detail"] == f"campaign {cid} is already running"
+            assert cid in [c["id"] for c in client.get("/api/campaigns").json()]
+            assert client.get(f"/api/campaigns/{cid}").json()["state"] == "running"
+        finally:
+            client.post(f"/api/campaigns/{cid}/stop")
+            wait_until(
+                lambda: client.get(f"/api/campaigns/{cid}").json()["state"] in ("stopped", "done"),
+                DEADLINE_S,
+                "the campaign to stop",
+                poll_s=0.2,
+            )
+
+
 def _campaign_to_the_end(client: Any, body: dict[str, Any]) -> dict[str, Any]:
     started = client.post("/api/campaigns", json=body)
     assert started.status_code == 201, started.text

@@ -249,13 +249,21 @@ class CampaignService:
         return self.status(campaign_id)
 
     def resume(self, campaign_id: int) -> CampaignStatus:
-        """Go on with a stopped campaign (KeyError: no such campaign)."""
+        """Go on with a stopped campaign (KeyError: no such campaign; CampaignBusyError
+        while it, or another, is still running or stopping)."""
         if not self.exists(campaign_id):
             raise KeyError(campaign_id)
         with self._lock:
             self._reap()
-            if campaign_id in self._runs:
-                return self.status(campaign_id)
+            run = self._runs.get(campaign_id)
+            if run is not None:
+                # Refused as a second start is: there is nothing to resume yet. (The
+                # status is read after the lock is let go: status() takes it too.)
+                if run.stopping:
+                    raise CampaignBusyError(
+                        f"campaign {campaign_id} is still stopping: resume it once it has stopped"
+                    )
+                raise CampaignBusyError(f"campaign {campaign_id} is already running")
             if self._runs:
                 raise CampaignBusyError("another campaign is running")
             self._launch(campaign_id, resume=self.store(campaign_id).meta_path.exists())

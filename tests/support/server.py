@@ -116,7 +116,8 @@ class LiveServer:
         self._thread.join(30.0)
 
     def client(self, **kwargs: Any) -> httpx.Client:
-        return httpx.Client(base_url=self.url, timeout=30.0, **kwargs)
+        kwargs.setdefault("timeout", 30.0)
+        return httpx.Client(base_url=self.url, **kwargs)
 
 
 @contextlib.contextmanager
