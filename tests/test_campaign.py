@@ -27,6 +27,7 @@ from gcs.campaign import (
     MissionSource,
     RayExecutor,
     fly,
+    grid_size,
     parse_float_axis,
     parse_winds,
     read_results,
@@ -192,6 +193,56 @@ def test_bad_options_exit_2_with_the_reason(
     assert code == 2
     assert message in err, err
     assert not (tmp_path / "c").exists()
+
+
+def _grid_listed(self: CampaignGrid) -> list[FlightSpec]:
+    raise AssertionError("a list of the grid's flights was made")
+
+
+def test_a_grid_over_the_limit_exits_2_before_it_is_listed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # 150 million flights from a few short options: once listed in full, filling the
+    # memory, before anything was said.
+    monkeypatch.setattr(CampaignGrid, "flights", _grid_listed)
+    out = tmp_path / "c"
+    code = main(["campaign", str(PAPER), "--out", str(out),
+                 "--wind-speed", "0:10:1", "--wind-from", "0:315:45",
+                 "--turbulence", "none,light,moderate,severe", "--seeds", "10000",
+                 "--controller", "path,time", "--aircraft", "bixler3,aerosonde",
+                 "--field-alt", "0:1500:100"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.strip() == (
+        "gcs campaign: the grid has 155525184 flights ((1 calm + 10 wind speeds x 8 "
+        "directions) x (none + 3 turbulence levels x 10000 seeds) x 2 controllers x "
+        "2 aircraft x 16 field altitudes); at most 5000"
+    ), err
+    assert not out.exists()
+
+
+def test_the_grid_is_counted_as_it_is_listed() -> None:
+    source = MissionSource.of(load_mission(PAPER), str(PAPER))
+    speeds, directions = [0.0, 2.0, 4.0], [0.0, 90.0, 450.0, 180.0]
+    grid = CampaignGrid(
+        missions=(source,),
+        winds=parse_winds(None, "0,2,4", "0,90,450,180"),
+        turbulence=("none", "light"),
+        seeds=3,
+        controllers=("path", "time"),
+    )
+    size = grid_size(
+        controllers=2,
+        wind_speeds_m_s=speeds,
+        wind_from_deg=directions,
+        turbulence=("none", "light"),
+        seeds=3,
+    )
+    assert size.flights == len(grid.flights()) == (1 + 2 * 3) * (1 + 1 * 3) * 2
+    assert grid_size(winds=grid.winds, turbulence=("none", "light"), seeds=3, controllers=2) == (
+        dataclasses.replace(size, factors=("7 winds", "(none + 1 turbulence level x 3 seeds)",
+                                           "2 controllers"))
+    )  # fmt: skip
 
 
 def _closed_port() -> int:

@@ -4,11 +4,13 @@ flights, open one of its flights in History; bad requests are 422 with the field
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
+from gcs.campaign import CampaignGrid
 from tests.support.server import LiveServer, server_config
 from tests.support.wait import wait_until
 
@@ -137,6 +139,66 @@ def test_bad_campaigns_are_422_with_the_field(
         assert r.status_code == 422, r.text
         assert field in [p["field"] for p in r.json()["problems"]], r.json()
         assert client.get("/api/campaigns").json() == before
+
+
+def _grid_listed(self: CampaignGrid) -> list[Any]:
+    raise AssertionError("a list of the grid's flights was made")
+
+
+def test_a_grid_of_10_to_the_8_flights_is_422_at_once_without_listing_it(
+    server: LiveServer, paper_id: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Every list within its own limit; their product, 83 million flights, once filled the
+    # server's memory (at 100 % CPU) before its length was compared with the limit.
+    monkeypatch.setattr(CampaignGrid, "flights", _grid_listed)
+    body = {
+        "mission_id": paper_id,
+        "wind_speeds_m_s": [0.5 * i for i in range(1, 61)],
+        "wind_from_deg": [5.0 * i for i in range(72)],
+        "turbulence": ["none", "light", "moderate", "severe"],
+        "seeds": 100,
+        "controllers": ["path", "time"],
+        "aircraft": ["bixler3", "aerosonde"],
+        "field_alts_m": [100.0 * i for i in range(16)],
+    }
+    with server.client(timeout=10.0) as client:
+        before = client.get("/api/campaigns").json()
+        t0 = time.monotonic()
+        r = client.post("/api/campaigns", json=body)
+        took_s = time.monotonic() - t0
+        assert r.status_code == 422, r.text
+        assert took_s < 2.0
+        (problem,) = r.json()["problems"]
+        # The grid as a whole is too large, not any one list of it.
+        assert problem["field"] == "body"
+        assert problem["reason"] == (
+            "the grid has 83220480 flights (60 wind speeds x 72 directions x (none + 3 "
+            "turbulence levels x 100 seeds) x 2 controllers x 2 aircraft x 16 field "
+            "altitudes); at most 5000"
+        )
+        assert client.get("/api/campaigns").json() == before
+
+
+def test_a_grid_over_the_limit_names_the_grid_not_the_seeds(
+    server: LiveServer, paper_id: int
+) -> None:
+    body = {
+        "mission_id": paper_id,
+        "vehicle": "pointmass",
+        "wind_speeds_m_s": [float(i) for i in range(1, 31)],
+        "wind_from_deg": [5.0 * i for i in range(72)],
+        "controllers": ["path", "time"],
+        "aircraft": ["bixler3", "aerosonde"],
+    }
+    with server.client() as client:
+        r = client.post("/api/campaigns", json=body)
+    assert r.status_code == 422, r.text
+    (problem,) = r.json()["problems"]
+    assert problem["field"] == "body", problem
+    assert r.json()["detail"] == (
+        "the grid has 8640 flights (30 wind speeds x 72 directions x 2 controllers x "
+        "2 aircraft); at most 5000"
+    )
 
 
 def test_unknown_campaigns_and_missions_are_404(server: LiveServer) -> None:

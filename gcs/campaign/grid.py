@@ -23,17 +23,26 @@ from gcs.core.wind import Wind, parse_wind
 from gcs.mission import AltitudeFrame, Home, Mission, dumps_json
 
 __all__ = [
+    "MAX_FLIGHTS",
     "AirframeSource",
     "CampaignGrid",
     "FlightSpec",
+    "GridSize",
     "MissionSource",
+    "grid_size",
     "parse_float_axis",
+    "parse_wind_axes",
+    "parse_wind_pairs",
     "parse_winds",
+    "wind_product",
     "with_field_altitude",
 ]
 
 #: Simulated vehicles a campaign may fly (never a real aircraft over a link).
 CAMPAIGN_VEHICLES = ("jsbsim", "pointmass")
+#: The most flights one campaign may have (the command line's and the server's): over
+#: three hours of JSBSim flights on two cores, and a list of flights that fits in memory.
+MAX_FLIGHTS = 5000
 
 
 def with_field_altitude(mission: Mission, field_alt_amsl_m: float) -> Mission:
@@ -244,6 +253,90 @@ class CampaignGrid:
         }
 
 
+@dataclass(frozen=True)
+class GridSize:
+    """How many flights a grid has, and the axes that multiply to it (``"30 wind
+    speeds"``, ``"72 directions"``, ...; an axis of one value is left out)."""
+
+    flights: int
+    factors: tuple[str, ...]
+
+    def __str__(self) -> str:
+        noun = "flight" if self.flights == 1 else "flights"
+        factors = f" ({' x '.join(self.factors)})" if self.factors else ""
+        return f"{self.flights} {noun}{factors}"
+
+    def check(self, limit: int = MAX_FLIGHTS) -> None:
+        """ValueError with the count and its axes if the grid has more than ``limit``."""
+        if self.flights > limit:
+            raise ValueError(f"the grid has {self}; at most {limit}")
+
+
+def grid_size(
+    *,
+    missions: int = 1,
+    aircraft: int = 1,
+    field_alts: int = 1,
+    controllers: int = 1,
+    wind_speeds_m_s: Sequence[float] = (0.0,),
+    wind_from_deg: Sequence[float] = (0.0,),
+    winds: Sequence[Wind] | None = None,
+    turbulence: Sequence[str] = ("none",),
+    seeds: int = 1,
+) -> GridSize:
+    """The flights :meth:`CampaignGrid.flights` would list, counted from the axes alone.
+
+    Nothing is multiplied out: a request whose every list is short but whose product is
+    10^8 flights is refused in microseconds instead of filling the memory. The count is
+    :meth:`CampaignGrid.flights`'s: calm air once, turbulence ``none`` with seed 0 only.
+    ``winds``: explicit winds (``--wind`` pairs), in place of speeds x directions.
+    """
+    factors: list[str] = []
+
+    def axis(count: int, noun: str) -> int:
+        if count != 1:
+            factors.append(_count(count, noun))
+        return count
+
+    flights = 1
+    if winds is not None:
+        flights *= axis(len(_distinct_winds(winds)), "wind")
+    else:
+        speeds = set(wind_speeds_m_s)
+        directions = len({d % 360.0 for d in wind_from_deg})
+        calm = 0.0 in speeds
+        moving = len(speeds) - calm
+        if calm and moving and directions > 1:
+            # Calm air has no direction: it is flown once, not once per direction.
+            speeds_text = _count(moving, "wind speed")
+            factors.append(f"(1 calm + {speeds_text} x {_count(directions, 'direction')})")
+            flights *= 1 + moving * directions
+        else:
+            flights *= axis(len(speeds), "wind speed")
+            flights *= axis(directions, "direction") if moving else 1
+    levels = set(turbulence)
+    unseeded = "none" in levels
+    seeded = len(levels) - unseeded
+    if unseeded and seeded and seeds > 1:
+        # Without turbulence nothing is random: "none" is flown with seed 0 only.
+        levels_text = _count(seeded, "turbulence level")
+        factors.append(f"(none + {levels_text} x {_count(seeds, 'seed')})")
+        flights *= 1 + seeded * seeds
+    else:
+        flights *= axis(len(levels), "turbulence level")
+        flights *= axis(seeds, "seed") if seeded else 1
+    flights *= axis(controllers, "controller")
+    flights *= axis(aircraft, "aircraft")
+    flights *= axis(field_alts, "field altitude")
+    flights *= axis(missions, "mission")
+    return GridSize(flights, tuple(factors))
+
+
+def _count(count: int, noun: str) -> str:
+    plural = noun if noun == "aircraft" or count == 1 else noun + "s"
+    return f"{count} {plural}"
+
+
 def _distinct_winds(winds: Iterable[Wind]) -> list[Wind]:
     out: list[Wind] = []
     for w in winds:
@@ -292,16 +385,31 @@ def _number(text: str, name: str) -> float:
     return value
 
 
+def parse_wind_axes(speeds: str | None, froms: str | None) -> tuple[list[float], list[float]]:
+    """The wind speeds of ``--wind-speed`` and the directions of ``--wind-from``
+    (distinct, modulo 360, so ``0:360:45`` is eight of them), not yet multiplied."""
+    speed_list = parse_float_axis(speeds, "--wind-speed", 0.0, 30.0) if speeds else [0.0]
+    from_list = parse_float_axis(froms, "--wind-from", -360.0, 720.0) if froms else [0.0]
+    return speed_list, list(dict.fromkeys(d % 360.0 for d in from_list))
+
+
+def wind_product(speeds: Sequence[float], directions: Sequence[float]) -> tuple[Wind, ...]:
+    """Every speed from every direction."""
+    return tuple(Wind(s, d) for s in speeds for d in directions)
+
+
 def parse_winds(
     pairs: Sequence[str] | None, speeds: str | None, froms: str | None
 ) -> tuple[Wind, ...]:
     """Winds from ``--wind 2@45,4@90`` pairs, or the product of ``--wind-speed`` and
-    ``--wind-from`` (directions taken modulo 360, so ``0:360:45`` is eight of them)."""
+    ``--wind-from`` (:func:`parse_wind_axes`)."""
     if pairs and (speeds or froms):
         raise ValueError("--wind: give SPEED@FROM pairs or --wind-speed/--wind-from, not both")
     if pairs:
-        return tuple(parse_wind(p.strip()) for group in pairs for p in group.split(","))
-    speed_list = parse_float_axis(speeds, "--wind-speed", 0.0, 30.0) if speeds else [0.0]
-    from_list = parse_float_axis(froms, "--wind-from", -360.0, 720.0) if froms else [0.0]
-    directions = list(dict.fromkeys(d % 360.0 for d in from_list))
-    return tuple(Wind(s, d) for s in speed_list for d in directions)
+        return parse_wind_pairs(pairs)
+    return wind_product(*parse_wind_axes(speeds, froms))
+
+
+def parse_wind_pairs(pairs: Sequence[str]) -> tuple[Wind, ...]:
+    """Winds from ``--wind 2@45,4@90`` pairs (repeatable)."""
+    return tuple(parse_wind(p.strip()) for group in pairs for p in group.split(","))

@@ -30,21 +30,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from gcs.aircraft.airframe import load_airframe
+from gcs.aircraft.airframe import AirframeError, load_airframe
 from gcs.flight.outcome import Outcome
 from gcs.mission import Mission, dumps_json
 
 from .grid import (
     CAMPAIGN_VEHICLES,
+    MAX_FLIGHTS,
     AirframeSource,
     CampaignGrid,
+    GridSize,
     MissionSource,
+    grid_size,
     parse_winds,
 )
 from .store import CampaignStore
 
 __all__ = [
+    "MAX_FLIGHTS",
     "CampaignBusyError",
+    "CampaignOptionError",
     "CampaignOptions",
     "CampaignService",
     "CampaignStatus",
@@ -53,14 +58,22 @@ __all__ = [
 
 #: How much lower than the caller a campaign's driver runs (its workers add their own).
 DRIVER_NICE = 10
-#: The most flights one campaign started from the server may have.
-MAX_FLIGHTS = 5000
 
 CampaignState = Literal["running", "stopping", "done", "stopped", "failed"]
 
 
 class CampaignBusyError(RuntimeError):
     """Another campaign is running."""
+
+
+class CampaignOptionError(ValueError):
+    """Options no campaign can fly: ``field`` names the option as the server's request
+    spells it (``aircraft``, ``turbulence``, ...; ``body`` for the grid as a whole)."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(reason)
+        self.field = field
+        self.reason = reason
 
 
 def nice_command(args: Sequence[str], increment: int = DRIVER_NICE) -> list[str]:
@@ -118,15 +131,31 @@ class CampaignOptions:
             args += ["--laps", str(self.laps or 1)]
         return args
 
+    def size(self) -> GridSize:
+        """How many flights these options give (one mission), from the axes alone."""
+        return grid_size(
+            aircraft=len(set(self.aircraft)),
+            field_alts=len(set(self.field_alts_m)) or 1,
+            controllers=len(set(self.controllers)),
+            wind_speeds_m_s=self.wind_speeds_m_s,
+            wind_from_deg=self.wind_from_deg,
+            turbulence=self.turbulence,
+            seeds=self.seeds,
+        )
+
     def grid(
         self, mission: Mission, mission_path: str, airframe_dirs: tuple[Path, ...] = ()
     ) -> CampaignGrid:
         """The grid these options give for ``mission`` (ValueError with the reason); an
         aircraft is a built-in or a profile saved in ``airframe_dirs``, by name."""
         if self.vehicle not in CAMPAIGN_VEHICLES:
-            raise ValueError(f"vehicle {self.vehicle!r}: a campaign flies a simulator only")
+            raise CampaignOptionError(
+                "vehicle", f"vehicle {self.vehicle!r}: a campaign flies a simulator only"
+            )
         if self.vehicle == "pointmass" and set(self.turbulence) != {"none"}:
-            raise ValueError("the point-mass vehicle has no turbulence model")
+            raise CampaignOptionError(
+                "turbulence", "the point-mass vehicle has no turbulence model"
+            )
         winds = parse_winds(
             None,
             ",".join(f"{v:g}" for v in self.wind_speeds_m_s),
@@ -137,15 +166,20 @@ class CampaignOptions:
             winds=winds,
             turbulence=self.turbulence,
             seeds=self.seeds,
-            aircraft=tuple(
-                AirframeSource.of(load_airframe(a, airframe_dirs), a) for a in self.aircraft
-            ),
+            aircraft=tuple(self._airframe(a, airframe_dirs) for a in self.aircraft),
             field_alts_m=tuple(self.field_alts_m) or (None,),
             controllers=self.controllers,
             vehicle=self.vehicle,
             laps=(self.laps or 1) if self.duration_s is None else None,
             duration_s=self.duration_s,
         )
+
+    @staticmethod
+    def _airframe(name: str, airframe_dirs: tuple[Path, ...]) -> AirframeSource:
+        try:
+            return AirframeSource.of(load_airframe(name, airframe_dirs), name)
+        except AirframeError as exc:
+            raise CampaignOptionError("aircraft", str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -223,10 +257,14 @@ class CampaignService:
     def start(self, mission: Mission, options: CampaignOptions, name: str = "") -> CampaignStatus:
         """Start a campaign of ``mission`` (ValueError for options it cannot fly,
         CampaignBusyError while another runs)."""
+        # Counted from the axes before any list is made: short lists can multiply to
+        # 10^8 flights, which would fill the memory before a check of the list's length.
+        try:
+            options.size().check(MAX_FLIGHTS)
+        except ValueError as exc:
+            raise CampaignOptionError("body", str(exc)) from None
         grid = options.grid(mission, "mission.json", self.airframe_dirs)
         total = len(grid.flights())
-        if total > MAX_FLIGHTS:
-            raise ValueError(f"{total} flights: at most {MAX_FLIGHTS} per campaign")
         with self._lock:
             self._reap()
             if any(not r.stopping for r in self._runs.values()):

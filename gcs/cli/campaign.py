@@ -21,6 +21,7 @@ from typing import Any
 from gcs.aircraft.airframe import DEFAULT_AIRFRAME, builtin_names
 from gcs.campaign import (
     CAMPAIGN_VEHICLES,
+    MAX_FLIGHTS,
     AirframeSource,
     Campaign,
     CampaignGrid,
@@ -29,12 +30,16 @@ from gcs.campaign import (
     Progress,
     RayExecutor,
     StoreError,
+    grid_size,
     parse_float_axis,
-    parse_winds,
+    parse_wind_axes,
+    parse_wind_pairs,
+    wind_product,
 )
 from gcs.cli import UsageError, write_report
 from gcs.cli.airframe import load_aircraft
 from gcs.core.resources import resolve_mission
+from gcs.core.wind import Wind
 from gcs.mission import MissionError, load_mission
 from gcs.vehicle.registry import TURBULENCE_LEVELS
 
@@ -112,10 +117,14 @@ def _list(text: str, option: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
     return values
 
 
-def _aircraft(text: str, vehicle: str) -> tuple[AirframeSource, ...]:
+def _aircraft_names(text: str) -> tuple[str, ...]:
     names = tuple(dict.fromkeys(v.strip() for v in text.split(",") if v.strip()))
     if not names:
         raise UsageError("gcs campaign: --aircraft: no airframe named")
+    return names
+
+
+def _aircraft(names: tuple[str, ...], vehicle: str) -> tuple[AirframeSource, ...]:
     return tuple(
         AirframeSource.of(
             load_aircraft(name, "gcs campaign", check_jsbsim=vehicle == "jsbsim"), name
@@ -132,8 +141,16 @@ def build_grid(args: argparse.Namespace) -> CampaignGrid:
         raise UsageError("gcs campaign: --laps must be in [1, 1000]")
     if args.duration is not None and not 0 < args.duration <= 24 * 3600:
         raise UsageError("gcs campaign: --duration must be in (0, 86400] seconds")
+    pairs: tuple[Wind, ...] | None = None
+    speeds: list[float] = []
+    directions: list[float] = []
     try:
-        winds = parse_winds(args.wind, args.wind_speed, args.wind_from)
+        if args.wind and (args.wind_speed or args.wind_from):
+            raise ValueError("--wind: give SPEED@FROM pairs or --wind-speed/--wind-from, not both")
+        if args.wind:
+            pairs = parse_wind_pairs(args.wind)
+        else:
+            speeds, directions = parse_wind_axes(args.wind_speed, args.wind_from)
         alts: tuple[float | None, ...] = (
             tuple(parse_float_axis(args.field_alt, "--field-alt", -500.0, 5000.0))
             if args.field_alt
@@ -146,6 +163,26 @@ def build_grid(args: argparse.Namespace) -> CampaignGrid:
         raise UsageError(
             "gcs campaign: the point-mass vehicle has no turbulence model; use --vehicle jsbsim"
         )
+    controllers = _list(args.controller, "--controller", ("path", "time"))
+    aircraft = _aircraft_names(args.aircraft)
+    # Counted from the axes before a mission, an airframe or a wind list is loaded or
+    # multiplied out: a few short options can make 10^8 flights, which would fill the
+    # memory long before a list of them could be measured.
+    size = grid_size(
+        missions=len(args.missions),
+        aircraft=len(aircraft),
+        field_alts=len(alts),
+        controllers=len(controllers),
+        wind_speeds_m_s=speeds,
+        wind_from_deg=directions,
+        winds=pairs,
+        turbulence=turbulence,
+        seeds=args.seeds,
+    )
+    try:
+        size.check(MAX_FLIGHTS)
+    except ValueError as exc:
+        raise UsageError(f"gcs campaign: {exc}") from None
     missions = []
     for path in args.missions:
         try:
@@ -156,12 +193,12 @@ def build_grid(args: argparse.Namespace) -> CampaignGrid:
         raise UsageError("gcs campaign: the same mission is given twice")
     return CampaignGrid(
         missions=tuple(missions),
-        winds=winds,
+        winds=pairs if pairs is not None else wind_product(speeds, directions),
         turbulence=turbulence,
         seeds=args.seeds,
-        aircraft=_aircraft(args.aircraft, args.vehicle),
+        aircraft=_aircraft(aircraft, args.vehicle),
         field_alts_m=alts,
-        controllers=_list(args.controller, "--controller", ("path", "time")),
+        controllers=controllers,
         vehicle=args.vehicle,
         laps=(args.laps or 1) if args.duration is None else None,
         duration_s=args.duration,

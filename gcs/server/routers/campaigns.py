@@ -27,6 +27,7 @@ from starlette.requests import HTTPConnection
 from gcs.campaign.service import (
     MAX_FLIGHTS,
     CampaignBusyError,
+    CampaignOptionError,
     CampaignOptions,
     CampaignService,
     CampaignState,
@@ -269,16 +270,10 @@ def start_campaign(
         started = campaigns.service.start(mission, options, body.name)
     except CampaignBusyError as exc:
         raise ConflictError(str(exc)) from None
+    except CampaignOptionError as exc:
+        return problem_response([problem(None, exc.field, exc.reason)])
     except ValueError as exc:
-        text = str(exc)
-        field = "body"
-        if "turbulence" in text:
-            field = "turbulence"
-        elif "flights" in text:
-            field = "seeds"
-        elif "airframe" in text:
-            field = "aircraft"
-        return problem_response([problem(None, field, str(exc))])
+        return problem_response([problem(None, "body", str(exc))])
     return _out(campaigns, started.id)
 
 
