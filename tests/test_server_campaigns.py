@@ -201,6 +201,18 @@ def test_a_grid_over_the_limit_names_the_grid_not_the_seeds(
     )
 
 
+def test_an_unknown_aircraft_is_named_as_the_command_line_names_it(
+    server: LiveServer, paper_id: int
+) -> None:
+    with server.client() as client:
+        r = client.post("/api/campaigns", json={"mission_id": paper_id, "aircraft": ["nosuch"]})
+    assert r.status_code == 422, r.text
+    (problem,) = r.json()["problems"]
+    assert problem["field"] == "aircraft"
+    # Not "name: ...": the airframe file's key is no field of this request.
+    assert r.json()["detail"].startswith("no airframe named 'nosuch' (built-in: "), r.json()
+
+
 def test_unknown_campaigns_and_missions_are_404(server: LiveServer) -> None:
     with server.client() as client:
         assert client.get("/api/campaigns/999").status_code == 404

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from gcs.aircraft.airframe import AirframeError, load_airframe
+from gcs.aircraft.airframe import AirframeError, builtin_names, load_airframe
 from gcs.flight.outcome import Outcome
 from gcs.mission import Mission, dumps_json
 
@@ -179,7 +179,16 @@ class CampaignOptions:
         try:
             return AirframeSource.of(load_airframe(name, airframe_dirs), name)
         except AirframeError as exc:
-            raise CampaignOptionError("aircraft", str(exc)) from None
+            if exc.key != "name":
+                raise CampaignOptionError("aircraft", f"aircraft {name!r}: {exc}") from None
+            # Not "name: ...": the profile's key would read as a field of the request.
+            # And a campaign is given names only (no TOML paths), found in these places.
+            where = ", ".join(builtin_names())
+            raise CampaignOptionError(
+                "aircraft",
+                f"no airframe named {name!r} (built-in: {where}; or a profile saved in "
+                "the data directory)",
+            ) from None
 
 
 @dataclass(frozen=True)
