@@ -128,6 +128,9 @@ def test_plots_rows_and_a_flight_opened_in_history(
         ({"vehicle": "pointmass", "turbulence": ["light"]}, "turbulence"),
         ({"wind_speeds_m_s": []}, "wind_speeds_m_s"),
         ({"aircraft": ["cessna"]}, "aircraft"),
+        # Names are held to the missions' rule: shown in lists, they must read as they are.
+        ({"name": "a\u0000b"}, "name"),
+        ({"name": "invoice\u202egpj.exe"}, "name"),
     ],
 )
 def test_bad_campaigns_are_422_with_the_field(

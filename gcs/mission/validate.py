@@ -29,6 +29,7 @@ __all__ = [
     "Limits",
     "MissionError",
     "Problem",
+    "check_name",
     "find_problems",
     "validate",
 ]
@@ -112,7 +113,7 @@ def find_problems(mission: Mission) -> list[Problem]:
     problems: list[Problem] = []
     if not isinstance(mission, Mission):
         return [Problem(None, "mission", f"expected a Mission, got {type(mission).__name__}")]
-    _check_name(mission.name, problems)
+    check_name(mission.name, problems)
     settings_ok = _check_settings(mission.settings, problems)
     home_ok = _check_home(mission.home, problems)
     usable = _check_items(mission, settings_ok, problems)
@@ -198,9 +199,11 @@ def _range(
 # --- name, settings and home -----------------------------------------------------------
 
 
-def _check_name(name: object, problems: list[Problem]) -> None:
+def check_name(name: object, problems: list[Problem]) -> None:
     """Text an operator can read: no control, format (right-to-left override) or
-    private characters that would make a list show one thing and hold another."""
+    private characters that would make a list show one thing and hold another.
+
+    The rule for every name the ground station shows (a mission's, a campaign's)."""
     if not isinstance(name, str):
         problems.append(Problem(None, "name", "the mission name must be text"))
         return
