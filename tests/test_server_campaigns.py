@@ -6,11 +6,14 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+import httpx
 import pytest
 
 from gcs.campaign import CampaignGrid
+from gcs.server.storage import ENDED_FLIGHT_STATES
 from tests.support.server import LiveServer, server_config
 from tests.support.wait import wait_until
 
@@ -116,6 +119,61 @@ def test_plots_rows_and_a_flight_opened_in_history(
         assert {p["name"] for p in client.get(f"/api/flights/{flight_id}/plots").json()}
         missing = client.post(f"/api/campaigns/{cid}/flights/0123456789abcdef/history")
         assert missing.status_code == 404
+
+
+def test_one_campaign_flight_is_flown_again_at_a_time_and_cannot_be_paused(
+    server: LiveServer, finished: dict[str, Any]
+) -> None:
+    cid = finished["id"]
+    worst = finished["summary"]["worst"]
+
+    def open_in_history(i: int) -> httpx.Response:
+        with server.client() as client:
+            flight_id = worst[i % len(worst)]["flight_id"]
+            return client.post(f"/api/campaigns/{cid}/flights/{flight_id}/history")
+
+    # A dozen at once once started a dozen `gcs fly` processes at once.
+    with ThreadPoolExecutor(12) as pool:
+        answers = list(pool.map(open_in_history, range(12)))
+    started = [r for r in answers if r.status_code == 201]
+    refused = [r for r in answers if r.status_code == 409]
+    assert len(started) == 1 and len(refused) == 11, [r.text for r in answers]
+    record = started[0].json()
+    assert all(
+        r.json()["detail"].startswith(f"flight {record['id']} is being flown again")
+        and "one at a time" in r.json()["detail"]
+        for r in refused
+    ), refused[0].text
+    # Not "flying": the live flight's state, which pause and abort act on.
+    assert record["state"] == "reflying"
+    with server.client() as client:
+        for action in ("pause", "abort"):
+            r = client.post(f"/api/flights/{record['id']}/{action}")
+            assert r.status_code == 409, r.text
+            assert "cannot be paused or aborted" in r.json()["detail"], r.text
+        ended = wait_until(
+            lambda: (
+                (f := client.get(f"/api/flights/{record['id']}").json())["state"]
+                in ENDED_FLIGHT_STATES
+                and f
+            ),
+            DEADLINE_S,
+            "the History flight to end",
+            poll_s=0.2,
+        )
+        assert ended["state"] == "completed", ended
+        # Once it has ended, the next one is flown.
+        again = client.post(f"/api/campaigns/{cid}/flights/{worst[-1]['flight_id']}/history")
+        assert again.status_code == 201, again.text
+        wait_until(
+            lambda: (
+                client.get(f"/api/flights/{again.json()['id']}").json()["state"]
+                in ENDED_FLIGHT_STATES
+            ),
+            DEADLINE_S,
+            "the second History flight to end",
+            poll_s=0.2,
+        )
 
 
 @pytest.mark.parametrize(
@@ -314,9 +372,7 @@ def _flown_in_history(client: Any, campaign_id: int, flight_id: str) -> dict[str
     new_id = r.json()["id"]
     return wait_until(
         lambda: (
-            (f := client.get(f"/api/flights/{new_id}").json())["state"]
-            not in ("starting", "flying")
-            and f
+            (f := client.get(f"/api/flights/{new_id}").json())["state"] in ENDED_FLIGHT_STATES and f
         ),
         DEADLINE_S,
         "the History flight to end",

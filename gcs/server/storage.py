@@ -59,7 +59,9 @@ DB_NAME = "gcs.sqlite3"
 #: A flight's state: in the air (the first three), then how it ended: the runner's
 #: status (gcs.flight.outcome, :func:`ended_state`; ``error`` also when the server itself
 #: could not fly it), or ``interrupted`` (the server stopped). Records of older servers
-#: hold only the first seven, and ``failed`` for ``error``.
+#: hold only the first seven, and ``failed`` for ``error``. ``reflying``: a campaign's
+#: flight being flown again for History by a `gcs fly` process of its own, as fast as
+#: possible; it is not the live flight, so it cannot be paused or aborted.
 FlightState = Literal[
     "starting",
     "flying",
@@ -72,10 +74,11 @@ FlightState = Literal[
     "diverged",
     "vehicle_lost",
     "interrupted",
+    "reflying",
     "failed",  # before flight outcomes had names of their own (now "error")
 ]
 #: Flight states of a flight still in the air; on open, such a flight was cut short.
-ACTIVE_FLIGHT_STATES = ("starting", "flying", "paused")
+ACTIVE_FLIGHT_STATES = ("starting", "flying", "paused", "reflying")
 #: How a flight can have ended (every state but the active ones).
 ENDED_FLIGHT_STATES: tuple[str, ...] = tuple(
     s for s in get_args(FlightState) if s not in ACTIVE_FLIGHT_STATES

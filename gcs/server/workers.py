@@ -583,7 +583,12 @@ class FlightManager:
     def _require(self, flight_id: int) -> ActiveFlight:
         active = self._active
         if active is None or active.id != flight_id:
-            self.store.get_flight(flight_id)  # NotFoundError for an unknown flight
+            record = self.store.get_flight(flight_id)  # NotFoundError for an unknown flight
+            if record.state == "reflying":
+                raise NotFlyingError(
+                    f"flight {flight_id} is a campaign's flight being flown again, as fast "
+                    "as possible in a process of its own: it cannot be paused or aborted"
+                )
             raise NotFlyingError(f"flight {flight_id} is not in the air")
         return active
 

@@ -115,6 +115,9 @@ class CampaignFlights:
         self.service = CampaignService(root, data_dir)
         self._threads: list[threading.Thread] = []
         self._processes: list[subprocess.Popen[bytes]] = []
+        #: The History flight being flown again, if any: one at a time, since each is a
+        #: simulation as fast as possible that takes a core (and a dozen would take all).
+        self._reflying: int | None = None
         self._lock = threading.Lock()
         self._closing = threading.Event()
 
@@ -130,10 +133,23 @@ class CampaignFlights:
             t.join(10)
 
     def fly_in_history(self, campaign_id: int, flight_id: str) -> int:
-        """Fly a campaign's flight again, with its log and plots, as a stored flight."""
+        """Fly a campaign's flight again, with its log and plots, as a stored flight
+        (ConflictError while another is being flown again)."""
         words = self.service.fly_command(campaign_id, flight_id)
         request = json.loads((self.service.folder(campaign_id) / "request.json").read_text())
         options = request["options"]
+        with self._lock:
+            if self._reflying is not None:
+                raise ConflictError(
+                    f"flight {self._reflying} is being flown again from a campaign: "
+                    "one at a time, open this one when it has ended"
+                )
+            return self._start_reflight(campaign_id, request, options, words)
+
+    def _start_reflight(
+        self, campaign_id: int, request: dict[str, Any], options: dict[str, Any], words: list[str]
+    ) -> int:
+        """Under the lock, so that two requests at once cannot both find the slot free."""
         record = self.store.create_flight(
             mission_id=None,
             mission_revision=None,
@@ -159,19 +175,29 @@ class CampaignFlights:
             stderr=subprocess.PIPE,
             env=self.service.child_env(),
         )
-        self.store.update_flight(record.id, state="flying", started_at=utc_now())
+        # Not "flying": that is the live flight's, which can be paused and aborted.
+        self.store.update_flight(record.id, state="reflying", started_at=utc_now())
         thread = threading.Thread(
             target=self._file, args=(record.id, process, folder), daemon=True, name="history"
         )
-        with self._lock:
-            self._processes.append(process)
-            self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+        self._reflying = record.id
+        self._processes.append(process)
+        self._threads = [t for t in self._threads if t.is_alive()] + [thread]
         thread.start()
         return record.id
+
+    def _done_with(self, process: subprocess.Popen[bytes]) -> None:
+        with self._lock:
+            if process in self._processes:
+                self._processes.remove(process)
+            if not self._processes:
+                self._reflying = None
 
     def _file(self, flight_id: int, process: subprocess.Popen[bytes], folder: Path) -> None:
         try:
             _, err = process.communicate()
+            # Its core is free: the next may start while this one is filed.
+            self._done_with(process)
             report_path = folder / "report.json"
             report = json.loads(report_path.read_text()) if report_path.exists() else None
             if report is None and self._closing.is_set():
@@ -202,9 +228,7 @@ class CampaignFlights:
                     flight_id, state=Outcome.ERROR.value, error=f"{type(exc).__name__}: {exc}"
                 )
         finally:
-            with self._lock:
-                if process in self._processes:
-                    self._processes.remove(process)
+            self._done_with(process)
 
 
 def get_campaigns(connection: HTTPConnection) -> CampaignFlights:
@@ -232,6 +256,9 @@ _BUSY: dict[int | str, dict[str, Any]] = {
 }
 _422: dict[int | str, dict[str, Any]] = {
     422: {"model": ProblemResponse, "description": "The field and the reason"}
+}
+_REFLYING: dict[int | str, dict[str, Any]] = {
+    409: {"model": ErrorResponse, "description": "Another flight is being flown again"}
 }
 
 
@@ -352,7 +379,7 @@ def campaign_plot(campaign_id: CampaignIdPath, name: str, campaigns: CampaignsDe
     "/{campaign_id}/flights/{flight_id}/history",
     response_model=FlightOut,
     status_code=status.HTTP_201_CREATED,
-    responses=_422,
+    responses={**_REFLYING, **_422},
     summary="Fly one of its flights again, with log and plots, as a flight of History",
 )
 def open_in_history(
