@@ -4,11 +4,16 @@ flights, open one of its flights in History; bad requests are 422 with the field
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+import httpx
 import pytest
 
+from gcs.campaign import CampaignGrid
+from gcs.server.storage import ENDED_FLIGHT_STATES
 from tests.support.server import LiveServer, server_config
 from tests.support.wait import wait_until
 
@@ -116,6 +121,61 @@ def test_plots_rows_and_a_flight_opened_in_history(
         assert missing.status_code == 404
 
 
+def test_one_campaign_flight_is_flown_again_at_a_time_and_cannot_be_paused(
+    server: LiveServer, finished: dict[str, Any]
+) -> None:
+    cid = finished["id"]
+    worst = finished["summary"]["worst"]
+
+    def open_in_history(i: int) -> httpx.Response:
+        with server.client() as client:
+            flight_id = worst[i % len(worst)]["flight_id"]
+            return client.post(f"/api/campaigns/{cid}/flights/{flight_id}/history")
+
+    # A dozen at once once started a dozen `gcs fly` processes at once.
+    with ThreadPoolExecutor(12) as pool:
+        answers = list(pool.map(open_in_history, range(12)))
+    started = [r for r in answers if r.status_code == 201]
+    refused = [r for r in answers if r.status_code == 409]
+    assert len(started) == 1 and len(refused) == 11, [r.text for r in answers]
+    record = started[0].json()
+    assert all(
+        r.json()["detail"].startswith(f"flight {record['id']} is being flown again")
+        and "one at a time" in r.json()["detail"]
+        for r in refused
+    ), refused[0].text
+    # Not "flying": the live flight's state, which pause and abort act on.
+    assert record["state"] == "reflying"
+    with server.client() as client:
+        for action in ("pause", "abort"):
+            r = client.post(f"/api/flights/{record['id']}/{action}")
+            assert r.status_code == 409, r.text
+            assert "cannot be paused or aborted" in r.json()["detail"], r.text
+        ended = wait_until(
+            lambda: (
+                (f := client.get(f"/api/flights/{record['id']}").json())["state"]
+                in ENDED_FLIGHT_STATES
+                and f
+            ),
+            DEADLINE_S,
+            "the History flight to end",
+            poll_s=0.2,
+        )
+        assert ended["state"] == "completed", ended
+        # Once it has ended, the next one is flown.
+        again = client.post(f"/api/campaigns/{cid}/flights/{worst[-1]['flight_id']}/history")
+        assert again.status_code == 201, again.text
+        wait_until(
+            lambda: (
+                client.get(f"/api/flights/{again.json()['id']}").json()["state"]
+                in ENDED_FLIGHT_STATES
+            ),
+            DEADLINE_S,
+            "the second History flight to end",
+            poll_s=0.2,
+        )
+
+
 @pytest.mark.parametrize(
     ("change", "field"),
     [
@@ -126,6 +186,9 @@ def test_plots_rows_and_a_flight_opened_in_history(
         ({"vehicle": "pointmass", "turbulence": ["light"]}, "turbulence"),
         ({"wind_speeds_m_s": []}, "wind_speeds_m_s"),
         ({"aircraft": ["cessna"]}, "aircraft"),
+        # Names are held to the missions' rule: shown in lists, they must read as they are.
+        ({"name": "a\u0000b"}, "name"),
+        ({"name": "invoice\u202egpj.exe"}, "name"),
     ],
 )
 def test_bad_campaigns_are_422_with_the_field(
@@ -137,6 +200,78 @@ def test_bad_campaigns_are_422_with_the_field(
         assert r.status_code == 422, r.text
         assert field in [p["field"] for p in r.json()["problems"]], r.json()
         assert client.get("/api/campaigns").json() == before
+
+
+def _grid_listed(self: CampaignGrid) -> list[Any]:
+    raise AssertionError("a list of the grid's flights was made")
+
+
+def test_a_grid_of_10_to_the_8_flights_is_422_at_once_without_listing_it(
+    server: LiveServer, paper_id: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Every list within its own limit; their product, 83 million flights, once filled the
+    # server's memory (at 100 % CPU) before its length was compared with the limit.
+    monkeypatch.setattr(CampaignGrid, "flights", _grid_listed)
+    body = {
+        "mission_id": paper_id,
+        "wind_speeds_m_s": [0.5 * i for i in range(1, 61)],
+        "wind_from_deg": [5.0 * i for i in range(72)],
+        "turbulence": ["none", "light", "moderate", "severe"],
+        "seeds": 100,
+        "controllers": ["path", "time"],
+        "aircraft": ["bixler3", "aerosonde"],
+        "field_alts_m": [100.0 * i for i in range(16)],
+    }
+    with server.client(timeout=10.0) as client:
+        before = client.get("/api/campaigns").json()
+        t0 = time.monotonic()
+        r = client.post("/api/campaigns", json=body)
+        took_s = time.monotonic() - t0
+        assert r.status_code == 422, r.text
+        assert took_s < 2.0
+        (problem,) = r.json()["problems"]
+        # The grid as a whole is too large, not any one list of it.
+        assert problem["field"] == "body"
+        assert problem["reason"] == (
+            "the grid has 83220480 flights (60 wind speeds x 72 directions x (none + 3 "
+            "turbulence levels x 100 seeds) x 2 controllers x 2 aircraft x 16 field "
+            "altitudes); at most 5000"
+        )
+        assert client.get("/api/campaigns").json() == before
+
+
+def test_a_grid_over_the_limit_names_the_grid_not_the_seeds(
+    server: LiveServer, paper_id: int
+) -> None:
+    body = {
+        "mission_id": paper_id,
+        "vehicle": "pointmass",
+        "wind_speeds_m_s": [float(i) for i in range(1, 31)],
+        "wind_from_deg": [5.0 * i for i in range(72)],
+        "controllers": ["path", "time"],
+        "aircraft": ["bixler3", "aerosonde"],
+    }
+    with server.client() as client:
+        r = client.post("/api/campaigns", json=body)
+    assert r.status_code == 422, r.text
+    (problem,) = r.json()["problems"]
+    assert problem["field"] == "body", problem
+    assert r.json()["detail"] == (
+        "the grid has 8640 flights (30 wind speeds x 72 directions x 2 controllers x "
+        "2 aircraft); at most 5000"
+    )
+
+
+def test_an_unknown_aircraft_is_named_as_the_command_line_names_it(
+    server: LiveServer, paper_id: int
+) -> None:
+    with server.client() as client:
+        r = client.post("/api/campaigns", json={"mission_id": paper_id, "aircraft": ["nosuch"]})
+    assert r.status_code == 422, r.text
+    (problem,) = r.json()["problems"]
+    assert problem["field"] == "aircraft"
+    # Not "name: ...": the airframe file's key is no field of this request.
+    assert r.json()["detail"].startswith("no airframe named 'nosuch' (built-in: "), r.json()
 
 
 def test_unknown_campaigns_and_missions_are_404(server: LiveServer) -> None:
@@ -186,6 +321,38 @@ def test_a_campaign_stopped_half_way_resumes_to_the_end(server: LiveServer, pape
         assert done["done"] == 6 and len({r["flight_id"] for r in rows}) == 6
 
 
+def test_resuming_a_campaign_that_is_running_is_409_at_once(
+    server: LiveServer, paper_id: int
+) -> None:
+    body = {
+        "mission_id": paper_id,
+        "vehicle": "pointmass",
+        "duration_s": 20.0,
+        "wind_speeds_m_s": [1.0, 2.0, 3.0],
+        "workers": 1,
+    }
+    # A short timeout: the resume once held the campaigns' lock and waited on it forever,
+    # and every campaign request after it hung behind it.
+    with server.client(timeout=10.0) as client:
+        started = client.post("/api/campaigns", json=body)
+        assert started.status_code == 201, started.text
+        cid = started.json()["id"]
+        try:
+            r = client.post(f"/api/campaigns/{cid}/resume")
+            assert r.status_code == 409, r.text
+            assert r.json()["detail"] == f"campaign {cid} is already running"
+            assert cid in [c["id"] for c in client.get("/api/campaigns").json()]
+            assert client.get(f"/api/campaigns/{cid}").json()["state"] == "running"
+        finally:
+            client.post(f"/api/campaigns/{cid}/stop")
+            wait_until(
+                lambda: client.get(f"/api/campaigns/{cid}").json()["state"] in ("stopped", "done"),
+                DEADLINE_S,
+                "the campaign to stop",
+                poll_s=0.2,
+            )
+
+
 def _campaign_to_the_end(client: Any, body: dict[str, Any]) -> dict[str, Any]:
     started = client.post("/api/campaigns", json=body)
     assert started.status_code == 201, started.text
@@ -205,9 +372,7 @@ def _flown_in_history(client: Any, campaign_id: int, flight_id: str) -> dict[str
     new_id = r.json()["id"]
     return wait_until(
         lambda: (
-            (f := client.get(f"/api/flights/{new_id}").json())["state"]
-            not in ("starting", "flying")
-            and f
+            (f := client.get(f"/api/flights/{new_id}").json())["state"] in ENDED_FLIGHT_STATES and f
         ),
         DEADLINE_S,
         "the History flight to end",
