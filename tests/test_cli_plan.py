@@ -97,6 +97,17 @@ BAD_MISSIONS = {
         {"kappa_max": 0.08},
         ["kappa_max"],
     ),
+    # Was a ZeroDivisionError's traceback and exit 1.
+    "a climb limit of 0": (
+        [LOITER, ("wp", 300, 0, 70), LOITER_FAR],
+        {"max_climb_deg": 0.0},
+        ["settings: max_climb_deg 0 deg is outside [0.5, 30] deg"],
+    ),
+    "a descent limit of 1e-300": (
+        [LOITER, ("wp", 300, 0, 30), LOITER_FAR],
+        {"max_descent_deg": 1e-300},
+        ["settings: max_descent_deg 1e-300 deg is outside [0.5, 30] deg"],
+    ),
 }
 
 

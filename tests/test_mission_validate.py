@@ -577,6 +577,51 @@ def test_valid_edge_cases() -> None:
         assert validate(mission) is mission
 
 
+def _climbing() -> Mission:
+    """The racetrack with B2 30 m up: a leg that climbs 26 deg and one that descends."""
+    return replace_item(racetrack(), 2, altitude_m=80.0)
+
+
+@pytest.mark.parametrize("limit", [0, 0.0, -0.0, 1e-300, 0.49, -5.0, 30.5, 90.0])
+@pytest.mark.parametrize("name", ["max_climb_deg", "max_descent_deg"])
+def test_a_path_angle_limit_outside_its_range_is_the_one_problem(name: str, limit: float) -> None:
+    # 0 divided by tan(0) (ZeroDivisionError), 1e-300 asked for 1e302 m and -5 for -0 m:
+    # no leg is held to a limit that is itself refused.
+    mission = _climbing().with_settings(**{name: limit})  # type: ignore[arg-type]
+    problems = find_problems(mission)
+    assert [(p.item, p.field) for p in problems] == [(None, f"settings.{name}")], problems
+    assert problems[0].reason == f"{name} {limit:g} deg is outside [0.5, 30] deg"
+
+
+@pytest.mark.parametrize("limit", [0.5, 30.0])
+def test_the_path_angle_range_holds_its_ends(limit: float) -> None:
+    flat = racetrack(max_climb_deg=limit, max_descent_deg=limit)
+    assert validate(flat) is flat
+
+
+def test_a_level_leg_is_never_a_climb_or_a_descent() -> None:
+    # 90 and 99 km north of home at the same altitude: their ENU heights differ by 134 m
+    # (the Earth curves away under the tangent plane), and that was read as a 0.9 deg climb.
+    for north_m in ((90_000.0, 99_000.0), (99_000.0, 90_000.0)):
+        level = Mission(
+            "level",
+            HOME,
+            tuple(wp(0.0, n_m) for n_m in north_m),
+            MissionSettings(max_climb_deg=0.5, max_descent_deg=0.5),
+        )
+        assert find_problems(level) == []
+    # The paper racetrack is level too: its few mm of ENU height are no climb either.
+    assert find_problems(racetrack(max_climb_deg=0.5, max_descent_deg=0.5)) == []
+
+
+def test_a_climb_is_measured_between_the_items_altitudes() -> None:
+    # 30 m up over the 60.8 m between B1 and B2 is 26 deg (whatever the frame says of it).
+    problems = find_problems(_climbing())
+    assert [(p.item, p.field) for p in problems] == [(2, "altitude_m"), (3, "altitude_m")]
+    assert problems[0].reason.startswith("climbs 30.0 m over 60.8 m from item 1: 26.3 deg")
+    assert problems[1].reason.startswith("descends 30.0 m over 60.1 m from item 2")
+
+
 def test_mission_error_is_a_value_error_and_pickles() -> None:
     err = MissionError([Problem(3, "radius_m", "too small", "loiter")], source="a.plan")
     assert isinstance(err, ValueError)

@@ -68,6 +68,11 @@ class Limits:
     degree_range: tuple[int, int] = (7, 15)
     min_replan_rate_hz: float = 0.5
     max_replan_rate_hz: float = 50.0
+    #: Flight-path angle limits (``max_climb_deg``, ``max_descent_deg``), as an airframe
+    #: profile's: below 0.5 deg a limit is no climb at all (it asks for 115 m of run per
+    #: metre of height, and a near-zero one for absurd runs), above 30 deg it is a typo.
+    min_path_angle_deg: float = 0.5
+    max_path_angle_deg: float = 30.0
     max_loop_repeat: int = 10_000
 
 
@@ -86,9 +91,6 @@ _MAX_AIRSPEED_M_S = LIMITS.max_airspeed_m_s
 _MAX_BANK_DEG = LIMITS.max_bank_deg
 _DEGREE_RANGE = LIMITS.degree_range
 _MAX_REPLAN_RATE_HZ = LIMITS.max_replan_rate_hz
-#: Steepest flight-path angle limit accepted (deg): far beyond a small fixed-wing's
-#: sustained climb at cruise, so a larger number is a typo.
-_MAX_PATH_ANGLE_DEG = 30.0
 #: Largest join distance accepted (m).
 _MAX_JOIN_DISTANCE_M = 1_000_000.0
 #: Strongest wind a mission may be planned for (m/s): a gale, beyond any small
@@ -113,12 +115,13 @@ def find_problems(mission: Mission) -> list[Problem]:
     if not isinstance(mission, Mission):
         return [Problem(None, "mission", f"expected a Mission, got {type(mission).__name__}")]
     _check_name(mission.name, problems)
-    settings_ok = _check_settings(mission.settings, problems)
+    checked = _check_settings(mission.settings, problems)
+    settings_ok = checked.curvature
     home_ok = _check_home(mission.home, problems)
     usable = _check_items(mission, settings_ok, problems)
     _check_loop(mission, problems)
     if home_ok and any(usable):
-        _check_geometry(mission, usable, settings_ok, problems)
+        _check_geometry(mission, usable, checked, problems)
         if settings_ok and all(usable) and not problems:
             # Only for a mission otherwise fine: one bad item would be counted twice.
             _check_lap_length(mission, problems)
@@ -224,11 +227,21 @@ def _check_name(name: object, problems: list[Problem]) -> None:
         )
 
 
-def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
-    """Check the settings; True when the curvature limits can be computed from them."""
+@dataclass(frozen=True)
+class _SettingsChecked:
+    """Which checks of the items the settings are good enough for."""
+
+    #: The curvature limits can be computed (airspeed, bank limit, plan wind).
+    curvature: bool
+    #: ``max_climb_deg`` and ``max_descent_deg`` are in range: legs can be held to them.
+    path_angles: bool
+
+
+def _check_settings(settings: MissionSettings, problems: list[Problem]) -> _SettingsChecked:
+    """Check the settings; what they are good enough to check the items against."""
     if not isinstance(settings, MissionSettings):
         problems.append(Problem(None, "settings", "settings must be MissionSettings"))
-        return False
+        return _SettingsChecked(curvature=False, path_angles=False)
 
     def setting(name: str) -> str:
         return f"settings.{name}"
@@ -326,18 +339,20 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
             problems,
             "Hz",
         )
+    path_angles_ok = True
     for name in ("max_climb_deg", "max_descent_deg"):
         value = getattr(settings, name)
-        if _number(value, None, setting(name), problems):
-            _range(
-                value,
-                lambda v: 0.0 < v <= _MAX_PATH_ANGLE_DEG,
-                f"(0, {_g(_MAX_PATH_ANGLE_DEG)}] deg",
-                None,
-                setting(name),
-                problems,
-                "deg",
-            )
+        # A leg is only held to a limit in range: 0 divided the distance a climb needs
+        # by tan(0), a limit of 1e-300 deg asked for 1e302 m.
+        path_angles_ok &= _number(value, None, setting(name), problems) and _range(
+            value,
+            lambda v: LIMITS.min_path_angle_deg <= v <= LIMITS.max_path_angle_deg,
+            f"[{_g(LIMITS.min_path_angle_deg)}, {_g(LIMITS.max_path_angle_deg)}] deg",
+            None,
+            setting(name),
+            problems,
+            "deg",
+        )
     if _number(settings.max_join_distance_m, None, setting("max_join_distance_m"), problems):
         _range(
             settings.max_join_distance_m,
@@ -377,7 +392,9 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> bool:
                 f"0..{LIMITS.max_loop_repeat}",
             )
         )
-    return airspeed_ok and bank_ok and wind_ok
+    return _SettingsChecked(
+        curvature=airspeed_ok and bank_ok and wind_ok, path_angles=path_angles_ok
+    )
 
 
 def _check_home(home: Home, problems: list[Problem]) -> bool:
@@ -670,6 +687,8 @@ def _check_gradient(
     with the distance it would need. Closer to the limit, the planner's climb rows shape
     the leg and its report says whether it fits.
     """
+    if rise_m == 0.0:
+        return  # level: neither a climb nor a descent, whatever the limits
     climbing = rise_m > 0.0
     limit_deg = settings.max_climb_deg if climbing else settings.max_descent_deg
     angle_deg = math.degrees(math.atan2(abs(rise_m), run_m))
@@ -693,7 +712,7 @@ def _check_gradient(
 
 
 def _check_geometry(
-    mission: Mission, usable: list[bool], settings_ok: bool, problems: list[Problem]
+    mission: Mission, usable: list[bool], checked: _SettingsChecked, problems: list[Problem]
 ) -> None:
     """Spacing, tangent existence and waypoint-free legs, in flight order.
 
@@ -778,11 +797,14 @@ def _check_geometry(
                 )
             else:
                 run_m = math.sqrt(centre_m**2 - radius_m**2)
-        if tangent_ok and settings_ok:
-            # Climb goes from item i to item j in flight order, whichever is named.
+        if tangent_ok and checked.path_angles:
+            # Climb goes from item i to item j in flight order, whichever is named. It is
+            # the difference of their altitudes, not of their ENU heights: those drop
+            # with the Earth's curvature away from home (mm at 300 m), so a level leg
+            # read as a climb or a descent of a few mm.
             _check_gradient(
                 mission.settings,
-                float(enu_m[j, 2] - enu_m[i, 2]),
+                mission.altitude_amsl_m(b) - mission.altitude_amsl_m(a),
                 run_m,
                 at,
                 other,

@@ -1,0 +1,96 @@
+"""Input the API answered badly, found by probing the API: each test failed before its fix.
+
+Over real HTTP, on a live server with the fake runner, as tests/test_server_hardening.py.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from collections.abc import Iterator
+from typing import Any
+
+import httpx
+import pytest
+
+from tests.support.server import EXAMPLES, LiveServer, fake_runner, mission_body, server_config
+
+PAPER = EXAMPLES / "paper_mission.plan"
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    config = server_config(tmp_path_factory.mktemp("inputs"))
+    with LiveServer(config, runner_factory=fake_runner()) as server:
+        yield server
+
+
+@pytest.fixture
+def client(live: LiveServer) -> Iterator[httpx.Client]:
+    with live.client() as c:
+        yield c
+
+
+def _stored(client: httpx.Client) -> list[tuple[int, int]]:
+    """(id, revision) of every mission: what a refused request must leave as it was."""
+    return [(m["id"], m["revision"]) for m in client.get("/api/missions").json()]
+
+
+def _paper_with(**settings: Any) -> dict[str, Any]:
+    body = copy.deepcopy(mission_body(PAPER))
+    body["settings"].update(settings)
+    return body
+
+
+def _file_of(body: dict[str, Any]) -> bytes:
+    """The API's mission body as a project mission file."""
+    return json.dumps({"format": "gcs-mission", "version": 1, **body}).encode()
+
+
+def _plan_file_with(**gcs: Any) -> bytes:
+    """The paper mission's .plan with the keys added to its "gcs" block."""
+    plan = json.loads(PAPER.read_text())
+    plan["gcs"].update(gcs)
+    return json.dumps(plan).encode()
+
+
+# ----------------------------------------------------------------------------------------
+# A climb or descent limit of 0 (or next to it)
+# ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("limit", [0, 0.0, 1e-300, 0.3])
+@pytest.mark.parametrize("name", ["max_climb_deg", "max_descent_deg"])
+def test_a_path_angle_limit_of_zero_is_a_422_on_the_setting_everywhere(
+    client: httpx.Client, name: str, limit: float
+) -> None:
+    # 0 was a 500 (ZeroDivisionError working out the distance a climb needs), 1e-300 a
+    # 422 on every level leg ("climbs 0.0 m ... needs 1.79e+302 m").
+    body = _paper_with(**{name: limit})
+    mid = client.post("/api/missions", json=mission_body(PAPER)).json()["id"]
+    before = _stored(client)
+    answers = {
+        "create": client.post("/api/missions", json=body),
+        "replace": client.put(f"/api/missions/{mid}", json=body, params={"expected_revision": 1}),
+        "preview": client.post("/api/missions/preview", json=body, params={"samples": "false"}),
+        "import .json": client.post(
+            "/api/missions/import", params={"filename": "m.json"}, content=_file_of(body)
+        ),
+        "import .plan": client.post(
+            "/api/missions/import",
+            params={"filename": "m.plan"},
+            content=_plan_file_with(**{name: limit}),
+        ),
+    }
+    for what, answer in answers.items():
+        assert answer.status_code == 422, (what, answer.status_code, answer.text)
+        problems = answer.json()["problems"]
+        assert [(p["item"], p["field"]) for p in problems] == [(None, f"settings.{name}")], what
+        assert problems[0]["reason"] == f"{name} {limit:g} deg is outside [0.5, 30] deg", what
+    assert _stored(client) == before
+    # A draft is the file with what to fix, as for any other setting out of range.
+    draft = client.post(
+        "/api/missions/import/draft", params={"filename": "m.json"}, content=_file_of(body)
+    )
+    assert draft.status_code == 200, draft.text
+    assert [p["field"] for p in draft.json()["problems"]] == [f"settings.{name}"]
