@@ -25,6 +25,7 @@ from gcs.mission import (
     load_mission,
     validate,
 )
+from gcs.mission.validate import name_problems, unprintable_character
 
 HOME = Home(40.5920, -73.9990, 3.0)
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -620,6 +621,26 @@ def test_a_climb_is_measured_between_the_items_altitudes() -> None:
     assert [(p.item, p.field) for p in problems] == [(2, "altitude_m"), (3, "altitude_m")]
     assert problems[0].reason.startswith("climbs 30.0 m over 60.8 m from item 1: 26.3 deg")
     assert problems[1].reason.startswith("descends 30.0 m over 60.1 m from item 2")
+
+
+@pytest.mark.parametrize(
+    ("name", "reason"),
+    [
+        ("n\x00ul", "the name holds the unprintable character U+0000 (unnamed)"),
+        ("a\u202eb", "the name holds the unprintable character U+202E (RIGHT-TO-LEFT OVERRIDE)"),
+        ("a\tb", "the name holds the unprintable character U+0009 (unnamed)"),
+        ("a\ue000", "the name holds the unprintable character U+E000 (unnamed)"),
+        ("x" * 201, "the name has 201 characters, more than 200"),
+    ],
+)
+def test_a_name_given_beside_a_mission_is_held_to_the_missions_rule(name: str, reason: str) -> None:
+    assert name_problems(name) == [Problem(None, "name", reason)]
+    assert find_problems(dataclasses.replace(racetrack(), name=name)) == name_problems(name)
+
+
+def test_a_readable_name_has_no_problem() -> None:
+    assert name_problems("Field day, 2nd – ünïcode ok") == []
+    assert unprintable_character("a b") is None
 
 
 def test_mission_error_is_a_value_error_and_pickles() -> None:

@@ -94,3 +94,65 @@ def test_a_path_angle_limit_of_zero_is_a_422_on_the_setting_everywhere(
     )
     assert draft.status_code == 200, draft.text
     assert [p["field"] for p in draft.json()["problems"]] == [f"settings.{name}"]
+
+
+# ----------------------------------------------------------------------------------------
+# The name and file name an import is given
+# ----------------------------------------------------------------------------------------
+
+UNPRINTABLE = {
+    "NUL": "n\x00ul",
+    "right-to-left override": "ok\u202egpj.exe",
+    "tab": "a\tb",
+    "newline": "a\nb",
+    "private use": "a\ue000b",
+}
+
+
+@pytest.mark.parametrize("text", list(UNPRINTABLE.values()), ids=list(UNPRINTABLE))
+def test_an_import_named_what_a_body_could_not_be_named_is_a_422_on_name(
+    client: httpx.Client, text: str
+) -> None:
+    # The name was put in after the file's mission was validated: stored with the NUL,
+    # then a 422 wherever the mission was used (export, preview, flights).
+    before = _stored(client)
+    answer = client.post(
+        "/api/missions/import",
+        params={"filename": "a.plan", "name": text},
+        content=PAPER.read_bytes(),
+    )
+    assert answer.status_code == 422, answer.text
+    problems = answer.json()["problems"]
+    assert [(p["item"], p["field"]) for p in problems] == [(None, "name")]
+    assert "unprintable character" in problems[0]["reason"]
+    # The same rule as a name in the body.
+    body = client.post("/api/missions", json={**mission_body(PAPER), "name": text})
+    assert body.status_code == 422 and body.json()["problems"] == problems
+    assert _stored(client) == before
+
+
+@pytest.mark.parametrize("endpoint", ["/api/missions/import", "/api/missions/import/draft"])
+@pytest.mark.parametrize("filename", ["a\x00\u202e.plan", "a\n.plan", "a\ue000.plan"])
+def test_an_import_of_a_file_name_an_operator_cannot_read_is_a_422_on_filename(
+    client: httpx.Client, endpoint: str, filename: str
+) -> None:
+    # It was kept raw as the mission's source ("import:a\u0000\u202e.plan").
+    before = _stored(client)
+    answer = client.post(endpoint, params={"filename": filename}, content=PAPER.read_bytes())
+    assert answer.status_code == 422, answer.text
+    problems = answer.json()["problems"]
+    assert [(p["item"], p["field"]) for p in problems] == [(None, "filename")]
+    assert "unprintable character U+" in problems[0]["reason"]
+    assert _stored(client) == before
+
+
+def test_an_import_with_a_readable_name_and_file_name_keeps_both(client: httpx.Client) -> None:
+    answer = client.post(
+        "/api/missions/import",
+        params={"filename": "field day (2).plan", "name": "Field day, 2nd – ünïcode ok"},
+        content=PAPER.read_bytes(),
+    )
+    assert answer.status_code == 201, answer.text
+    record = answer.json()
+    assert record["name"] == record["mission"]["name"] == "Field day, 2nd – ünïcode ok"
+    assert record["source"] == "import:field day (2).plan"

@@ -30,6 +30,8 @@ __all__ = [
     "MissionError",
     "Problem",
     "find_problems",
+    "name_problems",
+    "unprintable_character",
     "validate",
 ]
 
@@ -202,11 +204,16 @@ def _range(
 
 
 def _check_name(name: object, problems: list[Problem]) -> None:
-    """Text an operator can read: no control, format (right-to-left override) or
-    private characters that would make a list show one thing and hold another."""
+    problems.extend(name_problems(name))
+
+
+def name_problems(name: object) -> list[Problem]:
+    """What is wrong with a mission name, by the rule every mission's is held to (a name
+    given beside a mission, as import's ``name``, too): at most
+    :attr:`Limits.name_max_chars` characters an operator can read."""
     if not isinstance(name, str):
-        problems.append(Problem(None, "name", "the mission name must be text"))
-        return
+        return [Problem(None, "name", "the mission name must be text")]
+    problems: list[Problem] = []
     if len(name) > LIMITS.name_max_chars:
         problems.append(
             Problem(
@@ -215,16 +222,23 @@ def _check_name(name: object, problems: list[Problem]) -> None:
                 f"the name has {len(name)} characters, more than {LIMITS.name_max_chars}",
             )
         )
-    bad = next((c for c in name if not c.isprintable() and c != " "), None)
+    bad = unprintable_character(name)
     if bad is not None:
-        problems.append(
-            Problem(
-                None,
-                "name",
-                f"the name holds the unprintable character U+{ord(bad):04X} "
-                f"({unicodedata.name(bad, 'unnamed')})",
-            )
-        )
+        problems.append(Problem(None, "name", f"the name holds the unprintable character {bad}"))
+    return problems
+
+
+def unprintable_character(text: str) -> str | None:
+    """The first character of ``text`` an operator cannot read, as ``U+202E
+    (RIGHT-TO-LEFT OVERRIDE)``; None when there is none.
+
+    Control, format (the right-to-left override) and private-use characters would make
+    a list show one thing and hold another.
+    """
+    bad = next((c for c in text if not c.isprintable() and c != " "), None)
+    if bad is None:
+        return None
+    return f"U+{ord(bad):04X} ({unicodedata.name(bad, 'unnamed')})"
 
 
 @dataclass(frozen=True)

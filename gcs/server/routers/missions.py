@@ -25,6 +25,7 @@ from gcs.mission import (
 )
 from gcs.mission.export import Path3D, geojson, kml
 from gcs.mission.formats.native import FORMAT_NAME, FORMAT_VERSION
+from gcs.mission.validate import name_problems, unprintable_character
 from gcs.planner.airframe import check_mission
 
 from ..dependencies import Services, ServicesDep, StoreDep
@@ -199,8 +200,12 @@ async def import_mission(
     ] = False,
 ) -> dict[str, Any] | Response:
     """The request body is the file's content; ``filename`` picks the format."""
+    if name is not None and (problems := name_problems(name)):
+        # The file's mission is validated as read: a name put in its place afterwards
+        # is held to the same rule here, before anything is read or stored.
+        raise MissionError(problems)
+    hint = _file_hint(filename)
     text = await _file_text(request)
-    hint = Path(filename).name if filename else ""
     with quiet_numbers():
         mission = loads_mission(text, hint)
     if name:
@@ -219,6 +224,18 @@ async def import_mission(
             if record.source == source and record.document == document:
                 return mission_out(record)
     return mission_out(store.create_mission(mission, source=source))
+
+
+def _file_hint(filename: str) -> str:
+    """The file name an import reads the format (and, for a file without one, the
+    mission's name) from, and keeps as its source; a MissionError on ``filename`` for
+    one an operator could not read back: refused, not cleaned, as a mission's name is."""
+    bad = unprintable_character(filename)
+    if bad is not None:
+        raise MissionError.single(
+            None, "filename", f"the file name holds the unprintable character {bad}"
+        )
+    return Path(filename).name if filename else ""
 
 
 async def _file_text(request: Request) -> str:
@@ -248,8 +265,8 @@ async def import_draft(
     """The file as it is, and the problems that keep it from being flown (none: import
     would store it as it is). 422 for a file that is no mission (unreadable, or a value
     outside what the API takes, a latitude of 200 deg): that is not a draft to edit."""
+    hint = _file_hint(filename)
     text = await _file_text(request)
-    hint = Path(filename).name if filename else ""
     with quiet_numbers():
         mission, problems = loads_draft(text, hint)
         try:
