@@ -5,14 +5,21 @@ Over real HTTP, on a live server with the fake runner, as tests/test_server_hard
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import copy
 import json
+import socket
+import time
 from collections.abc import Iterator
 from typing import Any
 
 import httpx
 import pytest
 
+from gcs.mission import Home, Loiter, Mission, MissionSettings, Waypoint, dumps_json
+from gcs.planner.plan import PlanningError
+from gcs.server.preview import PreviewPool
 from tests.support.server import EXAMPLES, LiveServer, fake_runner, mission_body, server_config
 
 PAPER = EXAMPLES / "paper_mission.plan"
@@ -156,3 +163,74 @@ def test_an_import_with_a_readable_name_and_file_name_keeps_both(client: httpx.C
     record = answer.json()
     assert record["name"] == record["mission"]["name"] == "Field day, 2nd – ünïcode ok"
     assert record["source"] == "import:field day (2).plan"
+
+
+# ----------------------------------------------------------------------------------------
+# Previews whose client went away
+# ----------------------------------------------------------------------------------------
+
+
+def _long_plan_body() -> dict[str, Any]:
+    """Within every limit, and tens of seconds to plan: 2,000 items, one leg."""
+    home = Home(40.592, -73.999, 3.0)
+    items: list[Waypoint | Loiter] = [Loiter.at_enu(home, 0.0, -200.0, 60.0, 45.0)]
+    items += [Waypoint.at_enu(home, 60.0 * (k % 2), 40.0 * (k + 1), 60.0) for k in range(1999)]
+    data = json.loads(dumps_json(Mission("long to plan", home, tuple(items), MissionSettings())))
+    del data["format"], data["version"]
+    return data
+
+
+def _send(port: int, method: str, target: str, body: bytes = b"") -> socket.socket:
+    """A request sent whole, its answer not read: a client that is about to give up."""
+    sock = socket.create_connection(("127.0.0.1", port), timeout=10.0)
+    head = (
+        f"{method} {target} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+        f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n\r\n"
+    )
+    sock.sendall(head.encode() + body)
+    return sock
+
+
+def test_previews_whose_clients_left_do_not_hold_up_the_next(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> None:
+    # Each abandoned preview of a large mission used to run to its end in the one
+    # planning worker: the page's next preview (and a flight's start) waited behind all.
+    config = server_config(tmp_path_factory.mktemp("previews"), preview_workers=1)
+    with LiveServer(config) as live, httpx.Client(base_url=live.url, timeout=60.0) as client:
+        long_body = _long_plan_body()
+        created = client.post("/api/missions", json=long_body)
+        assert created.status_code == 201, created.text
+        paper = mission_body(PAPER)
+        warm = client.post("/api/missions/preview", json=paper, params={"samples": "false"})
+        assert warm.status_code == 200, warm.text  # a worker is up
+        port = live.config.port
+        stored = f"/api/missions/{created.json()['id']}/preview"
+        leaving = [_send(port, "GET", stored) for _ in range(2)] + [
+            _send(port, "POST", "/api/missions/preview", json.dumps(long_body).encode())
+            for _ in range(2)
+        ]
+        time.sleep(1.5)  # the first is planning, the others wait for the worker
+        for sock in leaving:
+            sock.close()
+        t0 = time.monotonic()
+        answer = client.post("/api/missions/preview", json=paper, params={"samples": "false"})
+        waited_s = time.monotonic() - t0
+        assert answer.status_code == 200, answer.text
+        # Four plans of tens of seconds each before; now the one running is stopped,
+        # the others are dropped unplanned, and a fresh worker takes this one.
+        assert waited_s < 20.0, waited_s
+
+
+def test_a_plan_whose_client_left_while_it_waited_is_not_made() -> None:
+    # In-process pool (workers=0) too: it used to plan without asking is_gone once.
+    calls: list[str] = []
+
+    async def gone() -> bool:
+        calls.append("asked")
+        return True
+
+    pool = PreviewPool(workers=0)
+    with contextlib.closing(pool), pytest.raises(PlanningError, match="client went away"):
+        asyncio.run(pool.compute(_file_of(mission_body(PAPER)).decode(), 0.1, False, gone))
+    assert calls == ["asked"]

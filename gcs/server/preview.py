@@ -265,6 +265,10 @@ class PreviewPool:
     ) -> T:
         if self._closed:
             raise PlanningError("the server is shutting down")
+        if is_gone is not None and await is_gone():
+            # Gone while its request waited (for the mission, its airframe check): the
+            # plan is not made at all.
+            raise PlanningError("cancelled: the client went away")
         if self._pool is None:
             return await asyncio.to_thread(function, *args)
         deadline_s = self.timeout_s if timeout_s is None else timeout_s

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import json
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -302,6 +303,7 @@ def _fields(text: str | None) -> tuple[str, ...] | None:
 async def preview_draft(
     body: MissionBody,
     services: ServicesDep,
+    request: Request,
     dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
     samples: bool = True,
     fields: FieldsQuery = None,
@@ -309,7 +311,9 @@ async def preview_draft(
     """Plan an unsaved mission: per-leg report, samples, violations. Writes nothing."""
     data = body.model_dump(mode="json")
     text = json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **data})
-    return await preview_response(services, text, dt_s, samples, _fields(fields))
+    return await preview_response(
+        services, text, dt_s, samples, _fields(fields), is_gone=request.is_disconnected
+    )
 
 
 @router.get("/{mission_id}", response_model=MissionOut, summary="Get a mission")
@@ -437,6 +441,7 @@ def get_revision(
 async def export_mission(
     mission_id: MissionIdPath,
     services: ServicesDep,
+    request: Request,
     format: Literal["plan", "waypoints", "json", "geojson", "kml"] = "plan",
     revision: RevisionQuery = None,
 ) -> Response:
@@ -452,7 +457,9 @@ async def export_mission(
     )
     mission = loads_json(document)
     if format in GEO_FORMATS:
-        preview = json.loads(await services.previews.compute(document, 0.2, True))
+        preview = json.loads(
+            await services.previews.compute(document, 0.2, True, is_gone=request.is_disconnected)
+        )
         planned = np.asarray(preview["samples"]["p"], dtype=float)
         text, (suffix, media_type) = (
             geo_text(format, mission, [Path3D("planned path", "planned", planned)]),
@@ -475,12 +482,15 @@ async def export_mission(
 async def preview_mission(
     mission_id: MissionIdPath,
     services: ServicesDep,
+    request: Request,
     dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
     samples: bool = True,
     fields: FieldsQuery = None,
 ) -> Response:
     document = (await asyncio.to_thread(services.store.get_mission, mission_id)).document
-    return await preview_response(services, document, dt_s, samples, _fields(fields))
+    return await preview_response(
+        services, document, dt_s, samples, _fields(fields), is_gone=request.is_disconnected
+    )
 
 
 async def preview_response(
@@ -489,15 +499,22 @@ async def preview_response(
     dt_s: float,
     samples: bool,
     fields: tuple[str, ...] | None = None,
+    is_gone: Callable[[], Awaitable[bool]] | None = None,
 ) -> Response:
     """The planned mission as JSON, computed in the preview worker (the samples are large).
 
     Planned as a flight would fly it: against its airframe (the mission's, else the
     server's), whose climb limits it is held to; a mission that airframe cannot fly is
     refused (422 with the reasons), as starting a flight of it would be.
+
+    ``is_gone``: whether the client has left. The page sends a preview on every edit
+    and gives up on the slow ones: with one planning worker, each abandoned preview of
+    a large mission held up every preview and flight start behind it.
     """
     mission_json = await asyncio.to_thread(_as_flown, mission_json, services)
-    content = await services.previews.compute(mission_json, dt_s, samples, fields=fields)
+    content = await services.previews.compute(
+        mission_json, dt_s, samples, is_gone=is_gone, fields=fields
+    )
     return Response(content, media_type="application/json")
 
 
