@@ -234,3 +234,41 @@ def test_a_plan_whose_client_left_while_it_waited_is_not_made() -> None:
     with contextlib.closing(pool), pytest.raises(PlanningError, match="client went away"):
         asyncio.run(pool.compute(_file_of(mission_body(PAPER)).decode(), 0.1, False, gone))
     assert calls == ["asked"]
+
+
+# ----------------------------------------------------------------------------------------
+# A body that is not JSON
+# ----------------------------------------------------------------------------------------
+
+MALFORMED = [
+    (b'{"name":', "line 1, column 9 (character 8): Expecting value"),
+    (b'{"name": "m",\n  "home": }', "line 2, column 11 (character 24): Expecting value"),
+    (b'{"name" "m"}', "line 1, column 9 (character 8): Expecting ':' delimiter"),
+    (b"{'name': 'm'}", "line 1, column 2 (character 1): Expecting property name enclosed in"),
+]
+
+
+@pytest.mark.parametrize(("text", "where"), MALFORMED, ids=[m[1][:22] for m in MALFORMED])
+@pytest.mark.parametrize(
+    ("method", "path"),
+    [
+        ("POST", "/api/missions"),
+        ("POST", "/api/missions/preview"),
+        ("PUT", "/api/missions/1?expected_revision=1"),
+        ("POST", "/api/flights"),
+        ("POST", "/api/campaigns"),
+        ("POST", "/api/vehicle/connect"),
+    ],
+)
+def test_a_body_that_is_not_json_is_a_422_on_body_saying_where(
+    client: httpx.Client, method: str, path: str, text: bytes, where: str
+) -> None:
+    # It was {"field": "8", "reason": "8: JSON decode error"}: an offset for a field.
+    answer = client.request(
+        method, path, content=text, headers={"Content-Type": "application/json"}
+    )
+    assert answer.status_code == 422, answer.text
+    problems = answer.json()["problems"]
+    assert [(p["item"], p["field"]) for p in problems] == [(None, "body")]
+    assert problems[0]["reason"].startswith(f"body: malformed JSON at {where}"), problems
+    assert answer.json()["detail"] == problems[0]["reason"]

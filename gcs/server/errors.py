@@ -45,10 +45,17 @@ def mission_problems(err: MissionError) -> list[dict[str, Any]]:
     return [problem(p.item, p.field, p.reason, p.kind) for p in err.problems]
 
 
-def validation_problems(errors: Iterable[Any]) -> list[dict[str, Any]]:
-    """pydantic's error list as problems: ``body.items.3.loiter.radius_m`` is item 3."""
+def validation_problems(errors: Iterable[Any], body: object = None) -> list[dict[str, Any]]:
+    """pydantic's error list as problems: ``body.items.3.loiter.radius_m`` is item 3.
+
+    ``body``: the request's body as sent, to say where JSON that does not parse breaks.
+    """
     out = []
     for e in errors:
+        if e.get("type") == "json_invalid":
+            # Its loc is ("body", offset): the offset is where, not a field.
+            out.append(problem(None, "body", _malformed_json(e, body)))
+            continue
         loc = [part for part in e.get("loc", ()) if part != "body"]
         item = kind = None
         if len(loc) >= 2 and loc[0] == "items" and isinstance(loc[1], int):
@@ -62,12 +69,27 @@ def validation_problems(errors: Iterable[Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _malformed_json(error: Any, body: object) -> str:
+    """``body: malformed JSON at line 1, column 9 (character 8): Expecting value``."""
+    loc = error.get("loc", ())
+    offset = loc[1] if len(loc) > 1 and isinstance(loc[1], int) else None
+    where = ""
+    if offset is not None:
+        where = f" at character {offset}"
+        if isinstance(body, str) and 0 <= offset <= len(body):
+            line = body.count("\n", 0, offset) + 1
+            column = offset - body.rfind("\n", 0, offset)
+            where = f" at line {line}, column {column} (character {offset})"
+    reason = (error.get("ctx") or {}).get("error")
+    return f"body: malformed JSON{where}" + (f": {reason}" if reason else "")
+
+
 def install(app: FastAPI) -> None:
     """Register the handlers that turn domain exceptions into answers."""
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
-        return problem_response(validation_problems(exc.errors()))
+        return problem_response(validation_problems(exc.errors(), exc.body))
 
     @app.exception_handler(MissionError)
     async def _mission(_: Request, exc: MissionError) -> JSONResponse:
