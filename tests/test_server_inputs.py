@@ -272,3 +272,73 @@ def test_a_body_that_is_not_json_is_a_422_on_body_saying_where(
     assert [(p["item"], p["field"]) for p in problems] == [(None, "body")]
     assert problems[0]["reason"].startswith(f"body: malformed JSON at {where}"), problems
     assert answer.json()["detail"] == problems[0]["reason"]
+
+
+# ----------------------------------------------------------------------------------------
+# Numbers that are not finite
+# ----------------------------------------------------------------------------------------
+
+
+def _number_queries(schema: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """(method, path, name) of every query parameter the API documents as a number."""
+    out = []
+    for path, operations in schema["paths"].items():
+        for method, operation in operations.items():
+            for parameter in operation.get("parameters", []):
+                types = [parameter["schema"], *parameter["schema"].get("anyOf", [])]
+                if parameter["in"] == "query" and any(t.get("type") == "number" for t in types):
+                    out.append((method.upper(), path, parameter["name"]))
+    return out
+
+
+@pytest.mark.parametrize("value", ["nan", "NaN", "inf", "-inf", "Infinity", "1e400"])
+def test_a_number_query_that_is_not_finite_is_refused_as_such(
+    client: httpx.Client, value: str
+) -> None:
+    # "dt_s=nan" was refused as "less than or equal to 5" (NaN fails every bound).
+    queries = _number_queries(client.get("/openapi.json").json())
+    assert {(m, p, n) for m, p, n in queries} >= {
+        ("GET", "/api/missions/{mission_id}/preview", "dt_s"),
+        ("POST", "/api/missions/preview", "dt_s"),
+    }
+    mid = client.get("/api/missions").json()[0]["id"]
+    for method, path, name in queries:
+        answer = client.request(
+            method,
+            path.replace("{mission_id}", str(mid)),
+            params={name: value},
+            json=mission_body(PAPER) if method in ("POST", "PUT") else None,
+        )
+        assert answer.status_code == 422, (method, path, answer.text)
+        problems = answer.json()["problems"]
+        assert problems == [
+            {
+                "item": None,
+                "field": f"query.{name}",
+                "reason": f"query.{name}: Input should be a finite number",
+                "kind": None,
+            }
+        ], (method, path)
+
+
+@pytest.mark.parametrize(
+    ("path", "body", "field"),
+    [
+        ("/api/flights", {"speed": "NaN"}, "speed"),
+        ("/api/flights", {"duration_s": "Infinity"}, "duration_s"),
+        ("/api/flights", {"wind": {"speed_m_s": "NaN", "from_deg": 0.0}}, "wind.speed_m_s"),
+        ("/api/campaigns", {"wind_speeds_m_s": ["NaN"]}, "wind_speeds_m_s.0"),
+        ("/api/campaigns", {"field_alts_m": ["-Infinity"]}, "field_alts_m.0"),
+    ],
+)
+def test_a_body_number_that_is_not_finite_is_refused_as_such(
+    client: httpx.Client, path: str, body: dict[str, Any], field: str
+) -> None:
+    # Python's JSON reads NaN and Infinity: the bodies' models say what they are.
+    mid = client.get("/api/missions").json()[0]["id"]
+    text = json.dumps({"mission_id": mid, **body}).replace('"NaN"', "NaN")
+    text = text.replace('"Infinity"', "Infinity").replace('"-Infinity"', "-Infinity")
+    answer = client.post(path, content=text, headers={"Content-Type": "application/json"})
+    assert answer.status_code == 422, answer.text
+    assert answer.json()["problems"][0]["field"] == field
+    assert answer.json()["problems"][0]["reason"] == f"{field}: Input should be a finite number"

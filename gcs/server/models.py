@@ -38,6 +38,12 @@ MissionIdPath = Annotated[int, Path(ge=1, le=MAX_ID, description="mission id")]
 FlightIdPath = Annotated[int, Path(ge=1, le=MAX_ID, description="flight id")]
 RevisionPath = Annotated[int, Path(ge=1, le=MAX_ID, description="revision number")]
 RevisionQuery = Annotated[int | None, Query(ge=1, le=MAX_ID)]
+#: A preview's sample step. Query numbers are parsed by pydantic, which takes "nan" and
+#: "inf": NaN fails every comparison and was refused as "less than or equal to 5". The
+#: bodies' models refuse them (``allow_inf_nan=False``); a float query says so too.
+SampleStepQuery = Annotated[
+    float, Query(ge=0.02, le=5.0, allow_inf_nan=False, description="sample step (s)")
+]
 
 Latitude = Annotated[float, Field(ge=-90.0, le=90.0, description="deg, WGS-84")]
 Longitude = Annotated[float, Field(ge=-180.0, le=180.0, description="deg, WGS-84")]

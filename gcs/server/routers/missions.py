@@ -45,6 +45,7 @@ from ..models import (
     RevisionOut,
     RevisionPath,
     RevisionQuery,
+    SampleStepQuery,
 )
 from ..storage import ConflictError, MissionRecord, NotFoundError, RevisionRecord
 from .airframes import airframe_dir, airframe_named
@@ -304,7 +305,7 @@ async def preview_draft(
     body: MissionBody,
     services: ServicesDep,
     request: Request,
-    dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
+    dt_s: SampleStepQuery = 0.1,
     samples: bool = True,
     fields: FieldsQuery = None,
 ) -> Response:
@@ -483,7 +484,7 @@ async def preview_mission(
     mission_id: MissionIdPath,
     services: ServicesDep,
     request: Request,
-    dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
+    dt_s: SampleStepQuery = 0.1,
     samples: bool = True,
     fields: FieldsQuery = None,
 ) -> Response:
