@@ -16,6 +16,7 @@ from typing import Any
 
 import httpx
 import pytest
+import websockets.sync.client
 
 from gcs.mission import Home, Loiter, Mission, MissionSettings, Waypoint, dumps_json
 from gcs.planner.plan import PlanningError
@@ -342,3 +343,24 @@ def test_a_body_number_that_is_not_finite_is_refused_as_such(
     assert answer.status_code == 422, answer.text
     assert answer.json()["problems"][0]["field"] == field
     assert answer.json()["problems"][0]["reason"] == f"{field}: Input should be a finite number"
+
+
+# ----------------------------------------------------------------------------------------
+# What a telemetry client sends
+# ----------------------------------------------------------------------------------------
+
+
+def test_a_telemetry_client_that_sends_binary_or_text_frames_keeps_its_feed(
+    live: LiveServer,
+) -> None:
+    # A binary frame made receive_text() fail: the client was dropped without a close.
+    with websockets.sync.client.connect(live.ws_url + "/ws/telemetry") as ws:
+        assert json.loads(ws.recv(timeout=10.0))["type"] == "status"
+        ws.send(b"\x00\x01 binary")
+        ws.send("text")
+        ws.send(b"")
+        # Status goes out at least once a second: two more prove the feed goes on.
+        for _ in range(2):
+            assert json.loads(ws.recv(timeout=5.0))["type"] == "status"
+        ws.close()
+    assert ws.close_code == 1000  # a clean close both ways, the server's answer included

@@ -39,10 +39,12 @@ async def telemetry(websocket: WebSocket) -> None:
     queue = hub.subscribe()
 
     async def watch_close() -> None:
-        # Reading is how a closed socket is noticed; whatever arrives is dropped.
-        with contextlib.suppress(WebSocketDisconnect):
-            while True:
-                await websocket.receive_text()
+        # Reading is how a closed socket is noticed; whatever arrives is dropped, binary
+        # frames too (receive_text() failed on one and dropped the client without a close).
+        while True:
+            message = await websocket.receive()
+            if message["type"] == "websocket.disconnect":
+                return
 
     closed = asyncio.create_task(watch_close())
     try:
