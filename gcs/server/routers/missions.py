@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import json
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -25,6 +26,7 @@ from gcs.mission import (
 )
 from gcs.mission.export import Path3D, geojson, kml
 from gcs.mission.formats.native import FORMAT_NAME, FORMAT_VERSION
+from gcs.mission.validate import name_problems, unprintable_character
 from gcs.planner.airframe import check_mission
 
 from ..dependencies import Services, ServicesDep, StoreDep
@@ -43,6 +45,7 @@ from ..models import (
     RevisionOut,
     RevisionPath,
     RevisionQuery,
+    SampleStepQuery,
 )
 from ..storage import ConflictError, MissionRecord, NotFoundError, RevisionRecord
 from .airframes import airframe_dir, airframe_named
@@ -199,8 +202,12 @@ async def import_mission(
     ] = False,
 ) -> dict[str, Any] | Response:
     """The request body is the file's content; ``filename`` picks the format."""
+    if name is not None and (problems := name_problems(name)):
+        # The file's mission is validated as read: a name put in its place afterwards
+        # is held to the same rule here, before anything is read or stored.
+        raise MissionError(problems)
+    hint = _file_hint(filename)
     text = await _file_text(request)
-    hint = Path(filename).name if filename else ""
     with quiet_numbers():
         mission = loads_mission(text, hint)
     if name:
@@ -219,6 +226,18 @@ async def import_mission(
             if record.source == source and record.document == document:
                 return mission_out(record)
     return mission_out(store.create_mission(mission, source=source))
+
+
+def _file_hint(filename: str) -> str:
+    """The file name an import reads the format (and, for a file without one, the
+    mission's name) from, and keeps as its source; a MissionError on ``filename`` for
+    one an operator could not read back: refused, not cleaned, as a mission's name is."""
+    bad = unprintable_character(filename)
+    if bad is not None:
+        raise MissionError.single(
+            None, "filename", f"the file name holds the unprintable character {bad}"
+        )
+    return Path(filename).name if filename else ""
 
 
 async def _file_text(request: Request) -> str:
@@ -248,8 +267,8 @@ async def import_draft(
     """The file as it is, and the problems that keep it from being flown (none: import
     would store it as it is). 422 for a file that is no mission (unreadable, or a value
     outside what the API takes, a latitude of 200 deg): that is not a draft to edit."""
+    hint = _file_hint(filename)
     text = await _file_text(request)
-    hint = Path(filename).name if filename else ""
     with quiet_numbers():
         mission, problems = loads_draft(text, hint)
         try:
@@ -285,14 +304,17 @@ def _fields(text: str | None) -> tuple[str, ...] | None:
 async def preview_draft(
     body: MissionBody,
     services: ServicesDep,
-    dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
+    request: Request,
+    dt_s: SampleStepQuery = 0.1,
     samples: bool = True,
     fields: FieldsQuery = None,
 ) -> Response:
     """Plan an unsaved mission: per-leg report, samples, violations. Writes nothing."""
     data = body.model_dump(mode="json")
     text = json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **data})
-    return await preview_response(services, text, dt_s, samples, _fields(fields))
+    return await preview_response(
+        services, text, dt_s, samples, _fields(fields), is_gone=request.is_disconnected
+    )
 
 
 @router.get("/{mission_id}", response_model=MissionOut, summary="Get a mission")
@@ -420,6 +442,7 @@ def get_revision(
 async def export_mission(
     mission_id: MissionIdPath,
     services: ServicesDep,
+    request: Request,
     format: Literal["plan", "waypoints", "json", "geojson", "kml"] = "plan",
     revision: RevisionQuery = None,
 ) -> Response:
@@ -435,7 +458,9 @@ async def export_mission(
     )
     mission = loads_json(document)
     if format in GEO_FORMATS:
-        preview = json.loads(await services.previews.compute(document, 0.2, True))
+        preview = json.loads(
+            await services.previews.compute(document, 0.2, True, is_gone=request.is_disconnected)
+        )
         planned = np.asarray(preview["samples"]["p"], dtype=float)
         text, (suffix, media_type) = (
             geo_text(format, mission, [Path3D("planned path", "planned", planned)]),
@@ -458,12 +483,15 @@ async def export_mission(
 async def preview_mission(
     mission_id: MissionIdPath,
     services: ServicesDep,
-    dt_s: Annotated[float, Query(ge=0.02, le=5.0, description="sample step (s)")] = 0.1,
+    request: Request,
+    dt_s: SampleStepQuery = 0.1,
     samples: bool = True,
     fields: FieldsQuery = None,
 ) -> Response:
     document = (await asyncio.to_thread(services.store.get_mission, mission_id)).document
-    return await preview_response(services, document, dt_s, samples, _fields(fields))
+    return await preview_response(
+        services, document, dt_s, samples, _fields(fields), is_gone=request.is_disconnected
+    )
 
 
 async def preview_response(
@@ -472,15 +500,22 @@ async def preview_response(
     dt_s: float,
     samples: bool,
     fields: tuple[str, ...] | None = None,
+    is_gone: Callable[[], Awaitable[bool]] | None = None,
 ) -> Response:
     """The planned mission as JSON, computed in the preview worker (the samples are large).
 
     Planned as a flight would fly it: against its airframe (the mission's, else the
     server's), whose climb limits it is held to; a mission that airframe cannot fly is
     refused (422 with the reasons), as starting a flight of it would be.
+
+    ``is_gone``: whether the client has left. The page sends a preview on every edit
+    and gives up on the slow ones: with one planning worker, each abandoned preview of
+    a large mission held up every preview and flight start behind it.
     """
     mission_json = await asyncio.to_thread(_as_flown, mission_json, services)
-    content = await services.previews.compute(mission_json, dt_s, samples, fields=fields)
+    content = await services.previews.compute(
+        mission_json, dt_s, samples, is_gone=is_gone, fields=fields
+    )
     return Response(content, media_type="application/json")
 
 
