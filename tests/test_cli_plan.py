@@ -155,7 +155,7 @@ def test_unsupported_command_is_named(tmp_path):
         ["plan", str(PAPER), "--dt", "0"],
         ["plan", str(PAPER), "--replan-iterations", "-1"],
         ["plan", str(PAPER), "--replan-iterations", "many"],
-        ["plan", str(PAPER), "--samples", "/nonexistent-dir/x.json"],
+        ["plan", str(PAPER), "--samples", "/dev/null/x.json"],  # under a file
         ["plan"],
         ["fly-to-the-moon"],
     ],

@@ -34,6 +34,7 @@ from gcs.campaign import (
 )
 from gcs.cli import UsageError, write_report
 from gcs.cli.airframe import load_aircraft
+from gcs.cli.outputs import check_outputs
 from gcs.core.resources import resolve_mission
 from gcs.mission import MissionError, load_mission
 from gcs.vehicle.registry import TURBULENCE_LEVELS
@@ -203,6 +204,8 @@ def _stop_on_signals() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # A file there ended in a traceback, after the grid was read and the executor started.
+    check_outputs("gcs campaign", folders=[("--out", args.out)])
     grid = build_grid(args)
     if args.ray is not None:
         try:

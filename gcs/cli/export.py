@@ -13,6 +13,7 @@ from pathlib import Path
 
 from gcs.cli import UsageError
 from gcs.cli.missionfile import add_mission_arguments, read_mission
+from gcs.cli.outputs import check_outputs, make_parent
 
 FORMATS = ("geojson", "kml")
 
@@ -44,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
     from gcs.planner.plan import PlanningError, plan_mission
     from gcs.planner.report import samples_document
 
+    if args.out is not None:
+        check_outputs("gcs export", [("-o", args.out)])  # before planning
     mission = read_mission(args, "export")
     paths: list[Path3D] = []
     if not args.no_plan:
@@ -64,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(text)
         return 0
     try:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
+        make_parent(args.out)
         args.out.write_text(text)
     except OSError as exc:
         raise UsageError(f"gcs export: cannot write {args.out}: {exc.strerror}") from None

@@ -15,6 +15,7 @@ from gcs.campaign import with_field_altitude
 from gcs.cli import UsageError, write_report
 from gcs.cli.airframe import add_aircraft_argument, add_scale_argument, mission_aircraft
 from gcs.cli.missionfile import add_mission_arguments, read_mission
+from gcs.cli.outputs import check_outputs, make_parent, mission_input
 from gcs.cli.progress import Progress
 from gcs.core.wind import parse_wind
 from gcs.flight import FlightConfig, FlightRunner, NoticeEvent, Outcome, write_plots
@@ -116,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("gcs fly: --duration must be in (0, 86400] seconds")
     if args.speed is not None and not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
         raise UsageError("gcs fly: --speed must be in (0, 1000]")
+    _check_outputs(args)
     try:
         wind = parse_wind(args.wind)
     except ValueError as exc:
@@ -293,9 +295,28 @@ def _confirm(vehicle: object, mission_name: str, args: argparse.Namespace) -> No
         raise UsageError("gcs fly: not confirmed; the aircraft was left in its mode")
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every path the flight will write, checked before it flies: a report that cannot
+    be written must not cost the flight (its figures were lost at the end)."""
+    files: list[tuple[str, Path]] = []
+    if args.log is not None:
+        # The runner writes these beside the log (gcs.flight.runner, docs/flight-log.md);
+        # the MAVLink telemetry log only for an aircraft on MAVLink.
+        siblings: tuple[str, ...] = (".replans.csv", ".events.csv", ".meta.json")
+        if str(args.vehicle).startswith("mavlink:"):
+            siblings += (".tlog",)
+        files.append(("--log", args.log))
+        if args.log.name not in ("", ".", ".."):
+            files += [("--log", args.log.with_suffix(suffix)) for suffix in siblings]
+    if args.report is not None:
+        files.append(("--report", args.report))
+    folders = [("--plots", args.plots)] if args.plots is not None else []
+    check_outputs("gcs fly", files, folders, mission_input(args.mission))
+
+
 def _write(path: Path, text: str) -> None:
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        make_parent(path)
         path.write_text(text)
     except OSError as exc:
         raise UsageError(f"gcs fly: cannot write {path}: {exc.strerror}") from None

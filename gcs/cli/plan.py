@@ -17,6 +17,7 @@ import numpy as np
 from gcs.cli import UsageError, write_report
 from gcs.cli.airframe import add_aircraft_argument, add_scale_argument, mission_aircraft
 from gcs.cli.missionfile import add_mission_arguments, read_mission
+from gcs.cli.outputs import check_outputs, make_parent, mission_input
 from gcs.mission import Mission, MissionError
 from gcs.planner.airframe import check_mission, scaled_for
 from gcs.planner.plan import PlanningError, plan_mission
@@ -60,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("gcs plan: --dt must be in (0, 10] seconds")
     if not 0 < args.timeout <= 24 * 3600:
         raise UsageError("gcs plan: --timeout must be in (0, 86400] seconds")
+    if args.samples is not None:
+        check_outputs("gcs plan", [("--samples", args.samples)], inputs=mission_input(args.mission))
     mission = read_mission(args, "plan")
     airframe = mission_aircraft(args.aircraft, mission, "gcs plan")
     expired: list[str] = []
@@ -101,6 +104,7 @@ def _plan(args: argparse.Namespace, mission: Mission, airframe: Airframe) -> dic
                 f"{count:.0f} samples, more than {MAX_SAMPLES}: use a larger --dt"
             )
         try:
+            make_parent(args.samples)  # as `gcs fly --report` and `gcs export -o` do
             args.samples.write_text(json.dumps(samples_document(plan, ref, args.dt)))
         except OSError as exc:
             raise UsageError(f"gcs plan: cannot write {args.samples}: {exc.strerror}") from None
