@@ -102,3 +102,25 @@ def test_campaign_out_must_be_a_folder(place: Path) -> None:
             "--workers", "1", "--out", out_dir, cwd=place,
         )  # fmt: skip
         _refused(out, "--out", "afile")
+
+
+def test_export_never_writes_over_what_it_reads(place: Path) -> None:
+    mission = place / "pm.plan"
+    before = mission.read_text()
+    (place / "link.plan").symlink_to(mission)
+    for argv in (
+        ["pm.plan", "-o", "pm.plan"],
+        ["pm.plan", "-o", "nosuch/../pm.plan"],
+        ["link.plan", "-o", "pm.plan"],
+        ["pm.plan", "-o", str(mission)],
+    ):
+        _refused(gcs("export", *argv, cwd=place), "-o", "the mission")
+    assert mission.read_text() == before
+    log = place / "f.csv"
+    assert gcs("fly", "pm.plan", "--vehicle", "pointmass", "--duration", "2", "--log", "f.csv",
+               cwd=place).returncode == 0  # fmt: skip
+    logged = log.read_text()
+    _refused(gcs("export", "pm.plan", "--track", "f.csv", "-o", "./f.csv", cwd=place), "--track")
+    assert log.read_text() == logged
+    _refused(gcs("export", "pm.plan", "-o", "adir", cwd=place), "-o", "is a folder")
+    _refused(gcs("export", "pm.plan", "-o", "afile/x.geojson", cwd=place), "-o", "not a folder")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from gcs.cli import UsageError
 from gcs.cli.missionfile import add_mission_arguments, read_mission
-from gcs.cli.outputs import check_outputs, make_parent
+from gcs.cli.outputs import check_outputs, make_parent, mission_input
 
 FORMATS = ("geojson", "kml")
 
@@ -46,7 +46,9 @@ def run(args: argparse.Namespace) -> int:
     from gcs.planner.report import samples_document
 
     if args.out is not None:
-        check_outputs("gcs export", [("-o", args.out)])  # before planning
+        # Before planning; and never over what is read (`-o m.plan` wrote GeoJSON over it).
+        tracks = [("the --track log", log) for log in args.track]
+        check_outputs("gcs export", [("-o", args.out)], inputs=mission_input(args.mission) + tracks)
     mission = read_mission(args, "export")
     paths: list[Path3D] = []
     if not args.no_plan:
