@@ -154,3 +154,43 @@ def test_every_example_exports() -> None:
         mission = load_mission(resolve_mission(name))
         check_geojson(geojson(mission))
         check_kml(kml(mission))
+
+
+def _flown(doc: dict[str, Any]) -> list[list[float]]:
+    (flown,) = [f for f in doc["features"] if f["properties"]["role"] == "flown"]
+    return flown["geometry"]["coordinates"]
+
+
+def test_a_track_is_drawn_from_the_home_its_log_records(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tmp_path / "high.csv"
+    fly = ["fly", "simple", "--vehicle", "pointmass", "--duration", "3", "--log", str(log)]
+    assert main([*fly, "--field-alt", "4500", "--json"]) == 0
+    mission = load_mission(resolve_mission("simple"))
+    out = tmp_path / "high.geojson"
+    capsys.readouterr()
+    assert main(["export", "simple", "--track", str(log), "-o", str(out)]) == 0
+    assert "no home recorded" not in capsys.readouterr().err
+    altitudes = [p[2] for p in _flown(json.loads(out.read_text()))]
+    # Flown 4500 m above the sea, not at the mission's own field altitude.
+    assert mission.home.altitude_amsl_m < 1000 and min(altitudes) > 4500
+
+    # The same log, recorded as flown on the other side of the world.
+    meta_path = log.with_suffix(".meta.json")
+    meta = json.loads(meta_path.read_text())
+    meta["home"] = {"latitude_deg": -16.8, "longitude_deg": 179.9, "altitude_amsl_m": 5.0}
+    meta_path.write_text(json.dumps(meta))
+    assert main(["export", "simple", "--track", str(log), "-o", str(out)]) == 0
+    flown = _flown(json.loads(out.read_text()))
+    assert all(abs(p[1] + 16.8) < 0.05 and abs(p[0] - 179.9) < 0.06 for p in flown)
+
+    # Without its metadata: at the mission's home, and said so.
+    meta_path.unlink()
+    capsys.readouterr()
+    assert main(["export", "simple", "--track", str(log), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "--track" in err and "no home recorded" in err and "high.meta.json" in err
+    flown = _flown(json.loads(out.read_text()))
+    assert abs(flown[0][1] - mission.home.latitude_deg) < 0.05
+    assert min(p[2] for p in flown) < 1000

@@ -8,6 +8,7 @@ server), which also holds the reference that flight flew.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
@@ -16,6 +17,8 @@ from gcs.cli.missionfile import add_mission_arguments, read_mission
 from gcs.cli.outputs import check_outputs, make_parent, mission_input
 
 FORMATS = ("geojson", "kml")
+
+_log = logging.getLogger("gcs.cli")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -40,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from gcs.flight.log import read_paths
+    from gcs.flight.log import metadata_path, read_home, read_paths
     from gcs.mission.export import Path3D, geojson, kml
     from gcs.planner.plan import PlanningError, plan_mission
     from gcs.planner.report import samples_document
@@ -62,8 +65,22 @@ def run(args: argparse.Namespace) -> int:
             reference, flown = read_paths(log)
         except (OSError, ValueError) as exc:
             raise UsageError(f"gcs export: --track {log}: not a flight log ({exc})") from None
-        paths.append(Path3D(f"{log.stem} reference", "planned", reference))
-        paths.append(Path3D(f"{log.stem} flown", "flown", flown))
+        # A flight flown from another field or place is drawn where it flew, not moved
+        # to the mission's home (it was, at the mission's field altitude).
+        try:
+            home = read_home(log)
+            why = f"no {metadata_path(log).name} beside it" if home is None else ""
+        except ValueError as exc:
+            home, why = None, str(exc)
+        if home is None:
+            _log.warning(
+                "gcs export: --track %s: no home recorded with the log (%s): drawn from "
+                "the mission's home, which is right only if it was flown from there",
+                log,
+                why,
+            )
+        paths.append(Path3D(f"{log.stem} reference", "planned", reference, home))
+        paths.append(Path3D(f"{log.stem} flown", "flown", flown, home))
     text = (geojson if args.format == "geojson" else kml)(mission, paths)
     if args.out is None:
         sys.stdout.write(text)

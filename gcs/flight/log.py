@@ -32,6 +32,7 @@ import numpy as np
 
 from gcs.core.reference import ReferenceSample
 from gcs.core.vehicle import AttitudeCommand, VehicleState
+from gcs.mission.model import Home
 from gcs.planner.pieces import horizontal_curvature
 from gcs.planner.reference import Scheduled
 from gcs.planner.replanner import ReplanDiagnostics
@@ -342,6 +343,30 @@ def write_metadata(
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n", encoding="utf-8")
     return path
+
+
+def read_home(log_path: Path) -> Home | None:
+    """The home a log's ENU columns are measured from, as its metadata records it.
+
+    None when the log has no metadata file (logs from before it, or copied without it);
+    ValueError when the file is there but records no usable home.
+    """
+    path = metadata_path(log_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise ValueError(f"cannot read {path.name}: {exc.strerror}") from None
+    try:
+        home = json.loads(text)["home"]
+        values = [float(home[key]) for key in ("latitude_deg", "longitude_deg", "altitude_amsl_m")]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path.name} records no home ({exc!r})") from None
+    lat, lon, alt = values
+    if not (all(math.isfinite(v) for v in values) and abs(lat) <= 90 and abs(lon) <= 180):
+        raise ValueError(f"{path.name} records no usable home ({lat}, {lon}, {alt})")
+    return Home(lat, lon, alt)
 
 
 def read_paths(path: Path) -> tuple[np.ndarray, np.ndarray]:

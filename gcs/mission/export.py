@@ -22,7 +22,7 @@ import numpy as np
 
 from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
 
-from .model import Loiter, Mission
+from .model import Home, Loiter, Mission
 
 __all__ = ["Path3D", "geojson", "kml"]
 
@@ -35,11 +35,14 @@ MAX_PATH_POINTS = 20_000
 @dataclass(frozen=True)
 class Path3D:
     """A path to export: ``enu_m`` of shape (N, 3), world frame; ``kind`` is ``planned``
-    or ``flown``; ``name`` is shown."""
+    or ``flown``; ``name`` is shown. ``home`` is the origin of ``enu_m`` when it is not
+    the mission's: a flight flown from another field (``--field-alt``) or place records
+    its own in its log's metadata."""
 
     name: str
     kind: str
     enu_m: np.ndarray
+    home: Home | None = None
 
 
 def _thin(points: np.ndarray) -> np.ndarray:
@@ -51,8 +54,11 @@ def _thin(points: np.ndarray) -> np.ndarray:
     return points[keep]
 
 
-def _lon_lat_alt(mission: Mission, enu_m: np.ndarray) -> list[list[float]]:
-    lat, lon, alt = geodetic_from_enu(mission.home, enu_m[:, 0], enu_m[:, 1], enu_m[:, 2])
+def _lon_lat_alt(
+    mission: Mission, enu_m: np.ndarray, home: Home | None = None
+) -> list[list[float]]:
+    origin = mission.home if home is None else home
+    lat, lon, alt = geodetic_from_enu(origin, enu_m[:, 0], enu_m[:, 1], enu_m[:, 2])
     return [
         [round(float(a), 8), round(float(b), 8), round(float(c), 3)]
         for a, b, c in zip(np.atleast_1d(lon), np.atleast_1d(lat), np.atleast_1d(alt), strict=True)
@@ -108,7 +114,10 @@ def _features(mission: Mission, paths: Sequence[Path3D]) -> list[dict[str, Any]]
         if len(points) >= 2:
             features.append(
                 _feature(
-                    {"type": "LineString", "coordinates": _lon_lat_alt(mission, points)},
+                    {
+                        "type": "LineString",
+                        "coordinates": _lon_lat_alt(mission, points, path.home),
+                    },
                     {"role": path.kind, "name": path.name},
                 )
             )
