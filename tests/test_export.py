@@ -3,6 +3,7 @@ reader (json / xml.etree) with coordinates where the mission is."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import xml.etree.ElementTree as ET
@@ -14,9 +15,11 @@ import numpy as np
 import pytest
 
 from gcs.cli import main
+from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
 from gcs.core.resources import resolve_mission
-from gcs.mission import load_mission, loads_plan
+from gcs.mission import Home, Mission, dumps_plan, load_mission, loads_plan
 from gcs.mission.export import Path3D, geojson, kml
+from tests.support.missions import HOME, enu_mission
 from tests.support.server import LiveServer, fake_runner, server_config
 from tests.support.wait import wait_until
 from tests.test_mission_kept import qgc_plane_plan
@@ -194,3 +197,75 @@ def test_a_track_is_drawn_from_the_home_its_log_records(
     flown = _flown(json.loads(out.read_text()))
     assert abs(flown[0][1] - mission.home.latitude_deg) < 0.05
     assert min(p[2] for p in flown) < 1000
+
+
+#: Where the international date line runs over Fiji's Taveuni.
+TAVEUNI = Home(latitude_deg=-16.8, longitude_deg=179.997, altitude_amsl_m=5.0)
+
+
+def _antimeridian_mission() -> Mission:
+    """The racetrack of tests.support.missions moved to TAVEUNI: its east loiter is 600 m
+    east, past 180 degrees."""
+    mission = enu_mission(
+        [
+            ("loiter", 0, 0, 50, 60, True, 1),
+            ("wp", 300, 50, 50),
+            ("loiter", 600, 0, 50, 60, True, 1),
+            ("wp", 300, -80, 50),
+        ],
+        name="anti",
+        loop_to=0,
+    )
+    items = []
+    for item in mission.items:
+        e, n, u = enu_from_geodetic(HOME, item.latitude_deg, item.longitude_deg, 0.0)
+        lat, lon, _ = geodetic_from_enu(TAVEUNI, e, n, u)
+        items.append(dataclasses.replace(item, latitude_deg=float(lat), longitude_deg=float(lon)))
+    return dataclasses.replace(mission, home=TAVEUNI, items=tuple(items))
+
+
+def test_lines_are_cut_at_the_antimeridian(tmp_path: Path) -> None:
+    path = tmp_path / "anti.plan"
+    path.write_text(dumps_plan(_antimeridian_mission()))
+    out = tmp_path / "anti.geojson"
+    assert main(["export", str(path), "-o", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    lines = {f["properties"]["role"]: f["geometry"] for f in doc["features"]}
+    assert lines["route"]["type"] == "MultiLineString"
+    assert lines["planned"]["type"] == "MultiLineString"
+    for geometry in (lines["route"], lines["planned"]):
+        parts = geometry["coordinates"]
+        assert len(parts) >= 2 and all(len(part) >= 2 for part in parts)
+        for part in parts:
+            # Each part stays on one side; no step jumps around the world.
+            assert all(abs(b[0] - a[0]) < 1.0 for a, b in pairwise(part)), part
+            assert all(len(p) == 3 and abs(p[1] + 16.8) < 0.01 for p in part)
+        for a, b in pairwise(parts):
+            # One part ends on the antimeridian where the next begins, at the same place.
+            assert abs(a[-1][0]) == 180.0 and b[0][0] == -a[-1][0]
+            assert a[-1][1:] == pytest.approx(b[0][1:])
+    # The east loiter's ring is whole, east of 180 (its longitudes negative).
+    rings = [f for f in doc["features"] if f["properties"]["role"] == "loiter circle"]
+    assert [r["geometry"]["type"] for r in rings] == ["Polygon", "Polygon"]
+    # KML draws a LineString's step the short way: kept whole.
+    kml_text = kml(loads_plan(path.read_text()))
+    assert "MultiGeometry" not in kml_text and "<LineString>" in kml_text
+
+
+def test_a_line_is_cut_where_it_crosses() -> None:
+    from gcs.mission.export import _cut_at_antimeridian
+
+    east = [[179.0, 0.0, 10.0], [-179.0, 2.0, 30.0], [-178.0, 2.0, 30.0]]
+    assert _cut_at_antimeridian(east) == [
+        [[179.0, 0.0, 10.0], [180.0, 1.0, 20.0]],
+        [[-180.0, 1.0, 20.0], [-179.0, 2.0, 30.0], [-178.0, 2.0, 30.0]],
+    ]
+    west = [[-179.5, 0.0, 0.0], [179.5, 1.0, 0.0]]
+    assert _cut_at_antimeridian(west) == [
+        [[-179.5, 0.0, 0.0], [-180.0, 0.5, 0.0]],
+        [[180.0, 0.5, 0.0], [179.5, 1.0, 0.0]],
+    ]
+    on_it = [[180.0, 0.0, 0.0], [-179.0, 0.0, 0.0], [-178.0, 0.0, 0.0]]
+    assert _cut_at_antimeridian(on_it) == [[[-180.0, 0.0, 0.0], *on_it[1:]]]
+    plain = [[10.0, 0.0, 0.0], [11.0, 1.0, 0.0]]
+    assert _cut_at_antimeridian(plain) == [plain]

@@ -178,8 +178,45 @@ def _feature(geometry: dict[str, Any], properties: dict[str, Any]) -> dict[str, 
     return {"type": "Feature", "geometry": geometry, "properties": properties}
 
 
+def _cut_at_antimeridian(coords: list[list[float]]) -> list[list[list[float]]]:
+    """A line as the parts RFC 7946 (section 3.1.9) wants: cut where it crosses the
+    antimeridian, each part ending on it at +-180 degrees.
+
+    A step of more than 180 degrees in longitude is taken the short way, across 180
+    (a mission's points are kilometres apart, never half the earth): a reader drawing
+    the line as it is would draw it around the world.
+    """
+    parts = [[coords[0]]]
+    for a, b in pairwise(coords):
+        step = b[0] - a[0]
+        if abs(step) > 180.0:
+            edge = 180.0 if step < 0 else -180.0  # eastward across +180 when step < 0
+            b_lon = b[0] + (360.0 if step < 0 else -360.0)  # b on a's side, unwrapped
+            f = (edge - a[0]) / (b_lon - a[0]) if b_lon != a[0] else 0.0
+            at = [a[i] + f * (b[i] - a[i]) for i in range(1, len(a))]
+            if a[0] != edge:
+                parts[-1].append([edge, *at])
+            parts.append([] if b[0] == -edge else [[-edge, *at]])
+        parts[-1].append(b)
+    return [part for part in parts if len(part) >= 2]
+
+
+def _geojson_geometry(geometry: dict[str, Any]) -> dict[str, Any]:
+    """``geometry``, a LineString across the antimeridian made a MultiLineString."""
+    if geometry["type"] != "LineString":
+        return geometry
+    parts = _cut_at_antimeridian(geometry["coordinates"])
+    if len(parts) == 1:
+        return geometry
+    return {"type": "MultiLineString", "coordinates": parts}
+
+
 def geojson(mission: Mission, paths: Sequence[Path3D] = ()) -> str:
-    """A GeoJSON FeatureCollection: items, loiter circles, route, fence, rally, paths."""
+    """A GeoJSON FeatureCollection: items, loiter circles, route, fence, rally, paths.
+
+    Lines that cross the antimeridian are MultiLineStrings cut there (RFC 7946 3.1.9).
+    KML keeps them whole: Google Earth draws a LineString's step the short way.
+    """
     doc = {
         "type": "FeatureCollection",
         "name": mission.name,
@@ -190,7 +227,9 @@ def geojson(mission: Mission, paths: Sequence[Path3D] = ()) -> str:
                 mission.home.altitude_amsl_m,
             ]
         },
-        "features": _features(mission, paths),
+        "features": [
+            {**f, "geometry": _geojson_geometry(f["geometry"])} for f in _features(mission, paths)
+        ],
     }
     return json.dumps(doc, allow_nan=False) + "\n"
 
