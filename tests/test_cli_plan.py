@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -46,6 +47,17 @@ def test_text_report_and_replan_iterations():
     assert report["replan_iterations"] == 5
     legs = [leg for leg in report["legs"] if leg["kind"] == "bernstein"]
     assert all(leg["replans"] == 5 for leg in legs)
+
+
+def test_timeout_stops_the_replan_iterations():
+    # 4000 replans of each leg take about 25 s; the deadline's exception used to be
+    # caught in each replan (which never raises, for a flight) and the plan went on.
+    start = time.monotonic()
+    out = gcs("plan", str(PAPER), "--replan-iterations", "4000", "--timeout", "2")
+    assert time.monotonic() - start < 15.0
+    assert out.returncode == 2 and out.stdout == ""
+    assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert "--timeout" in out.stderr and "2 s" in out.stderr
 
 
 def test_samples_file(tmp_path):
@@ -155,6 +167,7 @@ def test_unsupported_command_is_named(tmp_path):
         ["plan", str(PAPER), "--dt", "0"],
         ["plan", str(PAPER), "--replan-iterations", "-1"],
         ["plan", str(PAPER), "--replan-iterations", "many"],
+        ["plan", str(PAPER), "--replan-iterations", "100000"],  # ran 150 s, 800 MB
         ["plan", str(PAPER), "--samples", "/dev/null/x.json"],  # under a file
         ["plan"],
         ["fly-to-the-moon"],

@@ -29,6 +29,10 @@ if TYPE_CHECKING:
 
 #: Most reference samples `--samples` writes (about 2 KB each on the way to JSON).
 MAX_SAMPLES = 1_000_000
+#: Most replans of each leg `--replan-iterations` runs: 40 times what a flight makes on
+#: a leg of the paper mission (25 s at 10 Hz); every replan is kept for the report
+#: (100,000 took 800 MB).
+MAX_REPLAN_ITERATIONS = 10_000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,7 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=0,
         metavar="N",
-        help="run N successive replans of each leg first, as the flight would",
+        help="run N successive replans of each leg first, as the flight would "
+        f"(at most {MAX_REPLAN_ITERATIONS})",
     )
     p.add_argument("--samples", type=Path, metavar="OUT.json", help="write reference samples")
     p.add_argument("--dt", type=float, default=0.05, metavar="S", help="sample step (s)")
@@ -48,15 +53,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=60.0,
         metavar="S",
-        help="give up planning after S seconds (default 60)",
+        help="give up planning, replans included, after S seconds (default 60)",
     )
     add_aircraft_argument(p, of_mission=True)
     add_scale_argument(p)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.replan_iterations < 0:
-        raise UsageError("gcs plan: --replan-iterations must be 0 or more")
+    if not 0 <= args.replan_iterations <= MAX_REPLAN_ITERATIONS:
+        raise UsageError(f"gcs plan: --replan-iterations must be in [0, {MAX_REPLAN_ITERATIONS}]")
     if not args.dt > 0 or args.dt > 10:
         raise UsageError("gcs plan: --dt must be in (0, 10] seconds")
     if not 0 < args.timeout <= 24 * 3600:
@@ -68,22 +73,24 @@ def run(args: argparse.Namespace) -> int:
     expired: list[str] = []
     try:
         with deadline(args.timeout, expired), np.errstate(all="ignore"):
-            report = _plan(args, mission, airframe)
+            report = _plan(args, mission, airframe, expired)
     except (MissionError, PlanningError, FileNotFoundError) as exc:
         raise UsageError(f"gcs plan: {exc}") from None
+    except MemoryError:  # before Exception, which it is one of
+        raise UsageError("gcs plan: out of memory while planning") from None
     except Exception:
         # The alarm can fire inside the solver, whose wrapper raises its own exception
         # over ours: the deadline, not the solver, is the reason then.
         if expired:
             raise UsageError(f"gcs plan: {expired[0]}") from None
         raise
-    except MemoryError:
-        raise UsageError("gcs plan: out of memory while planning") from None
     write_report(report, args.json, format_report)
     return 0
 
 
-def _plan(args: argparse.Namespace, mission: Mission, airframe: Airframe) -> dict[str, Any]:
+def _plan(
+    args: argparse.Namespace, mission: Mission, airframe: Airframe, expired: list[str]
+) -> dict[str, Any]:
     if args.scale_to_aircraft:
         mission = scaled_for(mission, airframe)
     mission = check_mission(mission, airframe)
@@ -93,7 +100,14 @@ def _plan(args: argparse.Namespace, mission: Mission, airframe: Airframe) -> dic
     ref = plan.reference()
     replans: dict[int, list[ReplanDiagnostics]] = {}
     if args.replan_iterations:
-        ref, replans = replan_legs(plan, args.replan_iterations)
+
+        def check() -> None:
+            # The deadline's exception, raised in a replan, is caught there (a replan
+            # never raises, for the flights): it is looked for between replans.
+            if expired:
+                raise PlanningError(expired[0])
+
+        ref, replans = replan_legs(plan, args.replan_iterations, check=check)
     report = plan_report(plan, ref, replans, args.replan_iterations)
     report["aircraft"] = airframe.name
     if args.samples:

@@ -6,6 +6,7 @@ The keys here are what `gcs plan --json` prints and what scripts depend on.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -78,13 +79,18 @@ def leg_windows(plan: MissionPlan, reference: MissionReference) -> list[LegWindo
 
 
 def replan_legs(
-    plan: MissionPlan, iterations: int, reference: MissionReference | None = None
+    plan: MissionPlan,
+    iterations: int,
+    reference: MissionReference | None = None,
+    check: Callable[[], None] | None = None,
 ) -> tuple[MissionReference, dict[int, list[ReplanDiagnostics]]]:
     """Run ``iterations`` successive replans on each Bernstein leg of the lap, as a flight.
 
     Replans come at the mission's replanning rate from the start of each leg; the
     expected solve time is taken as zero so that the result does not depend on the
-    machine.
+    machine. ``check`` is called before each replan and may raise to stop: the
+    replanner never raises (a flight must not fall for a planner bug), so an exception
+    raised inside a replan, a deadline's included, is only one replan kept.
     """
     ref = reference or plan.reference()
     replanner = Replanner(plan.solver, t_opt_s=0.0)
@@ -97,6 +103,8 @@ def replan_legs(
         window = next(x for x in leg_windows(plan, ref) if x.number == w.number)
         t = window.t0_s
         for _ in range(iterations):
+            if check is not None:
+                check()
             t += dt
             result = replanner.replan(ref, t)
             ref = result.reference
