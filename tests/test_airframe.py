@@ -246,6 +246,18 @@ def test_cli_refuses_a_bad_aircraft_with_exit_2_and_the_key(tmp_path):
     assert out.returncode == 2 and "does not exist" in out.stderr
 
 
+def test_cli_show_names_no_option_it_was_not_given(tmp_path):
+    out = gcs("airframe", "show", "nope")
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert out.stderr.startswith("gcs airframe show: no airframe named 'nope' (built-in: ")
+    assert "--aircraft" not in out.stderr and "name:" not in out.stderr
+    # A profile's own bad key is still named.
+    profile = tmp_path / "heavy.toml"
+    profile.write_text(tomli_w.dumps(_set(bixler_doc(), "geometry.mass_kg", "heavy")))
+    out = gcs("airframe", "show", str(profile))
+    assert out.returncode == 2 and "geometry.mass_kg" in out.stderr
+
+
 def test_cli_plan_names_its_aircraft():
     out = gcs("plan", str(PAPER), "--json", "--aircraft", "bixler3")
     assert out.returncode == 0, out.stderr

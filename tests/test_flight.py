@@ -435,6 +435,22 @@ def test_gcs_fly_bad_input(args):
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
 
 
+@pytest.mark.parametrize(
+    ("args", "words", "not_said"),
+    [
+        (["--wind", "5@inf"], ["'5@inf'", "direction"], "speed"),
+        (["--seed", "-1"], ["--seed", "0 or more"], "non-negative integer"),
+    ],
+)
+def test_gcs_fly_names_what_is_wrong(args, words, not_said):
+    out = gcs("fly", str(PAPER), "--vehicle", "pointmass", "--duration", "1", *args)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+    for word in words:
+        assert word in out.stderr, (word, out.stderr)
+    assert not_said not in out.stderr
+
+
 @pytest.fixture
 def unlimited_mission() -> Mission:
     return unlimited_loiter_mission()

@@ -78,18 +78,30 @@ def add_scale_argument(p: argparse.ArgumentParser) -> None:
 
 
 def load_aircraft(
-    name_or_path: str, prog: str, data_dir: Path | None = None, *, check_jsbsim: bool = False
+    name_or_path: str,
+    prog: str,
+    data_dir: Path | None = None,
+    *,
+    check_jsbsim: bool = False,
+    flag: str | None = "--aircraft",
 ) -> Airframe:
     """The airframe ``--aircraft`` names, or UsageError (one line, key named).
 
     ``check_jsbsim``: also load its JSBSim model in JSBSim, for commands that simulate it.
+    ``flag``: the option named in errors; None for a command's own argument
+    (`gcs airframe show NAME`), where an airframe not found is said without a key.
     """
     is_builtin = name_or_path in builtin_names() or name_or_path.endswith(".toml")
     try:
         # Only a saved profile's name needs the data directory (and the server's config).
         airframe = load_airframe(name_or_path, () if is_builtin else airframe_dirs(data_dir))
     except AirframeError as exc:
-        raise UsageError(f"{prog}: --aircraft: {exc}") from None
+        if flag is None:
+            # Not found: the key ("name", "file") would read as a field of a profile.
+            missing = exc.key == "file" or exc.reason.startswith("no airframe named")
+            why = exc.reason if missing else str(exc)
+            raise UsageError(f"{prog}: {why}") from None
+        raise UsageError(f"{prog}: {flag}: {exc}") from None
     if check_jsbsim:
         from gcs.vehicle.jsbsim_vehicle import ModelLoadError, check_model
 
@@ -227,7 +239,7 @@ def run(args: argparse.Namespace) -> int:
         write_report({"airframes": entries}, args.json, _format_list)
         return 0
     if args.action == "show":
-        airframe = load_aircraft(args.name, "gcs airframe show", args.data)
+        airframe = load_aircraft(args.name, "gcs airframe show", args.data, flag=None)
         if args.json:
             json.dump(_entry(airframe, airframe.source or "builtin"), sys.stdout)
             sys.stdout.write("\n")

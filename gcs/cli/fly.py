@@ -117,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("gcs fly: --duration must be in (0, 86400] seconds")
     if args.speed is not None and not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
         raise UsageError("gcs fly: --speed must be in (0, 1000]")
+    if args.seed < 0:  # numpy's own message named no option
+        raise UsageError(f"gcs fly: --seed must be 0 or more (got {args.seed})")
     _check_outputs(args)
     try:
         wind = parse_wind(args.wind)

@@ -61,6 +61,8 @@ def parse_wind(text: str) -> Wind:
         from_deg = float(from_text) if sep else 0.0
     except ValueError:
         raise ValueError(f"wind {text!r}: expected SPEED@FROM_DEG, e.g. 2@45") from None
-    if not (math.isfinite(speed) and math.isfinite(from_deg)) or not 0.0 <= speed <= 30.0:
+    if not (math.isfinite(speed) and 0.0 <= speed <= 30.0):
         raise ValueError(f"wind {text!r}: speed must be a number in [0, 30] m/s")
+    if not math.isfinite(from_deg):
+        raise ValueError(f"wind {text!r}: FROM_DEG, the direction, must be a finite number")
     return Wind(speed, from_deg % 360.0)
