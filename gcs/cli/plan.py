@@ -17,6 +17,7 @@ import numpy as np
 from gcs.cli import UsageError, write_report
 from gcs.cli.airframe import add_aircraft_argument, add_scale_argument, mission_aircraft
 from gcs.cli.missionfile import add_mission_arguments, read_mission
+from gcs.cli.outputs import check_outputs, make_parent, mission_input
 from gcs.mission import Mission, MissionError
 from gcs.planner.airframe import check_mission, scaled_for
 from gcs.planner.plan import PlanningError, plan_mission
@@ -28,6 +29,10 @@ if TYPE_CHECKING:
 
 #: Most reference samples `--samples` writes (about 2 KB each on the way to JSON).
 MAX_SAMPLES = 1_000_000
+#: Most replans of each leg `--replan-iterations` runs: 40 times what a flight makes on
+#: a leg of the paper mission (25 s at 10 Hz); every replan is kept for the report
+#: (100,000 took 800 MB).
+MAX_REPLAN_ITERATIONS = 10_000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -38,7 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=0,
         metavar="N",
-        help="run N successive replans of each leg first, as the flight would",
+        help="run N successive replans of each leg first, as the flight would "
+        f"(at most {MAX_REPLAN_ITERATIONS})",
     )
     p.add_argument("--samples", type=Path, metavar="OUT.json", help="write reference samples")
     p.add_argument("--dt", type=float, default=0.05, metavar="S", help="sample step (s)")
@@ -47,42 +53,46 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=60.0,
         metavar="S",
-        help="give up planning after S seconds (default 60)",
+        help="give up planning, replans included, after S seconds (default 60)",
     )
     add_aircraft_argument(p, of_mission=True)
     add_scale_argument(p)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.replan_iterations < 0:
-        raise UsageError("gcs plan: --replan-iterations must be 0 or more")
+    if not 0 <= args.replan_iterations <= MAX_REPLAN_ITERATIONS:
+        raise UsageError(f"gcs plan: --replan-iterations must be in [0, {MAX_REPLAN_ITERATIONS}]")
     if not args.dt > 0 or args.dt > 10:
         raise UsageError("gcs plan: --dt must be in (0, 10] seconds")
     if not 0 < args.timeout <= 24 * 3600:
         raise UsageError("gcs plan: --timeout must be in (0, 86400] seconds")
+    if args.samples is not None:
+        check_outputs("gcs plan", [("--samples", args.samples)], inputs=mission_input(args.mission))
     mission = read_mission(args, "plan")
     airframe = mission_aircraft(args.aircraft, mission, "gcs plan")
     expired: list[str] = []
     try:
         with deadline(args.timeout, expired), np.errstate(all="ignore"):
-            report = _plan(args, mission, airframe)
+            report = _plan(args, mission, airframe, expired)
     except (MissionError, PlanningError, FileNotFoundError) as exc:
         raise UsageError(f"gcs plan: {exc}") from None
+    except MemoryError:  # before Exception, which it is one of
+        raise UsageError("gcs plan: out of memory while planning") from None
     except Exception:
         # The alarm can fire inside the solver, whose wrapper raises its own exception
         # over ours: the deadline, not the solver, is the reason then.
         if expired:
             raise UsageError(f"gcs plan: {expired[0]}") from None
         raise
-    except MemoryError:
-        raise UsageError("gcs plan: out of memory while planning") from None
     write_report(report, args.json, format_report)
     # Planned but not flyable as planned (a leg over a limit): a script must not read
     # that as a plan to fly.
     return 1 if report["violations"] else 0
 
 
-def _plan(args: argparse.Namespace, mission: Mission, airframe: Airframe) -> dict[str, Any]:
+def _plan(
+    args: argparse.Namespace, mission: Mission, airframe: Airframe, expired: list[str]
+) -> dict[str, Any]:
     if args.scale_to_aircraft:
         mission = scaled_for(mission, airframe)
     mission = check_mission(mission, airframe)
@@ -92,7 +102,14 @@ def _plan(args: argparse.Namespace, mission: Mission, airframe: Airframe) -> dic
     ref = plan.reference()
     replans: dict[int, list[ReplanDiagnostics]] = {}
     if args.replan_iterations:
-        ref, replans = replan_legs(plan, args.replan_iterations)
+
+        def check() -> None:
+            # The deadline's exception, raised in a replan, is caught there (a replan
+            # never raises, for the flights): it is looked for between replans.
+            if expired:
+                raise PlanningError(expired[0])
+
+        ref, replans = replan_legs(plan, args.replan_iterations, check=check)
     report = plan_report(plan, ref, replans, args.replan_iterations)
     report["aircraft"] = airframe.name
     if args.samples:
@@ -103,6 +120,7 @@ def _plan(args: argparse.Namespace, mission: Mission, airframe: Airframe) -> dic
                 f"{count:.0f} samples, more than {MAX_SAMPLES}: use a larger --dt"
             )
         try:
+            make_parent(args.samples)  # as `gcs fly --report` and `gcs export -o` do
             args.samples.write_text(json.dumps(samples_document(plan, ref, args.dt)))
         except OSError as exc:
             raise UsageError(f"gcs plan: cannot write {args.samples}: {exc.strerror}") from None

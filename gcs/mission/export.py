@@ -22,7 +22,7 @@ import numpy as np
 
 from gcs.core.geodesy import enu_from_geodetic, geodetic_from_enu
 
-from .model import Loiter, Mission
+from .model import Home, Loiter, Mission
 
 __all__ = ["Path3D", "geojson", "kml"]
 
@@ -35,11 +35,14 @@ MAX_PATH_POINTS = 20_000
 @dataclass(frozen=True)
 class Path3D:
     """A path to export: ``enu_m`` of shape (N, 3), world frame; ``kind`` is ``planned``
-    or ``flown``; ``name`` is shown."""
+    or ``flown``; ``name`` is shown. ``home`` is the origin of ``enu_m`` when it is not
+    the mission's: a flight flown from another field (``--field-alt``) or place records
+    its own in its log's metadata."""
 
     name: str
     kind: str
     enu_m: np.ndarray
+    home: Home | None = None
 
 
 def _thin(points: np.ndarray) -> np.ndarray:
@@ -51,8 +54,11 @@ def _thin(points: np.ndarray) -> np.ndarray:
     return points[keep]
 
 
-def _lon_lat_alt(mission: Mission, enu_m: np.ndarray) -> list[list[float]]:
-    lat, lon, alt = geodetic_from_enu(mission.home, enu_m[:, 0], enu_m[:, 1], enu_m[:, 2])
+def _lon_lat_alt(
+    mission: Mission, enu_m: np.ndarray, home: Home | None = None
+) -> list[list[float]]:
+    origin = mission.home if home is None else home
+    lat, lon, alt = geodetic_from_enu(origin, enu_m[:, 0], enu_m[:, 1], enu_m[:, 2])
     return [
         [round(float(a), 8), round(float(b), 8), round(float(c), 3)]
         for a, b, c in zip(np.atleast_1d(lon), np.atleast_1d(lat), np.atleast_1d(alt), strict=True)
@@ -108,7 +114,10 @@ def _features(mission: Mission, paths: Sequence[Path3D]) -> list[dict[str, Any]]
         if len(points) >= 2:
             features.append(
                 _feature(
-                    {"type": "LineString", "coordinates": _lon_lat_alt(mission, points)},
+                    {
+                        "type": "LineString",
+                        "coordinates": _lon_lat_alt(mission, points, path.home),
+                    },
                     {"role": path.kind, "name": path.name},
                 )
             )
@@ -169,8 +178,45 @@ def _feature(geometry: dict[str, Any], properties: dict[str, Any]) -> dict[str, 
     return {"type": "Feature", "geometry": geometry, "properties": properties}
 
 
+def _cut_at_antimeridian(coords: list[list[float]]) -> list[list[list[float]]]:
+    """A line as the parts RFC 7946 (section 3.1.9) wants: cut where it crosses the
+    antimeridian, each part ending on it at +-180 degrees.
+
+    A step of more than 180 degrees in longitude is taken the short way, across 180
+    (a mission's points are kilometres apart, never half the earth): a reader drawing
+    the line as it is would draw it around the world.
+    """
+    parts = [[coords[0]]]
+    for a, b in pairwise(coords):
+        step = b[0] - a[0]
+        if abs(step) > 180.0:
+            edge = 180.0 if step < 0 else -180.0  # eastward across +180 when step < 0
+            b_lon = b[0] + (360.0 if step < 0 else -360.0)  # b on a's side, unwrapped
+            f = (edge - a[0]) / (b_lon - a[0]) if b_lon != a[0] else 0.0
+            at = [a[i] + f * (b[i] - a[i]) for i in range(1, len(a))]
+            if a[0] != edge:
+                parts[-1].append([edge, *at])
+            parts.append([] if b[0] == -edge else [[-edge, *at]])
+        parts[-1].append(b)
+    return [part for part in parts if len(part) >= 2]
+
+
+def _geojson_geometry(geometry: dict[str, Any]) -> dict[str, Any]:
+    """``geometry``, a LineString across the antimeridian made a MultiLineString."""
+    if geometry["type"] != "LineString":
+        return geometry
+    parts = _cut_at_antimeridian(geometry["coordinates"])
+    if len(parts) == 1:
+        return geometry
+    return {"type": "MultiLineString", "coordinates": parts}
+
+
 def geojson(mission: Mission, paths: Sequence[Path3D] = ()) -> str:
-    """A GeoJSON FeatureCollection: items, loiter circles, route, fence, rally, paths."""
+    """A GeoJSON FeatureCollection: items, loiter circles, route, fence, rally, paths.
+
+    Lines that cross the antimeridian are MultiLineStrings cut there (RFC 7946 3.1.9).
+    KML keeps them whole: Google Earth draws a LineString's step the short way.
+    """
     doc = {
         "type": "FeatureCollection",
         "name": mission.name,
@@ -181,7 +227,9 @@ def geojson(mission: Mission, paths: Sequence[Path3D] = ()) -> str:
                 mission.home.altitude_amsl_m,
             ]
         },
-        "features": _features(mission, paths),
+        "features": [
+            {**f, "geometry": _geojson_geometry(f["geometry"])} for f in _features(mission, paths)
+        ],
     }
     return json.dumps(doc, allow_nan=False) + "\n"
 
