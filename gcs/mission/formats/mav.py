@@ -417,5 +417,5 @@ def from_mav_items(
     if problems:
         raise MissionError(problems)
     settings = replace(settings, loop_to=loop_to, loop_repeat=loop_repeat)
-    items = default_radii(ours, settings)
-    return validate(Mission(name=name, home=home, items=items, settings=settings))
+    flown = default_radii(ours, settings)
+    return validate(Mission(name=name, home=home, items=flown, settings=settings))
