@@ -118,7 +118,13 @@ def test_golden_plan_written_by_qgroundcontrol_loads() -> None:
             waypoint(40.589534933477324, -73.9987544, 52.6, altitude_frame=AltitudeFrame.AMSL),
             waypoint(40.58964299156125, -73.99975846914984),
         ),
-        MissionSettings(cruise_airspeed_m_s=15.0, loop_to=0, loop_repeat=-1),
+        # kappa_max: none named, the one 15 m/s leaves room for (0.02 at 14 m/s).
+        MissionSettings(
+            cruise_airspeed_m_s=15.0,
+            kappa_max=MissionSettings(cruise_airspeed_m_s=15.0).fitted_kappa_max(),
+            loop_to=0,
+            loop_repeat=-1,
+        ),
     )
 
 

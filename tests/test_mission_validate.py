@@ -508,7 +508,7 @@ def test_settings_and_home_messages_say_where() -> None:
         validate(racetrack(kappa_max=0.05))
     assert str(caught.value) == (
         "settings: kappa_max 0.05 is above 0.0350, the curvature the 35 deg bank limit "
-        "allows at 14.0 m/s"
+        "allows at 14.0 m/s: lower it (0.0200 keeps the default's margin to the bank limit)"
     )
     with pytest.raises(MissionError) as caught:
         validate(dataclasses.replace(racetrack(), home=Home(40.6, 181.0, 3.0)))

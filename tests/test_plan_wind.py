@@ -325,5 +325,5 @@ def test_a_plan_naming_no_bound_gets_one_its_speed_leaves_room_for(
     assert "allows 0.0172 in 6 m/s of wind" in capsys.readouterr().out
     # A bound the file names and the wind leaves no room for: refused, with the fix.
     named = validate(load_mission(PAPER).with_settings(kappa_max=0.03))
-    with pytest.raises(MissionError, match=r"lower kappa_max to 0\.0\d+"):
+    with pytest.raises(MissionError, match=r"lower it \(0\.0\d+ keeps the default's margin"):
         validate(named.with_settings(cruise_airspeed_m_s=18.0))

@@ -325,9 +325,9 @@ def _check_settings(settings: MissionSettings, problems: list[Problem]) -> _Sett
                     f"kappa_max {_g(settings.kappa_max)} is above "
                     f"{settings.kappa_bank:.4f}, the curvature the "
                     f"{_g(settings.bank_limit_deg)} deg bank limit allows at "
-                    f"{_m(settings.cruise_airspeed_m_s)} m/s{settings.wind_note}: lower "
-                    f"kappa_max to {settings.fitted_kappa_max():.4f} (the same margin as "
-                    f"0.02 at 14 m/s) or at most {settings.kappa_bank:.4f}",
+                    f"{_m(settings.cruise_airspeed_m_s)} m/s{settings.wind_note}: lower it "
+                    f"({settings.fitted_kappa_max():.4f} keeps the default's margin to the "
+                    "bank limit)",
                 )
             )
     if not _is_int(settings.degree):
