@@ -26,10 +26,12 @@ from gcs.aircraft import (
     parse_airframe_text,
 )
 from gcs.aircraft.airframe import airframe_document
+from gcs.campaign import with_field_altitude
+from gcs.cli import main
 from gcs.control import ControllerParams
 from gcs.control.airframe import controller_params_of
 from gcs.mission import MissionError, load_mission
-from gcs.planner.airframe import airframe_problems, check_mission
+from gcs.planner.airframe import airframe_problems, check_mission, scaled_for
 from gcs.vehicle.inner_loop import InnerLoopParams
 from gcs.vehicle.jsbsim_vehicle import inner_loop_params_of
 
@@ -212,6 +214,22 @@ def test_a_mission_beyond_the_airframe_is_refused_with_the_reason():
     # At 21 m/s the 45 m loiters need 45 deg of bank, beyond the 45 deg limit.
     quick = mission.with_settings(cruise_airspeed_m_s=21.5)
     assert any(p.field == "radius_m" for p in airframe_problems(quick, bixler))
+
+
+def test_a_cruise_under_the_minimum_in_a_high_fields_thin_air_is_refused(capsys):
+    """The envelope's minimum airspeed holds at sea level: at a 5000 m field the
+    Aerosonde's 21 m/s is 27.1 m/s true airspeed, above its 25 m/s cruise. JSBSim could
+    not trim it there, and the flight ended as an error; now it is refused with the
+    reason, before anything flies (exit 2)."""
+    aerosonde = load_airframe("aerosonde")
+    mission = scaled_for(load_mission(PAPER), aerosonde)
+    assert airframe_problems(with_field_altitude(mission, 2500.0), aerosonde) == []
+    (problem,) = airframe_problems(with_field_altitude(mission, 5000.0), aerosonde)
+    assert problem.field == "settings.cruise_airspeed_m_s"
+    assert "at a field 5000 m above sea level: 27.1 m/s true airspeed" in problem.reason
+    argv = ["fly", "paper_mission", "--aircraft", "aerosonde", "--scale-to-aircraft"]
+    assert main([*argv, "--field-alt", "5000", "--duration", "5"]) == 2
+    assert "27.1 m/s true airspeed" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------- the command line

@@ -37,6 +37,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter, savgol_filter
 
+from gcs.core.atmosphere import isa_density_kg_m3
 from gcs.core.frames import enu_from_ned, euler_from_quat_wxyz
 from gcs.core.units import G_M_S2
 
@@ -124,12 +125,6 @@ class FitResult:
             "alpha_range_deg": [math.degrees(a) for a in self.alpha_range_rad],
             "thrust_range_n": list(self.thrust_range_n),
         }
-
-
-def isa_density_kg_m3(altitude_amsl_m: float) -> float:
-    """ISA troposphere density at an altitude above mean sea level."""
-    t_k = 288.15 - 0.0065 * altitude_amsl_m
-    return 1.225 * (t_k / 288.15) ** 4.2559
 
 
 def _isa_density_ratio(altitude_amsl_m: np.ndarray, reference_amsl_m: float) -> np.ndarray:

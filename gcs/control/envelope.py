@@ -28,18 +28,7 @@ from dataclasses import dataclass, replace
 from enum import StrEnum
 
 from gcs.aircraft.aero import AircraftParams
-
-#: ISA sea-level density (kg/m^3), temperature (K) and lapse rate (K/m) below 11 km.
-_RHO0_KG_M3 = 1.225
-_T0_K = 288.15
-_LAPSE_K_M = 0.0065
-_ISA_EXPONENT = 4.2558797  # g / (R L) - 1
-
-
-def isa_density_kg_m3(altitude_amsl_m: float) -> float:
-    """ISA air density at ``altitude_amsl_m`` (troposphere): 1.225 at 0 m, 1.06 at 1500 m."""
-    h = min(max(float(altitude_amsl_m), -500.0), 11000.0)
-    return _RHO0_KG_M3 * (1.0 - _LAPSE_K_M * h / _T0_K) ** _ISA_EXPONENT
+from gcs.core.atmosphere import isa_density_kg_m3
 
 
 def aircraft_over_field(aircraft: AircraftParams, altitude_amsl_m: float) -> AircraftParams:

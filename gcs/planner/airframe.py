@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 
 from gcs.aircraft.airframe import Airframe
+from gcs.core.atmosphere import true_airspeed_factor
 from gcs.mission import Item, Loiter, Mission, MissionError, Problem, Waypoint
 
 __all__ = ["airframe_problems", "check_mission", "scaled_for"]
@@ -36,6 +37,22 @@ def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
                 "settings.cruise_airspeed_m_s",
                 f"cruise airspeed {v:g} m/s is outside the {name}'s "
                 f"{env.min_airspeed_m_s:g}..{env.max_airspeed_m_s:g} m/s",
+            )
+        )
+        return problems
+    # The envelope's airspeeds are at sea level; a field's thinner air needs more true
+    # airspeed for the same lift (the Aerosonde's 21 m/s is 27 m/s at a 5000 m field, where
+    # JSBSim cannot trim it at its 25 m/s cruise).
+    field_m = mission.home.altitude_amsl_m
+    v_min_field = env.min_airspeed_m_s * true_airspeed_factor(field_m)
+    if v < v_min_field * (1.0 - 1e-9):
+        problems.append(
+            Problem(
+                None,
+                "settings.cruise_airspeed_m_s",
+                f"cruise airspeed {v:g} m/s is under the {name}'s minimum at a field "
+                f"{field_m:.0f} m above sea level: {v_min_field:.1f} m/s true airspeed "
+                f"({env.min_airspeed_m_s:g} m/s at sea level, where the air is denser)",
             )
         )
         return problems
