@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from gcs.aircraft import load_airframe
+from gcs.aircraft.airframe import AirframeError
 from gcs.aircraft.identify import fit_airframe, read_flight_log
+from gcs.cli import main
 from gcs.core.vehicle import InitialCondition
 from gcs.core.wind import parse_wind
 from gcs.mission import Home
@@ -162,3 +164,27 @@ def test_fit_reads_a_mavlink_tlog(tmp_path):
     assert out.returncode == 0, out.stderr
     # MAVLink's float32 fields and the thrust through the PX4 mapping, the same fit.
     assert_recovered(json.loads(out.stdout), "aerosonde")
+
+
+def test_a_log_cut_off_mid_row_is_fitted_without_its_last_row(tmp_path):
+    """A killed flight's log ends in the middle of the row it was writing (docs/flight-log.md):
+    that row is left out, not a traceback; a short row anywhere else is refused."""
+    flight = tmp_path / "flight.csv"
+    assert main(["fly", "paper_mission", "--vehicle", "pointmass", "--duration", "20",
+                 "--log", str(flight)]) == 0  # fmt: skip
+    text = flight.read_text()
+    cut = tmp_path / "cut.csv"
+    cut.write_text(text[: len(text) - 40])  # mid-row: a few figures short, no line end
+    whole = read_flight_log(flight)
+    assert len(read_flight_log(cut).t_s) == len(whole.t_s) - 1
+    lines = text.splitlines(keepends=True)
+    short = tmp_path / "short.csv"
+    short.write_text("".join([*lines[:10], ",".join(lines[10].split(",")[:3]) + "\n", *lines[11:]]))
+    with pytest.raises(AirframeError, match="a row has fewer values than columns"):
+        read_flight_log(short)
+
+
+def test_a_fitted_profile_is_not_named_as_a_built_in(tmp_path):
+    out = gcs("airframe", "fit", str(tmp_path / "any.csv"), "--name", "bixler3")
+    assert out.returncode == 2, out.stderr
+    assert "--name bixler3 is a built-in airframe's (reserved)" in out.stderr

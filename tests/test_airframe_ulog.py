@@ -126,3 +126,15 @@ def test_an_invalid_airspeed_in_a_ulog_is_left_out_not_fitted(aerosonde_flight, 
         reports.append(json.loads(out.stdout))
     assert_recovered(reports[1], "aerosonde")
     assert reports[1]["samples"] < reports[0]["samples"]
+
+
+@pytest.mark.jsbsim
+def test_a_wind_logged_seldom_is_read_as_the_wind(aerosonde_flight, tmp_path):
+    """PX4 logs its wind estimate at 1 Hz: a 40 s log has 40 of them (here 25, one every
+    2 s of the 50 s flight), which is enough for a steady wind. Such a log was refused as
+    "too few" wind samples, while a log without the topic was fitted in still air."""
+    aerosonde = load_airframe("aerosonde")
+    ulg = csv_to_ulog(aerosonde_flight, tmp_path / "slow.ulg", aerosonde, wind_every_s=2.0)
+    samples = read_ulog(ulg, aerosonde)
+    # The identification flight's 2 m/s from 45 deg, blowing towards the south-west.
+    assert np.allclose(samples.wind_enu_m_s[100], [-1.414, -1.414, 0.0], atol=0.01)

@@ -13,8 +13,11 @@ from pathlib import Path
 from gcs.cli import main
 from gcs.core.geodesy import geodetic_from_enu
 from gcs.core.resources import resolve_mission
+from gcs.core.vehicle import InitialCondition, VehicleState
+from gcs.flight import FlightConfig, FlightRunner
 from gcs.flight.log import TICK_COLUMNS, metadata_path
 from gcs.mission import Home, load_mission
+from gcs.vehicle.pointmass import PointMassVehicle
 from tests.support.server import LiveServer, server_config
 from tests.support.wait import wait_until
 
@@ -86,3 +89,31 @@ def test_server_flight_log_metadata_names_the_mission_revision(tmp_path: Path) -
         assert meta["mission"]["id"] == paper["id"]
         assert meta["mission"]["revision"] == paper["revision"]
         assert meta["flight"]["speed"] == 20.0
+
+
+class _Untrimmable(PointMassVehicle):
+    """A simulator that fails at its start, as JSBSim does when it cannot trim."""
+
+    made = False
+
+    def reset(self, initial: InitialCondition) -> VehicleState:
+        if not self.made:  # the constructor's own reset
+            self.made = True
+            return super().reset(initial)
+        raise ValueError("JSBSim cannot trim the aircraft at 10.0 m/s")
+
+
+def test_a_flight_that_fails_at_its_start_still_leaves_its_metadata_and_outcome(
+    tmp_path: Path,
+) -> None:
+    """The logs are opened before the vehicle is: a flight that never flew a tick says
+    what it was and how it ended, not only in its report."""
+    mission = load_mission(resolve_mission("paper_mission"))
+    log = tmp_path / "flight.csv"
+    runner = FlightRunner(mission, _Untrimmable(), FlightConfig(duration_s=5.0), log_path=log)
+    report = runner.run().report
+    assert report["status"] == "error" and "cannot trim" in report["reason"], report
+    assert json.loads(metadata_path(log).read_text())["mission"]["name"] == mission.name
+    events = _rows(log.with_suffix(".events.csv"))
+    assert events[-1]["kind"] == "outcome" and "cannot trim" in events[-1]["detail"], events
+    assert _rows(log) == []  # its ticks: none, under the header

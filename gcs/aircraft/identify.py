@@ -25,8 +25,10 @@ profile's value kept, never a number invented from noise.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
+import io
 import math
 import struct
 from dataclasses import dataclass
@@ -148,13 +150,20 @@ def read_flight_log(path: str | Path) -> FlightSamples:
             if missing:
                 raise AirframeError("log", f"{path}: not a flight log (no {', '.join(missing)})")
             columns = (*_LOG_COLUMNS, "z_m") if "z_m" in fields else _LOG_COLUMNS
-            rows = [[float(r[c]) for c in columns] for r in reader]
+            raw = list(reader)
+            if raw and _cut_off(path):
+                # The row a killed flight was writing when it stopped (docs/flight-log.md):
+                # its last figure may be cut short too.
+                raw.pop()
+            rows = [[float(r[c]) for c in columns] for r in raw]
     except OSError as exc:
         raise AirframeError("log", f"cannot read {path}: {exc.strerror}") from None
     except AirframeError:
         raise  # a ValueError too, already saying what is wrong
     except ValueError as exc:
         raise AirframeError("log", f"{path}: a value is not a number ({exc})") from None
+    except TypeError:  # a short row: DictReader fills the cells it lacks with None
+        raise AirframeError("log", f"{path}: a row has fewer values than columns") from None
     if len(rows) < 50:
         raise AirframeError("log", f"{path}: {len(rows)} samples, too few to fit")
     a = np.array(rows)
@@ -163,6 +172,15 @@ def read_flight_log(path: str | Path) -> FlightSamples:
         thrust_n=a[:, 7], airspeed_m_s=a[:, 8], wind_enu_m_s=a[:, 9:12],
         height_m=a[:, 12] if a.shape[1] > 12 else None, origin_amsl_m=_home_altitude_m(path),
     )  # fmt: skip
+
+
+def _cut_off(path: str | Path) -> bool:
+    """Whether the file's last line has no end: a row cut off as it was written."""
+    with open(path, "rb") as fh:
+        if fh.seek(0, 2) == 0:
+            return False
+        fh.seek(-1, 2)
+        return fh.read(1) != b"\n"
 
 
 def _home_altitude_m(log_path: str | Path) -> float | None:
@@ -282,7 +300,9 @@ def read_ulog(path: str | Path, airframe: Airframe) -> FlightSamples:
     names = ["vehicle_attitude", *(n for n, _ in _ULOG_VELOCITY), *(n for n, _ in _ULOG_AIRSPEED),
              *_ULOG_WIND, *(n for n, _ in _ULOG_THRUST)]  # fmt: skip
     try:
-        ulog = ULog(str(path), names, disable_str_exceptions=True)
+        # pyulog prints what it finds wrong with a file; the refusal below says it once.
+        with contextlib.redirect_stdout(io.StringIO()):
+            ulog = ULog(str(path), names, disable_str_exceptions=True)
     except OSError as exc:
         raise AirframeError("log", f"cannot read {path}: {exc.strerror}") from None
     except (ULogException, struct.error, ValueError, IndexError) as exc:
@@ -292,14 +312,14 @@ def read_ulog(path: str | Path, airframe: Airframe) -> FlightSamples:
         if d.multi_id == 0:
             topics[d.name] = d.data
 
-    def need(name: str, fields: tuple[str, ...]) -> dict[str, np.ndarray]:
+    def need(name: str, fields: tuple[str, ...], least: int = 50) -> dict[str, np.ndarray]:
         data = topics.get(name)
         if data is None:
             raise AirframeError("log", f"{path}: the ULog has no {name} topic")
         missing = [f for f in fields if f not in data]
         if missing:
             raise AirframeError("log", f"{path}: {name} has no {', '.join(missing)}")
-        if len(data["timestamp"]) < 50:
+        if len(data["timestamp"]) < least:
             raise AirframeError("log", f"{path}: {len(data['timestamp'])} {name} samples, too few")
         return data
 
@@ -337,7 +357,9 @@ def read_ulog(path: str | Path, airframe: Airframe) -> FlightSamples:
     wind_topic = next((n for n in _ULOG_WIND if n in topics), None)
     wind_ned = np.zeros((len(t), 3))
     if wind_topic is not None:
-        wind = need(wind_topic, ("windspeed_north", "windspeed_east"))
+        # Interpolated between estimates: PX4 logs its wind at 1 Hz, and a slow wind
+        # needs no more (a log without the topic is fitted in still air).
+        wind = need(wind_topic, ("windspeed_north", "windspeed_east"), least=2)
         wind_ned[:, 0] = at(wind, "windspeed_north")
         wind_ned[:, 1] = at(wind, "windspeed_east")
     q = np.column_stack([att[f"q[{i}]"].astype(float) for i in range(4)])

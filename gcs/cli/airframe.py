@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -256,14 +257,24 @@ def run(args: argparse.Namespace) -> int:
 def _fit(args: argparse.Namespace) -> int:
     import dataclasses
 
+    import numpy as np
+
     from gcs.aircraft.identify import fit_airframe, read_log
 
     prog = "gcs airframe fit"
+    if args.name in builtin_names():
+        # A fitted profile under a built-in's name would be flown and logged as the
+        # built-in it is not.
+        raise UsageError(f"{prog}: --name {args.name} is a built-in airframe's (reserved)")
     base = load_aircraft(args.aircraft, prog, args.data)
     if args.altitude is not None and not -500.0 <= args.altitude <= 6000.0:
         raise UsageError(f"{prog}: --altitude must be within -500..6000 m")
     try:
-        result = fit_airframe(read_log(args.log, base), base, field_altitude_m=args.altitude)
+        # Absurd figures (a thrust of 1e300 N) overflow on the way to the refusal that
+        # names them: the refusal is the message, not numpy's warnings before it.
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result = fit_airframe(read_log(args.log, base), base, field_altitude_m=args.altitude)
     except AirframeError as exc:
         raise UsageError(f"{prog}: {exc}") from None
     airframe = result.airframe

@@ -519,6 +519,24 @@ class FlightRunner:
         paced = speed is not None
         if paced:
             self._delivery = ListenerThread(self._listeners)
+        # Opened before the vehicle is: a flight that fails at its start (a simulator
+        # that cannot trim, a link that refuses OFFBOARD) still leaves its metadata and
+        # its events log, which ends with the outcome.
+        if self.log_path is not None:
+            self._tick_log = CsvLog(self.log_path, TICK_COLUMNS)
+            self._replan_log = CsvLog(self.log_path.with_suffix(".replans.csv"), REPLAN_COLUMNS)
+            self._event_log = CsvLog(self.log_path.with_suffix(".events.csv"), EVENT_COLUMNS)
+            write_metadata(
+                self.log_path,
+                home=self.mission.home,
+                mission_name=self.mission.name,
+                airframe=self.airframe.name if self.airframe is not None else None,
+                vehicle=type(self.vehicle).__name__,
+                extra=self.log_metadata,
+            )
+            if isinstance(self.vehicle, SessionRecording):
+                # The link's own record (a .tlog) is kept with the flight's logs.
+                self.vehicle.record_tlog(self.log_path.with_suffix(".tlog"))
         if not simulated:
             state = self._take_control()
         elif cfg.start_from is None:
@@ -544,21 +562,6 @@ class FlightRunner:
         # station) must not leave the reference behind the aircraft, so the flight clock
         # follows the autopilot's time instead of counting ticks.
         clock = None if simulated else _FlightClock(state.t_s)
-        if self.log_path is not None:
-            self._tick_log = CsvLog(self.log_path, TICK_COLUMNS)
-            self._replan_log = CsvLog(self.log_path.with_suffix(".replans.csv"), REPLAN_COLUMNS)
-            self._event_log = CsvLog(self.log_path.with_suffix(".events.csv"), EVENT_COLUMNS)
-            write_metadata(
-                self.log_path,
-                home=self.mission.home,
-                mission_name=self.mission.name,
-                airframe=self.airframe.name if self.airframe is not None else None,
-                vehicle=type(self.vehicle).__name__,
-                extra=self.log_metadata,
-            )
-            if isinstance(self.vehicle, SessionRecording):
-                # The link's own record (a .tlog) is kept with the flight's logs.
-                self.vehicle.record_tlog(self.log_path.with_suffix(".tlog"))
         notices = self.vehicle if isinstance(self.vehicle, VehicleEvents) else None
         watched = (
             self.vehicle if not simulated and isinstance(self.vehicle, OffboardStatus) else None

@@ -104,6 +104,7 @@ def csv_to_ulog(
     legacy: bool = False,
     omit: str | None = None,
     invalid_airspeed_s: tuple[float, float] | None = None,
+    wind_every_s: float = 0.0,
 ) -> Path:
     """The identification flight's log (tests/support/identification.py) as a PX4 ULog:
     vehicle_attitude (q, FRD body to NED), vehicle_local_position (NED height and
@@ -113,7 +114,8 @@ def csv_to_ulog(
     have instead: vehicle_global_position (``vel_n, vel_e, vel_d``), airspeed,
     wind_estimate and actuator_controls_0 (``control[3]``).
     ``omit`` leaves one topic out; over ``invalid_airspeed_s`` (from, to) the airspeed is
-    NaN, as PX4 logs an invalid airspeed."""
+    NaN, as PX4 logs an invalid airspeed. ``wind_every_s``: the wind only this often (PX4
+    logs its estimate at 1 Hz), else at every row."""
     import numpy as np
 
     from gcs.core.frames import quat_wxyz_from_euler
@@ -147,6 +149,7 @@ def csv_to_ulog(
     topics = [t for t in (attitude, position, airspeed, wind, thrust) if t.name != omit]
     rows = np.genfromtxt(log_path, delimiter=",", names=True)
     boot_us = 30_000_000  # logging starts after boot: timestamps are not zero-based
+    next_wind_us = 0
     with UlogWriter(ulog_path) as writer:
         for topic in topics:
             writer.add(topic)
@@ -174,5 +177,9 @@ def csv_to_ulog(
                 "control": [0.0, 0.0, 0.0, throttle, 0.0, 0.0, 0.0, 0.0],
             }  # fmt: skip
             for topic in topics:
+                if topic is wind and wind_every_s:
+                    if us < next_wind_us:
+                        continue
+                    next_wind_us = us + round(wind_every_s * 1e6)
                 writer.write(topic.name, values)
     return ulog_path
