@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -191,6 +192,24 @@ def test_a_jsbsim_file_jsbsim_cannot_load_is_refused_by_the_cli(tmp_path):
     assert out.returncode == 2
     assert "jsbsim.model" in out.stderr and "Traceback" not in out.stderr
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
+
+
+def test_a_jsbsim_model_flies_from_a_folder_of_any_name(tmp_path):
+    """The built-in Bixler's XML and engines copied into ``m/`` (not ``bixler3/``): JSBSim
+    loads it from its own folder and it flies the built-in's flight to the last digit.
+    It was refused ("JSBSim could not load aircraft"), JSBSim looking for
+    ``m/bixler3/bixler3.xml``."""
+    builtin = load_airframe("bixler3").jsbsim()
+    folder = tmp_path / "m"
+    shutil.copytree(builtin.aircraft_dir, folder)
+    profile = tmp_path / "copy.toml"
+    profile.write_text(tomli_w.dumps(_set(bixler_doc(), "jsbsim.model", "m/bixler3.xml")))
+    reports = []
+    for aircraft in (str(profile), "bixler3"):
+        out = gcs("fly", str(PAPER), "--aircraft", aircraft, "--duration", "5", "--json")
+        assert out.returncode == 0, out.stderr
+        reports.append(json.loads(out.stdout))
+    assert reports[0]["rmse_pos_m"] == reports[1]["rmse_pos_m"]
 
 
 # ---------------------------------------------------------------- missions and airframes

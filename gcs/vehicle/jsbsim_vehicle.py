@@ -234,12 +234,15 @@ def _new_fdm(dt_s: float, model: JsbsimModel | None = None) -> jsbsim.FGFDMExec:
         with tempfile.TemporaryDirectory(prefix="gcs-jsbsim-") as scratch:
             fdm.set_output_path(scratch)
             try:
+                # From the XML's own folder, whatever its name: with the model's name
+                # added to the path JSBSim wants NAME/NAME.xml, and a profile pointing
+                # at m/bixler3.xml was refused ("could not load").
                 ok = fdm.load_model_with_paths(
                     model.name,
-                    str(model.root_dir),
+                    str(model.aircraft_dir),
                     str(model.engine_dir),
                     str(model.systems_dir),
-                    True,
+                    False,
                 )
             except jsbsim.BaseError as exc:
                 raise ModelLoadError(
