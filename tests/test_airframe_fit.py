@@ -3,7 +3,9 @@ built-in, and what a flight did not excite said, not invented."""
 
 from __future__ import annotations
 
+import csv
 import json
+import math
 import subprocess
 import sys
 
@@ -188,3 +190,27 @@ def test_a_fitted_profile_is_not_named_as_a_built_in(tmp_path):
     out = gcs("airframe", "fit", str(tmp_path / "any.csv"), "--name", "bixler3")
     assert out.returncode == 2, out.stderr
     assert "--name bixler3 is a built-in airframe's (reserved)" in out.stderr
+
+
+def test_a_fit_that_explains_little_of_the_flight_says_so(tmp_path):
+    """A log with its attitude in degrees is fitted to something (a few samples pass
+    the filters), and that profile would be written without a word: the lift residual,
+    larger than the aircraft's weight, is told as a poor fit."""
+    flight = tmp_path / "flight.csv"
+    assert main(["fly", "paper_mission", "--vehicle", "pointmass", "--duration", "60",
+                 "--log", str(flight)]) == 0  # fmt: skip
+    rows = list(csv.DictReader(flight.open(newline="")))
+    for row in rows:
+        for angle in ("roll_rad", "pitch_rad", "yaw_rad"):
+            row[angle] = str(math.degrees(float(row[angle])))
+    degrees = tmp_path / "degrees.csv"
+    with degrees.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    good = gcs("airframe", "fit", str(flight), "--json")
+    assert good.returncode == 0 and "warning" not in json.loads(good.stdout), good.stderr
+    poor = gcs("airframe", "fit", str(degrees))
+    assert poor.returncode == 0, poor.stderr
+    assert "warning: a poor fit: the lift is off by" in poor.stdout, poor.stdout
+    assert "check the log's units" in poor.stdout

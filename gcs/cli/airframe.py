@@ -27,6 +27,7 @@ from gcs.aircraft.airframe import (
     parse_airframe_text,
 )
 from gcs.cli import UsageError, write_report
+from gcs.core.units import G_M_S2
 
 if TYPE_CHECKING:
     from gcs.mission import Mission
@@ -254,6 +255,11 @@ def run(args: argparse.Namespace) -> int:
     raise UsageError(f"gcs airframe: unknown action {args.action!r}")
 
 
+#: A fit whose lift residual (RMS) is more than this share of the aircraft's weight is
+#: told as poor: a good one is a few per cent (0.055 N of the Bixler's 11.8 N).
+POOR_FIT_SHARE = 0.25
+
+
 def _fit(args: argparse.Namespace) -> int:
     import dataclasses
 
@@ -288,6 +294,16 @@ def _fit(args: argparse.Namespace) -> int:
         raise UsageError(f"{prog}: the fitted profile is refused: {exc}") from None
     report = result.report()
     report["aircraft"] = base.name
+    weight_n = base.aero.mass_kg * G_M_S2
+    lift_rms_n = report["rms_residual_n"]["lift_axis"]
+    if lift_rms_n > POOR_FIT_SHARE * weight_n:
+        # The model explains little of the flight: a log in other units (attitude in
+        # degrees), another aircraft's log, or a flight outside the model's range.
+        report["warning"] = (
+            f"a poor fit: the lift is off by {lift_rms_n:.3g} N RMS, {lift_rms_n / weight_n:.0%} "
+            f"of the {base.name}'s weight ({weight_n:.3g} N); check the log's units (angles "
+            "in radians) and that it is this aircraft's"
+        )
     if args.out is not None:
         try:
             dump_airframe(airframe, args.out)
@@ -309,6 +325,8 @@ def _format_fit(r: dict[str, Any]) -> str:
     lines.append(
         f"  residuals (RMS): {res['drag_axis']:.3g} N along, {res['lift_axis']:.3g} N lift"
     )
+    if "warning" in r:
+        lines.append(f"warning: {r['warning']}")
     if "written" in r:
         lines.append(f"profile written to {r['written']}")
     return "\n".join(lines) + "\n"
