@@ -295,7 +295,7 @@ def _fit(args: argparse.Namespace) -> int:
     report = result.report()
     report["aircraft"] = base.name
     weight_n = base.aero.mass_kg * G_M_S2
-    lift_rms_n = report["rms_residual_n"]["lift_axis"]
+    lift_rms_n = result.rms_residual_n[1]
     if lift_rms_n > POOR_FIT_SHARE * weight_n:
         # The model explains little of the flight: a log in other units (attitude in
         # degrees), another aircraft's log, or a flight outside the model's range.
