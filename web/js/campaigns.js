@@ -61,14 +61,14 @@ export class CampaignsView {
       speeds: h("input", { type: "text", value: "0,2,4,6,8" }),
       froms: h("input", { type: "text", value: "0,45,90,135,180,225,270,315" }),
       turbulence: h("input", { type: "text", value: "none,light,moderate" }),
-      seeds: h("input", { class: "num", type: "number", value: "2", min: "1", max: "100" }),
+      seeds: h("input", { class: "num", type: "text", inputmode: "numeric", value: "2", min: "1", max: "100" }),
       controllers: h("input", { type: "text", value: "path" }),
       aircraft: h("input", { type: "text", value: "bixler3", list: "campaign-airframes" }),
       airframes: h("datalist", { id: "campaign-airframes" }),
       fieldAlts: h("input", { type: "text", value: "", placeholder: "the mission's" }),
       vehicle: h("select", {}, h("option", { value: "jsbsim" }, "JSBSim"), h("option", { value: "pointmass" }, "Point mass")),
-      laps: h("input", { class: "num", type: "number", value: "1", min: "1", max: "100" }),
-      workers: h("input", { class: "num", type: "number", value: "1", min: "1", max: "64" }),
+      laps: h("input", { class: "num", type: "text", inputmode: "numeric", value: "1", min: "1", max: "100" }),
+      workers: h("input", { class: "num", type: "text", inputmode: "numeric", value: "1", min: "1", max: "64" }),
     };
     this.errorBox = h("div", { class: "error-box", role: "alert", hidden: true });
     this.list = h("table", { class: "flights", id: "campaigns-table" });

@@ -6,7 +6,7 @@
 // In the fly view the same layers are drawn read-only.
 
 import { distanceM, roundDeg, tangentPlane } from "./geo.js";
-import { add, fill, h } from "./ui.js";
+import { add, fill, h, numberOf } from "./ui.js";
 
 const L = window.L;
 const HANDLE_BEARING_DEG = 90; // radius handle on the east side of the circle
@@ -404,10 +404,12 @@ export function renderInspector(root, draft) {
   const field = (labelText, input, unit) =>
     h("label", { class: "field" }, h("span", { class: "field-label" }, labelText), input, unit ? h("span", { class: "unit" }, unit) : null);
   const num = (name, value, step, onSet, attrs = {}) => {
-    const input = h("input", { type: "number", step, value: String(value), name, class: "num", ...attrs });
+    // Text, not type=number: Chromium's number input drops a comma as it is typed, and
+    // "12,5" became 125; read here, a comma is the decimal point (numberOf).
+    const input = h("input", { type: "text", inputmode: "decimal", step, value: String(value), name, class: "num", ...attrs });
     input.addEventListener("change", () => {
-      const x = Number(input.value);
-      if (input.value.trim() === "" || !Number.isFinite(x)) {
+      const x = numberOf(input);
+      if (x === null) {
         input.value = String(value);
         return;
       }

@@ -53,6 +53,8 @@ export class Library extends EventTarget {
       toast(`Missions could not be listed: ${err.message}`, "error");
     }
     this.render();
+    // What is shown of the open mission (its example badge) follows its summary.
+    this.dispatchEvent(new CustomEvent("listed"));
     return this.missions;
   }
 
@@ -205,7 +207,13 @@ export class Library extends EventTarget {
     try {
       const stored = await api.get(`/api/missions/${m.id}`);
       const saved = await api.put(`/api/missions/${m.id}?expected_revision=${stored.revision}`, { ...stored.mission, name });
-      if (this.draft.id === m.id) {
+      if (this.draft.id === m.id && this.draft.revision !== stored.revision) {
+        // Saved from somewhere else since this draft was opened: the draft takes the name
+        // but keeps the revision it was opened at, so that its Save still meets the
+        // other save ("Changed elsewhere") instead of passing over it unseen.
+        this.draft.mission.name = name;
+        this.draft.emit("change", {});
+      } else if (this.draft.id === m.id) {
         // The stored name changes; other unsaved edits stay unsaved.
         const wasDirty = this.draft.dirty;
         this.draft.revision = saved.revision;

@@ -144,6 +144,7 @@ function bindTopbar(draft, telemetry, fly, library) {
   draft.addEventListener("saved", renderTitle);
   draft.addEventListener("load", renderTitle);
   library.addEventListener("opened", renderTitle);
+  library.addEventListener("listed", renderTitle);
   renderTitle();
   const serverPill = $("#server-pill");
   const vehiclePill = $("#vehicle-pill");

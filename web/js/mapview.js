@@ -23,6 +23,18 @@ export function gridSpacing(metresPerPixel, minPixels = 14) {
   return { minor, major: minor * (lead === 5 ? 2 : 5) };
 }
 
+/**
+ * The multiples of `step` from `lo` to `hi`: none when there would be more than `limit`
+ * or the range is not finite. A home typed 1e13 m high puts the view's ENU corners where
+ * adding a step no longer changes the number, and a plain loop froze the page.
+ */
+export function gridValues(lo, hi, step, limit = 2000) {
+  if (!(Number.isFinite(lo) && Number.isFinite(hi) && step > 0) || (hi - lo) / step > limit) return [];
+  const values = [];
+  for (let k = Math.ceil(lo / step); k * step <= hi; k += 1) values.push(k * step);
+  return values;
+}
+
 function metresPerPixel(map) {
   const c = map.getCenter();
   return (156543.03392 * Math.cos((c.lat * Math.PI) / 180)) / 2 ** map.getZoom();
@@ -75,8 +87,8 @@ const GridLayer = L.GridLayer.extend({
       }
       ctx.stroke();
     };
-    for (let e = Math.ceil(e0 / minor) * minor; e <= e1; e += minor) line(e, true);
-    for (let n = Math.ceil(n0 / minor) * minor; n <= n1; n += minor) line(n, false);
+    for (const e of gridValues(e0, e1, minor)) line(e, true);
+    for (const n of gridValues(n0, n1, minor)) line(n, false);
     return tile;
   },
 });
@@ -152,13 +164,13 @@ export class MapView {
     // A label never sits on a mission item: the items matter, the label can go.
     const points = (this.obstacles ? this.obstacles() : []).map((ll) => this.map.latLngToContainerPoint(ll));
     const clear = (x, y, halfWidth) => !points.some((p) => Math.abs(p.x - x) < halfWidth + 16 && Math.abs(p.y - y) < 20);
-    for (let e = Math.ceil(e0 / major) * major; e <= e1; e += major) {
+    for (const e of gridValues(e0, e1, major)) {
       const [lat, lon] = plane.toLatLng(e, 0);
       const x = this.map.latLngToContainerPoint([lat, lon]).x;
       if (x < 40 || x > size.x - 40 || !clear(x, size.y - 12, 30)) continue;
       this.axes.append(h("span", { class: "axis-label axis-x", style: `left:${x}px` }, label(e, "E", "W")));
     }
-    for (let n = Math.ceil(n0 / major) * major; n <= n1; n += major) {
+    for (const n of gridValues(n0, n1, major)) {
       const [lat, lon] = plane.toLatLng(0, n);
       const y = this.map.latLngToContainerPoint([lat, lon]).y;
       if (y < 70 || y > size.y - 40 || !clear(82, y, 30)) continue;
