@@ -8,18 +8,17 @@ flight still ended "completed".
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 
-from gcs.campaign.grid import AirframeSource, FlightSpec, MissionSource
-from gcs.campaign.worker import fly
 from gcs.cli import main
 from gcs.flight import Outcome
 from gcs.mission import Mission, dumps_json
+from gcs.planner.plan import plan_mission
+from gcs.planner.report import plan_report
 from tests.support.missions import enu_mission
-from tests.support.server import LiveServer, server_config
+from tests.support.refusals import campaign_row, server_start
 
 
 def _zigzag() -> Mission:
@@ -49,31 +48,17 @@ def test_gcs_fly_refuses_it_with_exit_2(tmp_path: Path, capsys: pytest.CaptureFi
 
 
 def test_a_campaign_row_of_it_is_refused() -> None:
-    spec = FlightSpec(
-        mission=MissionSource.of(_zigzag(), "zigzag.json"), vehicle="pointmass",
-        airframe=AirframeSource.builtin(), field_alt_m=None, controller="path",
-        wind_speed_m_s=0.0, wind_from_deg=0.0, turbulence="none", seed=0, laps=None,
-        duration_s=3.0,
-    )  # fmt: skip
-    row = fly(spec)
+    row = campaign_row(_zigzag())
     assert row["status"] == Outcome.REFUSED.value, row
     assert "too close together" in row["reason"]
 
 
-def test_the_server_draws_it_flagged_and_refuses_to_fly_it(tmp_path: Path) -> None:
-    body = json.loads(dumps_json(_zigzag()))
-    body.pop("format")
-    body.pop("version")
-    with LiveServer(server_config(tmp_path)) as live, live.client() as client:
-        preview = client.post("/api/missions/preview", json=body, params={"samples": False})
-        assert preview.status_code == 200, preview.text
-        assert {"leg": 1, "kind": "kappa"} in preview.json()["violations"]
-        created = client.post("/api/missions", json=body)
-        assert created.status_code == 201, created.text
-        r = client.post(
-            "/api/flights", json={"mission_id": created.json()["id"], "duration_s": 5.0}
-        )
-        assert r.status_code == 422, r.text
-        (problem,) = r.json()["problems"]
-        assert problem["item"] in range(1, 6) and "too close together" in problem["reason"]
-        assert client.get("/api/flights").json() == []
+def test_the_server_refuses_to_fly_it_and_the_preview_draws_it_flagged(tmp_path: Path) -> None:
+    r, flights = server_start(tmp_path, _zigzag())
+    assert r.status_code == 422, r.text
+    (problem,) = r.json()["problems"]
+    assert problem["item"] in range(1, 6) and "too close together" in problem["reason"]
+    assert flights == []
+    # The preview plans it as drawn (not refused) and flags the leg.
+    report = plan_report(plan_mission(_zigzag(), check_climb=False, check_turns=False))
+    assert {"leg": 1, "kind": "kappa"} in report["violations"]

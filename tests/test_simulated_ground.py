@@ -8,18 +8,16 @@ point mass "crashed" at its first tick.
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import pytest
 
-from gcs.campaign.grid import AirframeSource, FlightSpec, MissionSource
-from gcs.campaign.worker import fly
 from gcs.cli import main
 from gcs.flight import Outcome
 from gcs.mission import AltitudeFrame, Mission, dumps_json, load_mission
 from gcs.vehicle.ground import ground_problem
-from tests.support.server import EXAMPLES, LiveServer, server_config
+from tests.support.refusals import campaign_row, server_start
+from tests.support.server import EXAMPLES
 
 PAPER = EXAMPLES / "paper_mission.plan"
 
@@ -57,30 +55,15 @@ def test_gcs_fly_refuses_it_on_a_simulator_with_exit_2(
 
 
 def test_a_campaign_row_of_it_is_refused() -> None:
-    low = _below_home()
-    spec = FlightSpec(
-        mission=MissionSource.of(low, "low.json"), vehicle="pointmass",
-        airframe=AirframeSource.builtin(), field_alt_m=None, controller="path",
-        wind_speed_m_s=0.0, wind_from_deg=0.0, turbulence="none", seed=0, laps=None,
-        duration_s=3.0,
-    )  # fmt: skip
-    row = fly(spec)
+    row = campaign_row(_below_home())
     assert row["status"] == Outcome.REFUSED.value, row
     assert "435 m below home" in row["reason"]
 
 
 def test_the_server_refuses_to_fly_it_on_its_simulator(tmp_path: Path) -> None:
-    body = json.loads(dumps_json(_below_home()))
-    body.pop("format")
-    body.pop("version")
-    with LiveServer(server_config(tmp_path)) as live, live.client() as client:
-        created = client.post("/api/missions", json=body)
-        assert created.status_code == 201, created.text
-        r = client.post(
-            "/api/flights", json={"mission_id": created.json()["id"], "duration_s": 5.0}
-        )
-        assert r.status_code == 422, r.text
-        (problem,) = r.json()["problems"]
-        assert (problem["item"], problem["field"]) == (0, "altitude_m")
-        assert "in the simulators' ground" in problem["reason"]
-        assert client.get("/api/flights").json() == []
+    r, flights = server_start(tmp_path, _below_home())
+    assert r.status_code == 422, r.text
+    (problem,) = r.json()["problems"]
+    assert (problem["item"], problem["field"]) == (0, "altitude_m")
+    assert "in the simulators' ground" in problem["reason"]
+    assert flights == []
