@@ -21,8 +21,7 @@ from .grid import GridSize as GridSize
 from .grid import MissionSource as MissionSource
 from .grid import grid_size as grid_size
 from .grid import parse_float_axis as parse_float_axis
-from .grid import parse_wind_axes as parse_wind_axes
-from .grid import parse_wind_pairs as parse_wind_pairs
+from .grid import parse_wind_options as parse_wind_options
 from .grid import parse_winds as parse_winds
 from .grid import wind_product as wind_product
 from .grid import with_field_altitude as with_field_altitude

@@ -32,6 +32,7 @@ __all__ = [
     "grid_size",
     "parse_float_axis",
     "parse_wind_axes",
+    "parse_wind_options",
     "parse_wind_pairs",
     "parse_winds",
     "wind_product",
@@ -298,33 +299,27 @@ def grid_size(
             factors.append(_count(count, noun))
         return count
 
+    def crossed(once: str | None, others: int, noun: str, per: int, per_noun: str) -> int:
+        """``others`` values of an axis, each flown ``per`` times over a second axis,
+        and ``once`` (a value the second axis does not vary) flown once."""
+        if once is not None and others and per > 1:
+            factors.append(f"({once} + {_count(others, noun)} x {_count(per, per_noun)})")
+            return 1 + others * per
+        return axis(others + (once is not None), noun) * (axis(per, per_noun) if others else 1)
+
     flights = 1
     if winds is not None:
         flights *= axis(len(_distinct_winds(winds)), "wind")
     else:
+        # Calm air has no direction: it is flown once, not once per direction.
         speeds = set(wind_speeds_m_s)
+        calm = "1 calm" if 0.0 in speeds else None
         directions = len({d % 360.0 for d in wind_from_deg})
-        calm = 0.0 in speeds
-        moving = len(speeds) - calm
-        if calm and moving and directions > 1:
-            # Calm air has no direction: it is flown once, not once per direction.
-            speeds_text = _count(moving, "wind speed")
-            factors.append(f"(1 calm + {speeds_text} x {_count(directions, 'direction')})")
-            flights *= 1 + moving * directions
-        else:
-            flights *= axis(len(speeds), "wind speed")
-            flights *= axis(directions, "direction") if moving else 1
+        flights *= crossed(calm, len(speeds - {0.0}), "wind speed", directions, "direction")
+    # Without turbulence nothing is random: "none" is flown with seed 0 only.
     levels = set(turbulence)
-    unseeded = "none" in levels
-    seeded = len(levels) - unseeded
-    if unseeded and seeded and seeds > 1:
-        # Without turbulence nothing is random: "none" is flown with seed 0 only.
-        levels_text = _count(seeded, "turbulence level")
-        factors.append(f"(none + {levels_text} x {_count(seeds, 'seed')})")
-        flights *= 1 + seeded * seeds
-    else:
-        flights *= axis(len(levels), "turbulence level")
-        flights *= axis(seeds, "seed") if seeded else 1
+    still = "none" if "none" in levels else None
+    flights *= crossed(still, len(levels - {"none"}), "turbulence level", seeds, "seed")
     flights *= axis(controllers, "controller")
     flights *= axis(aircraft, "aircraft")
     flights *= axis(field_alts, "field altitude")
@@ -398,16 +393,26 @@ def wind_product(speeds: Sequence[float], directions: Sequence[float]) -> tuple[
     return tuple(Wind(s, d) for s in speeds for d in directions)
 
 
+def parse_wind_options(
+    pairs: Sequence[str] | None, speeds: str | None, froms: str | None
+) -> tuple[tuple[Wind, ...] | None, list[float], list[float]]:
+    """``--wind`` pairs (None if not given), else the speeds and directions of
+    ``--wind-speed`` and ``--wind-from`` (:func:`parse_wind_axes`), not yet multiplied:
+    counted first, a grid's size is known before its winds are listed."""
+    if pairs and (speeds or froms):
+        raise ValueError("--wind: give SPEED@FROM pairs or --wind-speed/--wind-from, not both")
+    if pairs:
+        return parse_wind_pairs(pairs), [], []
+    return None, *parse_wind_axes(speeds, froms)
+
+
 def parse_winds(
     pairs: Sequence[str] | None, speeds: str | None, froms: str | None
 ) -> tuple[Wind, ...]:
     """Winds from ``--wind 2@45,4@90`` pairs, or the product of ``--wind-speed`` and
-    ``--wind-from`` (:func:`parse_wind_axes`)."""
-    if pairs and (speeds or froms):
-        raise ValueError("--wind: give SPEED@FROM pairs or --wind-speed/--wind-from, not both")
-    if pairs:
-        return parse_wind_pairs(pairs)
-    return wind_product(*parse_wind_axes(speeds, froms))
+    ``--wind-from`` (:func:`parse_wind_options`)."""
+    given, speed_list, directions = parse_wind_options(pairs, speeds, froms)
+    return given if given is not None else wind_product(speed_list, directions)
 
 
 def parse_wind_pairs(pairs: Sequence[str]) -> tuple[Wind, ...]:

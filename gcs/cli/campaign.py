@@ -32,15 +32,13 @@ from gcs.campaign import (
     StoreError,
     grid_size,
     parse_float_axis,
-    parse_wind_axes,
-    parse_wind_pairs,
+    parse_wind_options,
     wind_product,
 )
 from gcs.cli import UsageError, write_report
 from gcs.cli.airframe import load_aircraft
 from gcs.cli.outputs import check_outputs
 from gcs.core.resources import resolve_mission
-from gcs.core.wind import Wind
 from gcs.mission import MissionError, load_mission
 from gcs.vehicle.registry import TURBULENCE_LEVELS
 
@@ -142,16 +140,8 @@ def build_grid(args: argparse.Namespace) -> CampaignGrid:
         raise UsageError("gcs campaign: --laps must be in [1, 1000]")
     if args.duration is not None and not 0 < args.duration <= 24 * 3600:
         raise UsageError("gcs campaign: --duration must be in (0, 86400] seconds")
-    pairs: tuple[Wind, ...] | None = None
-    speeds: list[float] = []
-    directions: list[float] = []
     try:
-        if args.wind and (args.wind_speed or args.wind_from):
-            raise ValueError("--wind: give SPEED@FROM pairs or --wind-speed/--wind-from, not both")
-        if args.wind:
-            pairs = parse_wind_pairs(args.wind)
-        else:
-            speeds, directions = parse_wind_axes(args.wind_speed, args.wind_from)
+        pairs, speeds, directions = parse_wind_options(args.wind, args.wind_speed, args.wind_from)
         alts: tuple[float | None, ...] = (
             tuple(parse_float_axis(args.field_alt, "--field-alt", -500.0, 5000.0))
             if args.field_alt

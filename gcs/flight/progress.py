@@ -128,4 +128,10 @@ def is_completed(
         return t_s >= config.duration_s - 1e-9
     if loops:
         return config.laps is None or status.laps_completed >= config.laps
+    return reached_end(reference, t_ref_s)
+
+
+def reached_end(reference: MissionReference, t_ref_s: float) -> bool:
+    """Whether a mission that does not loop is at its end at ``t_ref_s``: in its final
+    loiter, the one of infinite duration."""
     return math.isinf(reference.entry_at(t_ref_s).duration_s)

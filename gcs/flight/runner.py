@@ -83,7 +83,7 @@ from gcs.planner.pieces import (
     horizontal_turn,
     loiter_at,
     positions,
-    segment_turns,
+    sharpest_segment_turn,
 )
 from gcs.planner.plan import MissionPlan, plan_mission
 from gcs.planner.reference import MissionReference, PieceInfo, Scheduled
@@ -114,7 +114,14 @@ from .log import (
 )
 from .metrics import FlightMetrics
 from .outcome import FlightOutcome, Outcome
-from .progress import FlightStatus, flight_status, is_completed, should_stop, status_changed
+from .progress import (
+    FlightStatus,
+    flight_status,
+    is_completed,
+    reached_end,
+    should_stop,
+    status_changed,
+)
 from .result import FlightResult
 from .safety import OutcomeJudge
 from .windwatch import WindWatch
@@ -898,10 +905,7 @@ class FlightRunner:
             # Also even in each segment's parameter: 1000 samples over a 110 s replan
             # fell 1.5 m apart and stepped over a hairpin that reversed the reference
             # (the corner mission over 500 m, seed 16: 47 m off in light wind).
-            level, turns = segment_turns(piece)
-            flying = level > 0.5
-            if np.any(flying):
-                kappa = max(kappa, float(np.max(np.abs(turns[flying]))))
+            kappa = max(kappa, sharpest_segment_turn(piece)[0])
         if kappa <= bound:
             return ""
         return f"turns at |kappa| {kappa:.3g} 1/m, beyond the bank limit's {bound:.3g} 1/m"
@@ -1193,11 +1197,6 @@ class FlightRunner:
         status = self._status(tr_end)
         outcome = self._decide_outcome(error, status)
         completed = outcome.status is Outcome.COMPLETED
-        # A mission that does not loop is one lap once it reached its final loiter: a
-        # flight of a set duration can complete before that.
-        ended = is_completed(
-            replace(self.config, duration_s=None), t_end, tr_end, self._ref, status, False
-        )
         self._event(t_end, tr_end, "outcome", outcome.status.value, outcome.reason)
         for log in (self._tick_log, self._replan_log, self._event_log):
             if log is not None:
@@ -1207,7 +1206,13 @@ class FlightRunner:
             aircraft=self.airframe.name if self.airframe is not None else DEFAULT_AIRFRAME,
             wall_s=self._wall_s,
             t_end_s=t_end,
-            laps_completed=status.laps_completed if self._loops else int(completed and ended),
+            # A mission that does not loop is one lap once it reached its final loiter: a
+            # flight of a set duration can complete before that.
+            laps_completed=(
+                status.laps_completed
+                if self._loops
+                else int(completed and reached_end(self._ref, tr_end))
+            ),
             status=outcome.status.value,
             reason=outcome.reason,
             completed=completed,

@@ -34,6 +34,6 @@ from .model import Mission as Mission
 from .model import MissionSettings as MissionSettings
 from .model import Waypoint as Waypoint
 from .validate import MAX_ITEMS as MAX_ITEMS
-from .validate import check_name as check_name
 from .validate import find_problems as find_problems
+from .validate import name_problems as name_problems
 from .validate import validate as validate

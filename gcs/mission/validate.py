@@ -29,7 +29,6 @@ __all__ = [
     "Limits",
     "MissionError",
     "Problem",
-    "check_name",
     "find_problems",
     "name_problems",
     "unprintable_character",
@@ -117,7 +116,7 @@ def find_problems(mission: Mission) -> list[Problem]:
     problems: list[Problem] = []
     if not isinstance(mission, Mission):
         return [Problem(None, "mission", f"expected a Mission, got {type(mission).__name__}")]
-    check_name(mission.name, problems)
+    problems.extend(name_problems(mission.name))
     checked = _check_settings(mission.settings, problems)
     settings_ok = checked.curvature
     home_ok = _check_home(mission.home, problems)
@@ -204,15 +203,10 @@ def _range(
 # --- name, settings and home -----------------------------------------------------------
 
 
-def check_name(name: object, problems: list[Problem]) -> None:
-    """:func:`name_problems` added to ``problems``: the rule for every name the ground
-    station shows (a mission's, a campaign's)."""
-    problems.extend(name_problems(name))
-
-
 def name_problems(name: object) -> list[Problem]:
-    """What is wrong with a mission name, by the rule every mission's is held to (a name
-    given beside a mission, as import's ``name``, too): at most
+    """What is wrong with a name the ground station shows (a mission's, a name given
+    beside one as import's ``name``, a campaign's), by the rule every mission's is held
+    to: at most
     :attr:`Limits.name_max_chars` characters an operator can read."""
     if not isinstance(name, str):
         return [Problem(None, "name", "the mission name must be text")]

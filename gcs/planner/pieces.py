@@ -538,7 +538,13 @@ def horizontal_turn(piece: Piece, tau_s: np.ndarray) -> tuple[np.ndarray, np.nda
     return V * w1_xy / n1, horizontal_curvature(w1, w2)
 
 
-def segment_turns(piece: LegPiece, samples_per_segment: int = 64) -> tuple[np.ndarray, np.ndarray]:
+#: Samples per polynomial segment of :func:`segment_turns`.
+SEGMENT_SAMPLES = 64
+
+
+def segment_turns(
+    piece: LegPiece, samples_per_segment: int = SEGMENT_SAMPLES
+) -> tuple[np.ndarray, np.ndarray]:
     """Horizontal share of the speed (0-1) and signed horizontal curvature (1/m, CCW
     positive) of a leg, sampled uniformly in each segment's own parameter.
 
@@ -553,6 +559,16 @@ def segment_turns(piece: LegPiece, samples_per_segment: int = 64) -> tuple[np.nd
     w1, w2 = piece.poly.derivatives(seg, u, orders=(1, 2))
     n1 = np.maximum(np.linalg.norm(w1, axis=1), 1e-12)
     return np.hypot(w1[:, 0], w1[:, 1]) / n1, horizontal_curvature(w1, w2)
+
+
+def sharpest_segment_turn(piece: LegPiece) -> tuple[float, int]:
+    """The largest |kappa| (1/m) of a leg where it flies level enough to turn (horizontal
+    share of the speed over a half), sampled as :func:`segment_turns` samples, and that
+    sample's index (0.0 and -1 when no sample flies so)."""
+    level, turns = segment_turns(piece)
+    sharp = np.where(level > 0.5, np.abs(turns), 0.0)
+    k = int(np.argmax(sharp))
+    return (float(sharp[k]), k) if sharp[k] > 0.0 else (0.0, -1)
 
 
 ArrayOrFloat = TypeVar("ArrayOrFloat", float, np.ndarray)

@@ -34,7 +34,16 @@ from .legs import (
     chord_durations,
     refined_durations,
 )
-from .pieces import TWO_PI, Circle, LegPiece, LoiterPiece, Piece, loiter_at, segment_turns
+from .pieces import (
+    SEGMENT_SAMPLES,
+    TWO_PI,
+    Circle,
+    LegPiece,
+    LoiterPiece,
+    Piece,
+    loiter_at,
+    sharpest_segment_turn,
+)
 from .reference import MissionReference, PieceInfo, Scheduled
 
 #: How far past its bound (a fraction of kappa_max) a leg's |kappa| may go before the
@@ -436,12 +445,10 @@ def turn_problem(mission: Mission, spec: _LegSpec, piece: LegPiece) -> Problem |
     bound = max(s.kappa_bank, s.kappa_max) + KAPPA_TOLERANCE * s.kappa_max
     if piece.horizontal_curvature_bound() <= bound:
         return None  # bounded over the whole curve: no sample can be above it
-    level, turns = segment_turns(piece)
-    sharp = np.where(level > 0.5, np.abs(turns), 0.0)
-    k = int(np.argmax(sharp))
-    if sharp[k] <= bound:
+    kappa, k = sharpest_segment_turn(piece)
+    if kappa <= bound:
         return None
-    per_segment = sharp.size // piece.poly.n_segments
+    per_segment = SEGMENT_SAMPLES
     seg, u = np.array([k // per_segment]), np.array([(k % per_segment) / (per_segment - 1)])
     at = piece.poly.derivatives(seg, u, orders=(0,))[0][0]
     enu = mission.enu_positions()
@@ -449,7 +456,7 @@ def turn_problem(mission: Mission, spec: _LegSpec, piece: LegPiece) -> Problem |
         visit.item for visit in (spec.start_visit, spec.end_visit) if visit is not None
     ]
     item = min(candidates, key=lambda i: float(np.linalg.norm(enu[i][:2] - at[:2])))
-    radius_m = 1.0 / sharp[k]
+    radius_m = 1.0 / kappa
     # Near a cusp the figure depends on where the samples fall: it is no design value.
     radius = "under 1 m" if radius_m < 1.0 else f"of {radius_m:.0f} m"
     return Problem(

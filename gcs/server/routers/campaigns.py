@@ -34,7 +34,7 @@ from gcs.campaign.service import (
     nice_command,
 )
 from gcs.flight.outcome import Outcome
-from gcs.mission import Problem, check_name, loads_json
+from gcs.mission import loads_json, name_problems
 
 from ..dependencies import FlightsDep, StoreDep
 from ..errors import REFUSALS, problem, problem_response
@@ -273,9 +273,7 @@ def start_campaign(
     body: CampaignStart, store: StoreDep, campaigns: CampaignsDep
 ) -> CampaignOut | JSONResponse:
     # The name is shown as a mission's is (lists, History): held to the same rule.
-    bad_name: list[Problem] = []
-    check_name(body.name, bad_name)
-    if bad_name:
+    if bad_name := name_problems(body.name):
         return problem_response([problem(None, "name", p.reason) for p in bad_name])
     record = store.get_mission(body.mission_id)
     revision = body.revision or record.revision
