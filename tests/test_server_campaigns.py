@@ -4,9 +4,11 @@ flights, open one of its flights in History; bad requests are 422 with the field
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 from typing import Any
 
 import httpx
@@ -172,6 +174,40 @@ def test_one_campaign_flight_is_flown_again_at_a_time_and_cannot_be_paused(
             ),
             DEADLINE_S,
             "the second History flight to end",
+            poll_s=0.2,
+        )
+
+
+def test_a_flight_whose_process_cannot_start_is_an_error_not_starting(
+    server: LiveServer,
+    finished: dict[str, Any],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    cid = finished["id"]
+    worst = finished["summary"]["worst"]
+    # The interpreter the flight runs in is gone (an upgrade under a running server):
+    # exec fails, and the record once claimed "starting" for good.
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "no-python"))
+    with server.client() as client:
+        r = client.post(f"/api/campaigns/{cid}/flights/{worst[0]['flight_id']}/history")
+        assert r.status_code == 201, r.text
+        record = client.get(f"/api/flights/{r.json()['id']}").json()
+        assert record["state"] == "error", record
+        assert record["error"].startswith("the flight could not be started:"), record
+        assert "no-python" in record["error"] and record["ended_at"], record
+        monkeypatch.undo()
+        # The slot is free: the next one is flown.
+        again = client.post(f"/api/campaigns/{cid}/flights/{worst[0]['flight_id']}/history")
+        assert again.status_code == 201, again.text
+        assert again.json()["state"] == "reflying", again.text
+        wait_until(
+            lambda: (
+                client.get(f"/api/flights/{again.json()['id']}").json()["state"]
+                in ENDED_FLIGHT_STATES
+            ),
+            DEADLINE_S,
+            "the History flight to end",
             poll_s=0.2,
         )
 

@@ -168,13 +168,24 @@ class CampaignFlights:
             "--plots", str(folder / "plots"),
             "--report", str(folder / "report.json"),
         ]  # fmt: skip
-        process = subprocess.Popen(
-            nice_command(args),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            env=self.service.child_env(),
-        )
+        try:
+            process = subprocess.Popen(
+                nice_command(args),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                env=self.service.child_env(),
+            )
+        except OSError as exc:
+            # No process to wait for (no memory, no process slot left): the record says
+            # so now, or it would claim "starting" for good.
+            self.store.update_flight(
+                record.id,
+                state=Outcome.ERROR.value,
+                error=f"the flight could not be started: {exc}",
+                ended_at=utc_now(),
+            )
+            return record.id
         # Not "flying": that is the live flight's, which can be paused and aborted.
         self.store.update_flight(record.id, state="reflying", started_at=utc_now())
         thread = threading.Thread(
