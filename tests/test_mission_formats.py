@@ -675,6 +675,27 @@ def test_plan_errors_from_several_items_are_all_reported() -> None:
     assert all(str(p) in message for p in caught.value.problems)
 
 
+def test_a_check_names_the_item_of_the_file_as_a_read_error_does() -> None:
+    # A take-off and a camera trigger before the loiter: the planner flies neither.
+    take_off = simple(22, [0, 0, 0, None, 40.5898, -73.9987, 30])
+    trigger = simple(206, [25, 0, 1, 0, 0, 0, 0], frame=2)
+    small = simple(18, [1, 0, 20, 0, 40.589, -73.999, 50])
+    with pytest.raises(MissionError) as caught:
+        loads_mission(plan_text(take_off, trigger, small), "survey.plan")
+    (problem,) = caught.value.problems
+    assert (problem.item, problem.file_item) == (0, 2)
+    assert str(caught.value).startswith("survey.plan: item 0 (loiter, item 2 of the file): ")
+    # The reader's own errors count every item of the file: the same item is item 2.
+    unreadable = simple(18, [1, 0, "20", 0, 40.589, -73.999, 50])
+    with pytest.raises(MissionError) as caught:
+        loads_mission(plan_text(take_off, trigger, unreadable), "survey.plan")
+    assert [p.item for p in caught.value.problems] == [2]
+    # Without items the planner skips, the two are one number, said once.
+    with pytest.raises(MissionError) as caught:
+        loads_mission(plan_text(small), "plain.plan")
+    assert str(caught.value).startswith("plain.plan: item 0 (loiter): ")
+
+
 def test_plan_details_that_are_accepted() -> None:
     loop = simple(177, [1, None, 0, 0, 0, 0, 0], frame=2)  # null repeat: forever
     relative_int = simple(frame=6)

@@ -8,13 +8,15 @@ flight still ended "completed".
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
 import pytest
 
 from gcs.cli import main
 from gcs.flight import Outcome
-from gcs.mission import Mission, dumps_json
+from gcs.mission import Mission, dumps_json, dumps_plan
 from gcs.planner.plan import plan_mission
 from gcs.planner.report import plan_report
 from tests.support.missions import enu_mission
@@ -62,3 +64,21 @@ def test_the_server_refuses_to_fly_it_and_the_preview_draws_it_flagged(tmp_path:
     # The preview plans it as drawn (not refused) and flags the leg.
     report = plan_report(plan_mission(_zigzag(), check_climb=False, check_turns=False))
     assert {"leg": 1, "kind": "kappa"} in report["violations"]
+
+
+def test_a_file_with_a_take_off_is_told_the_item_of_the_file_too(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # QGroundControl puts a take-off first; the planner skips it, so its flown items are
+    # one behind the file's (whose read errors count the take-off).
+    document = json.loads(dumps_plan(_zigzag()))
+    items = document["mission"]["items"]
+    take_off = {**items[0], "command": 22, "params": [0, 0, 0, None, *items[0]["params"][4:]]}
+    document["mission"]["items"] = [take_off, *items]
+    path = tmp_path / "zigzag.plan"
+    path.write_text(json.dumps(document))
+    assert main(["fly", str(path), "--vehicle", "pointmass", "--duration", "5"]) == 2
+    err = capsys.readouterr().err
+    told = re.search(r"item (\d) \(waypoint, item (\d) of the file\): the leg turns here", err)
+    assert told is not None, err
+    assert int(told[2]) == int(told[1]) + 1

@@ -22,7 +22,7 @@ from gcs.cli.progress import Progress
 from gcs.core.wind import parse_wind
 from gcs.flight import FlightConfig, FlightRunner, NoticeEvent, Outcome, write_plots
 from gcs.flight.config import laps_of_file, laps_refusal
-from gcs.mission import MissionError
+from gcs.mission import MissionError, placed_in_file
 from gcs.planner.airframe import check_mission, scaled_for
 from gcs.planner.join import join_refusal
 from gcs.planner.plan import PlanningError
@@ -149,7 +149,9 @@ def run(args: argparse.Namespace) -> int:
         vehicle = make_vehicle(
             args.vehicle, mission.home, wind, args.turbulence, args.seed, airframe=airframe
         )
-    except (MissionError, ValueError, FileNotFoundError) as exc:
+    except MissionError as exc:
+        raise UsageError(f"gcs fly: {placed_in_file(exc, mission)}") from None
+    except (ValueError, FileNotFoundError) as exc:
         raise UsageError(f"gcs fly: {exc}") from None
     config = FlightConfig(
         speed=1.0 if args.realtime else args.speed,
@@ -193,7 +195,9 @@ def run(args: argparse.Namespace) -> int:
             runner.add_listener(listen)
             with _every(1.0, lambda: listen(None)):
                 result = runner.run()
-    except (MissionError, PlanningError) as exc:
+    except MissionError as exc:
+        raise UsageError(f"gcs fly: {placed_in_file(exc, mission)}") from None
+    except PlanningError as exc:
         raise UsageError(f"gcs fly: {exc}") from None
     finally:
         vehicle.close()

@@ -9,7 +9,7 @@ import logging
 
 from gcs.cli import UsageError
 from gcs.core.resources import resolve_mission
-from gcs.mission import Mission, MissionError, load_mission, validate
+from gcs.mission import Mission, MissionError, load_mission, validate_read
 
 _log = logging.getLogger("gcs.cli")
 
@@ -48,7 +48,7 @@ def read_mission(args: argparse.Namespace, command: str) -> Mission:
                 # The file's bound is the one fitted to its speeds (or none was named):
                 # fitted again to the wind, as it would be had the file named the wind.
                 windy = dataclasses.replace(windy, kappa_max=windy.fitted_kappa_max())
-            mission = validate(dataclasses.replace(mission, settings=windy))
+            mission = validate_read(dataclasses.replace(mission, settings=windy))
     except (MissionError, FileNotFoundError) as exc:
         raise UsageError(f"gcs {command}: {exc}") from None
     warnings = mission.kept.warnings()

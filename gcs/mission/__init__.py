@@ -21,8 +21,10 @@ from .formats import loads_json as loads_json
 from .formats import loads_mission as loads_mission
 from .formats import loads_plan as loads_plan
 from .formats import loads_wpl as loads_wpl
+from .formats import placed_in_file as placed_in_file
 from .formats import save_mission as save_mission
 from .formats import to_mav_items as to_mav_items
+from .formats import validate_read as validate_read
 from .model import AltitudeFrame as AltitudeFrame
 from .model import Home as Home
 from .model import Item as Item

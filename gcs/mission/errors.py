@@ -19,16 +19,21 @@ class Problem:
     its settings or the file as a whole); ``field`` names what is wrong (``radius_m``,
     ``settings.kappa_max``, ``home.latitude_deg``, ``command``, ``file``); ``reason`` is a
     sentence a pilot can act on. ``kind`` ("waypoint", "loiter") is shown when known.
+    ``file_item``: where the item stands among its file's items, when items the planner
+    does not fly (a take-off, a camera trigger) put it elsewhere: the position a file's
+    read errors name, so that "item 5" of a check and of the file are one item.
     """
 
     item: int | None
     field: str
     reason: str
     kind: str | None = None
+    file_item: int | None = None
 
     def __str__(self) -> str:
         if self.item is not None:
-            where = f"item {self.item}" + (f" ({self.kind})" if self.kind else "")
+            notes = [n for n in (self.kind, self._in_file()) if n]
+            where = f"item {self.item}" + (f" ({', '.join(notes)})" if notes else "")
         elif self.field.startswith("settings."):
             where = "settings"
         elif self.field.startswith("home."):
@@ -37,6 +42,11 @@ class Problem:
             # The mission as a whole or the file: the reason says what it is about.
             return self.reason
         return f"{where}: {self.reason}"
+
+    def _in_file(self) -> str:
+        if self.file_item is None or self.file_item == self.item:
+            return ""
+        return f"item {self.file_item} of the file"
 
 
 class MissionError(ValueError):

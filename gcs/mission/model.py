@@ -323,6 +323,11 @@ class Kept:
     def __bool__(self) -> bool:
         return bool(self.items) or self.geofence is not None or self.rally_points is not None
 
+    def file_position(self, flown_index: int) -> int:
+        """Where flown item ``flown_index`` stood among the file's items: after every
+        kept item that stood before it or before an earlier one."""
+        return flown_index + sum(1 for k in self.items if k.before <= flown_index)
+
     def warnings(self) -> list[str]:
         """One line per kept item: what it is, and that the flight skips it."""
         return [

@@ -9,6 +9,7 @@ file, the item and the reason.
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import MissionError, Problem
@@ -41,8 +42,10 @@ __all__ = [
     "loads_mission",
     "loads_plan",
     "loads_wpl",
+    "placed_in_file",
     "save_mission",
     "to_mav_items",
+    "validate_read",
 ]
 
 _PLAN_SUFFIXES = (".plan",)
@@ -92,9 +95,36 @@ def loads_mission(text: str, filename_hint: str = "") -> Mission:
     """
     source = Path(filename_hint).name if filename_hint else None
     try:
-        return validate(_parse(text, filename_hint))
+        mission = _parse(text, filename_hint)
     except MissionError as err:
         raise err.with_source(source) if source else err from None
+    try:
+        return validate_read(mission)
+    except MissionError as err:
+        raise err.with_source(source) if source else err from None
+
+
+def validate_read(mission: Mission) -> Mission:
+    """:func:`~gcs.mission.validate` for a mission read from a file, its problems
+    :func:`placed_in_file`."""
+    try:
+        return validate(mission)
+    except MissionError as err:
+        raise placed_in_file(err, mission) from None
+
+
+def placed_in_file(err: MissionError, mission: Mission) -> MissionError:
+    """``err`` about ``mission`` (read from a file) with each problem's item also placed
+    in the file: checks and the planner number the flown items; a file's reader, and the
+    operator reading the file, count every item in it (a take-off, a camera trigger)."""
+    kept = mission.kept
+    return MissionError(
+        [
+            p if p.item is None else replace(p, file_item=kept.file_position(p.item))
+            for p in err.problems
+        ],
+        err.source,
+    )
 
 
 def loads_draft(text: str, filename_hint: str = "") -> tuple[Mission, tuple[Problem, ...]]:
