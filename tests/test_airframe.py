@@ -186,7 +186,8 @@ def test_a_jsbsim_file_jsbsim_cannot_load_is_refused_by_the_cli(tmp_path):
         '<thruster file="missing_prop"/></engine></propulsion></fdm_config>'
     )
     profile = tmp_path / "plane.toml"
-    profile.write_text(tomli_w.dumps(_set(bixler_doc(), "jsbsim.model", "plane/plane.xml")))
+    doc = _set(bixler_doc(), "name", "plane")
+    profile.write_text(tomli_w.dumps(_set(doc, "jsbsim.model", "plane/plane.xml")))
     before = sorted(p.name for p in tmp_path.rglob("*"))
     out = gcs("fly", str(PAPER), "--aircraft", str(profile), "--duration", "1")
     assert out.returncode == 2
@@ -203,7 +204,8 @@ def test_a_jsbsim_model_flies_from_a_folder_of_any_name(tmp_path):
     folder = tmp_path / "m"
     shutil.copytree(builtin.aircraft_dir, folder)
     profile = tmp_path / "copy.toml"
-    profile.write_text(tomli_w.dumps(_set(bixler_doc(), "jsbsim.model", "m/bixler3.xml")))
+    doc = _set(bixler_doc(), "name", "bixler3-copy")
+    profile.write_text(tomli_w.dumps(_set(doc, "jsbsim.model", "m/bixler3.xml")))
     reports = []
     for aircraft in (str(profile), "bixler3"):
         out = gcs("fly", str(PAPER), "--aircraft", aircraft, "--duration", "5", "--json")
@@ -281,6 +283,43 @@ def test_cli_refuses_a_bad_aircraft_with_exit_2_and_the_key(tmp_path):
     assert out.returncode == 2 and "no-such-plane" in out.stderr
     out = gcs("airframe", "show", str(tmp_path / "absent.toml"))
     assert out.returncode == 2 and "does not exist" in out.stderr
+
+
+def test_a_changed_copy_of_a_builtin_under_its_name_is_refused(tmp_path):
+    """A copy of the Bixler's profile with its mass changed, still named ``bixler3``, was
+    flown and its report, log and campaign rows said ``bixler3``: the built-in's name on
+    another aircraft's figures."""
+    changed = tmp_path / "mine.toml"
+    changed.write_text(tomli_w.dumps(_set(bixler_doc(), "geometry.mass_kg", 1.5)))
+    for command in (
+        ("fly", str(PAPER), "--vehicle", "pointmass", "--duration", "1"),
+        ("plan", str(PAPER)),
+        ("campaign", str(PAPER), "--vehicle", "pointmass", "--duration", "1",
+         "--out", str(tmp_path / "campaign")),
+    ):  # fmt: skip
+        out = gcs(*command, "--aircraft", str(changed))
+        assert out.returncode == 2, out.stderr
+        assert "'bixler3' is a built-in airframe's name, and this profile differs" in out.stderr
+        assert "Traceback" not in out.stderr
+    assert not (tmp_path / "campaign").exists()
+    # The built-in's own profile copied as it is flies, as the built-in.
+    same = tmp_path / "same.toml"
+    same.write_text(tomli_w.dumps(bixler_doc()))
+    out = gcs(
+        "fly", str(PAPER), "--vehicle", "pointmass", "--duration", "1", "--aircraft", str(same)
+    )
+    assert out.returncode == 0, out.stderr
+    # Renamed, the changed copy flies under its own name.
+    renamed = tmp_path / "heavier.toml"
+    renamed.write_text(
+        tomli_w.dumps(_set(_set(bixler_doc(), "geometry.mass_kg", 1.5), "name", "heavier"))
+    )
+    out = gcs(
+        "fly", str(PAPER), "--vehicle", "pointmass", "--duration", "1", "--json",
+        "--aircraft", str(renamed),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["aircraft"] == "heavier"
 
 
 def test_cli_show_names_no_option_it_was_not_given(tmp_path):

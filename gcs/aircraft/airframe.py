@@ -654,7 +654,8 @@ def load_airframe(name_or_path: str | Path, search_dirs: tuple[Path, ...] = ()) 
 
     ``name_or_path`` ending in ``.toml`` (or containing a path separator) is a file;
     otherwise a name: the built-ins first (their names are reserved: a saved profile
-    never shadows one), then the data directories.
+    never shadows one), then the data directories. A file that takes a built-in's name is
+    refused unless it is that built-in's profile.
     """
     text = str(name_or_path)
     if text.endswith(".toml") or "/" in text or "\\" in text:
@@ -665,7 +666,19 @@ def load_airframe(name_or_path: str | Path, search_dirs: tuple[Path, ...] = ()) 
             raise AirframeError("file", f"{text} does not exist") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise AirframeError("file", f"cannot read {text}: {exc}") from None
-        return parse_airframe_text(body, str(path))
+        airframe = parse_airframe_text(body, str(path))
+        if airframe.name in builtin_names() and dumps_airframe(airframe) != dumps_airframe(
+            load_airframe(airframe.name)
+        ):
+            # A copy of a built-in, changed: flown under the built-in's name, its flights,
+            # reports and campaign rows would be taken for the built-in's.
+            raise AirframeError(
+                "name",
+                f"{airframe.name!r} is a built-in airframe's name, and this profile differs "
+                "from it: give it a name of its own",
+                str(path),
+            )
+        return airframe
     for folder in (_data_dir() / "airframes", *search_dirs):
         path = Path(folder) / f"{text}.toml"
         if path.is_file():
