@@ -269,3 +269,52 @@ def test_a_line_is_cut_where_it_crosses() -> None:
     assert _cut_at_antimeridian(on_it) == [[[-180.0, 0.0, 0.0], *on_it[1:]]]
     plain = [[10.0, 0.0, 0.0], [11.0, 1.0, 0.0]]
     assert _cut_at_antimeridian(plain) == [plain]
+
+
+def _unwrapped_area(ring: list[list[float]], about_deg: float) -> float:
+    """The ring's signed area in degrees squared, its longitudes taken about one meridian
+    (so that two halves of one ring add up to the whole)."""
+    lons = [(p[0] - about_deg + 180.0) % 360.0 - 180.0 for p in ring]
+    return 0.5 * sum(
+        x0 * y1 - x1 * y0
+        for (x0, y0), (x1, y1) in pairwise(zip(lons, [p[1] for p in ring], strict=True))
+    )
+
+
+def test_a_loiter_ring_across_the_antimeridian_is_cut_there() -> None:
+    # The racetrack moved west until its east loiter's centre is on the antimeridian.
+    mission = _antimeridian_mission()
+    east = mission.items[2]
+    shift = 180.0 - east.longitude_deg
+    moved = tuple(
+        dataclasses.replace(
+            item, longitude_deg=(item.longitude_deg + shift + 180.0) % 360.0 - 180.0
+        )
+        for item in mission.items
+    )
+    home = dataclasses.replace(
+        mission.home, longitude_deg=(mission.home.longitude_deg + shift + 180.0) % 360.0 - 180.0
+    )
+    straddling = dataclasses.replace(mission, items=moved, home=home)
+    whole = json.loads(geojson(mission))
+    doc = json.loads(geojson(straddling))
+    rings = [f["geometry"] for f in doc["features"] if f["properties"]["role"] == "loiter circle"]
+    assert [r["type"] for r in rings] == ["Polygon", "MultiPolygon"]
+    halves = [polygon[0] for polygon in rings[1]["coordinates"]]
+    assert len(halves) == 2
+    for ring in halves:
+        assert ring[0] == ring[-1] and len(ring) >= 4
+        # Each half on one side, closed along the meridian, none stepping round the world.
+        assert all(abs(b[0] - a[0]) < 1.0 for a, b in pairwise(ring)), ring
+        assert {abs(p[0]) for p in ring if abs(abs(p[0]) - 180.0) < 1e-9} == {180.0}
+        assert _unwrapped_area(ring, 180.0) > 0  # counter-clockwise, as RFC 7946 asks
+    assert {math.copysign(1.0, ring[1][0]) for ring in halves} == {1.0, -1.0}
+    # The halves are the whole ring, cut: their areas add up to the uncut ring's.
+    (uncut,) = [
+        f["geometry"]["coordinates"][0]
+        for f in whole["features"]
+        if f["properties"]["role"] == "loiter circle"
+    ][1:]
+    assert sum(_unwrapped_area(r, 180.0) for r in halves) == pytest.approx(
+        _unwrapped_area(uncut, uncut[0][0]), rel=1e-6
+    )

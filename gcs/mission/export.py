@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
@@ -201,8 +201,53 @@ def _cut_at_antimeridian(coords: list[list[float]]) -> list[list[list[float]]]:
     return [part for part in parts if len(part) >= 2]
 
 
+def _cut_ring_at_antimeridian(ring: list[list[float]]) -> list[list[list[float]]]:
+    """A closed ring (a loiter circle, a fence) as the rings RFC 7946 (section 3.1.9)
+    wants: one per side of the antimeridian, each closed along it at +-180 degrees; the
+    ring itself when it does not cross.
+
+    Steps are taken the short way, as for lines; each side is the ring clipped to it
+    (Sutherland-Hodgman against the meridian, which keeps the ring's orientation).
+    """
+    unwrapped = [list(ring[0])]
+    for a, b in pairwise(ring):
+        step = (b[0] - a[0] + 180.0) % 360.0 - 180.0
+        unwrapped.append([unwrapped[-1][0] + step, *b[1:]])
+    lons = [p[0] for p in unwrapped]
+    if min(lons) >= -180.0 and max(lons) <= 180.0:
+        return [ring]
+    edge = 180.0 if max(lons) > 180.0 else -180.0
+    vertices = unwrapped[:-1]  # the closing vertex again is not a vertex of its own
+
+    def crossing(a: list[float], b: list[float]) -> list[float]:
+        f = (edge - a[0]) / (b[0] - a[0])
+        return [edge, *(a[i] + f * (b[i] - a[i]) for i in range(1, len(a)))]
+
+    def side(inside: Callable[[float], bool], shift_deg: float) -> list[list[float]]:
+        out: list[list[float]] = []
+        for prev, cur in zip([vertices[-1], *vertices[:-1]], vertices, strict=True):
+            if inside(cur[0]) != inside(prev[0]) and edge not in (cur[0], prev[0]):
+                out.append(crossing(prev, cur))
+            if inside(cur[0]):
+                out.append(list(cur))
+        return [[p[0] + shift_deg, *p[1:]] for p in out]
+
+    # The side past the edge is brought back by 360 degrees onto the other hemisphere.
+    within = side(lambda lon: abs(lon) <= 180.0, 0.0)
+    beyond = side(lambda lon: abs(lon) >= 180.0, -360.0 if edge > 0 else 360.0)
+    return [[*part, part[0]] for part in (within, beyond) if len(part) >= 3]
+
+
 def _geojson_geometry(geometry: dict[str, Any]) -> dict[str, Any]:
-    """``geometry``, a LineString across the antimeridian made a MultiLineString."""
+    """``geometry``, a LineString or Polygon across the antimeridian made a
+    MultiLineString or MultiPolygon cut there."""
+    if geometry["type"] == "Polygon":
+        # One ring: loiter circles and fences have no holes.
+        (exterior,) = geometry["coordinates"]
+        pieces = _cut_ring_at_antimeridian(exterior)
+        if len(pieces) == 1 and pieces[0] is exterior:
+            return geometry
+        return {"type": "MultiPolygon", "coordinates": [[piece] for piece in pieces]}
     if geometry["type"] != "LineString":
         return geometry
     parts = _cut_at_antimeridian(geometry["coordinates"])
@@ -214,7 +259,8 @@ def _geojson_geometry(geometry: dict[str, Any]) -> dict[str, Any]:
 def geojson(mission: Mission, paths: Sequence[Path3D] = ()) -> str:
     """A GeoJSON FeatureCollection: items, loiter circles, route, fence, rally, paths.
 
-    Lines that cross the antimeridian are MultiLineStrings cut there (RFC 7946 3.1.9).
+    Lines and rings that cross the antimeridian are MultiLineStrings and MultiPolygons
+    cut there (RFC 7946 3.1.9).
     KML keeps them whole: Google Earth draws a LineString's step the short way.
     """
     doc = {
