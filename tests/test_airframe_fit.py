@@ -214,3 +214,43 @@ def test_a_fit_that_explains_little_of_the_flight_says_so(tmp_path):
     assert poor.returncode == 0, poor.stderr
     assert "warning: a poor fit: the lift is off by" in poor.stdout, poor.stdout
     assert "check the log's units" in poor.stdout
+
+
+def test_a_point_mass_log_is_read_as_its_bodys_attitude():
+    """The point mass logs its velocity frame's angles (bank about the air velocity,
+    course, and gamma + alpha as pitch); the fit reads them as the body's Euler angles
+    that frame turned up by alpha makes, as scipy composes the rotations."""
+    from scipy.spatial.transform import Rotation
+
+    from gcs.aircraft.identify import _point_mass_body_euler
+
+    rng = np.random.default_rng(5)
+    n = 500
+    chi, gamma = rng.uniform(-math.pi, math.pi, n), rng.uniform(-0.5, 0.5, n)
+    mu, alpha = rng.uniform(-1.3, 1.3, n), rng.uniform(-0.2, 0.3, n)
+    v_air = 14.0 * np.column_stack(
+        [np.cos(gamma) * np.sin(chi), np.cos(gamma) * np.cos(chi), np.sin(gamma)]
+    )
+    roll, pitch, yaw = _point_mass_body_euler(v_air, mu, gamma + alpha, chi)
+    want = (
+        Rotation.from_euler("ZYX", np.column_stack([chi, gamma, mu]))
+        * Rotation.from_euler("Y", alpha[:, None])
+    ).as_euler("ZYX")
+    np.testing.assert_allclose(roll, want[:, 2], atol=1e-9)
+    np.testing.assert_allclose(pitch, want[:, 1], atol=1e-9)
+    np.testing.assert_allclose(
+        np.remainder(yaw - want[:, 0] + math.pi, 2 * math.pi) - math.pi, 0.0, atol=1e-9
+    )
+
+
+def test_a_point_mass_flight_in_wind_gives_its_own_lift_slope(tmp_path):
+    """The paper mission in 5 m/s of wind, banking up to 39 deg: its log's angles read as
+    a body's, the fit found CL_alpha 5.05 /rad for the point mass's 4.5."""
+    bixler = load_airframe("bixler3")
+    for wind in ("0@0", "5@45"):
+        flight = tmp_path / f"flight-{wind}.csv"
+        assert main(["fly", "paper_mission", "--vehicle", "pointmass", "--wind", wind,
+                     "--duration", "120", "--log", str(flight)]) == 0  # fmt: skip
+        fitted = fit_airframe(read_flight_log(flight), bixler).airframe.aero
+        assert abs(fitted.CL_alpha_per_rad / bixler.aero.CL_alpha_per_rad - 1.0) < 0.01, wind
+        assert abs(fitted.CL0 / bixler.aero.CL0 - 1.0) < 0.01, wind

@@ -33,7 +33,7 @@ import math
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -167,11 +167,45 @@ def read_flight_log(path: str | Path) -> FlightSamples:
     if len(rows) < 50:
         raise AirframeError("log", f"{path}: {len(rows)} samples, too few to fit")
     a = np.array(rows)
+    roll, pitch, yaw = a[:, 4], a[:, 5], a[:, 6]
+    if _metadata(path).get("vehicle") == POINT_MASS_VEHICLE:
+        roll, pitch, yaw = _point_mass_body_euler(a[:, 1:4] - a[:, 9:12], roll, pitch, yaw)
     return FlightSamples(
-        t_s=a[:, 0], v_enu_m_s=a[:, 1:4], roll_rad=a[:, 4], pitch_rad=a[:, 5], yaw_rad=a[:, 6],
+        t_s=a[:, 0], v_enu_m_s=a[:, 1:4], roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
         thrust_n=a[:, 7], airspeed_m_s=a[:, 8], wind_enu_m_s=a[:, 9:12],
         height_m=a[:, 12] if a.shape[1] > 12 else None, origin_amsl_m=_home_altitude_m(path),
     )  # fmt: skip
+
+
+#: The point mass's class name, as a flight log's metadata records its vehicle.
+POINT_MASS_VEHICLE = "PointMassVehicle"
+
+
+def _point_mass_body_euler(
+    v_air_enu_m_s: np.ndarray, bank_rad: np.ndarray, pitch_rad: np.ndarray, course_rad: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The body's Euler angles (FRD to NED, ZYX) of the point mass's logged attitude.
+
+    The point mass logs its velocity frame's angles, as the controller approximates the
+    body by it: the bank ``mu`` about the air velocity, the course ``chi``, and as pitch
+    ``gamma + alpha``. Its body is that frame turned up by ``alpha`` about its own y
+    axis, ``R_ned_frd = Rz(chi) Ry(gamma) Rx(mu) Ry(alpha)``; banked, its Euler pitch is
+    lower (2.3 deg at 45 deg of bank and 8 deg of alpha), and the angle of attack read
+    from the logged angles as a body's came out ``cos(mu)`` too small: the lift slope of
+    a fit of a turning flight in wind 12 % high.
+    """
+    speed = np.maximum(np.linalg.norm(v_air_enu_m_s, axis=1), 1e-6)
+    gamma = np.arcsin(np.clip(v_air_enu_m_s[:, 2] / speed, -1.0, 1.0))
+    alpha = pitch_rad - gamma
+    cg, sg = np.cos(gamma), np.sin(gamma)
+    cm, sm = np.cos(bank_rad), np.sin(bank_rad)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    # The last row and first column of Ry(gamma) Rx(mu) Ry(alpha); Rz(chi) only turns
+    # the first column about the vertical.
+    pitch = np.arcsin(np.clip(sg * ca + cg * cm * sa, -1.0, 1.0))
+    roll = np.arctan2(cg * sm, cg * cm * ca - sg * sa)
+    yaw = course_rad + np.arctan2(sm * sa, cg * ca - sg * cm * sa)
+    return roll, pitch, np.mod(yaw + math.pi, 2.0 * math.pi) - math.pi
 
 
 def _cut_off(path: str | Path) -> bool:
@@ -183,17 +217,27 @@ def _cut_off(path: str | Path) -> bool:
         return fh.read(1) != b"\n"
 
 
-def _home_altitude_m(log_path: str | Path) -> float | None:
-    """The home's altitude AMSL from the flight log's metadata (``OUT.meta.json``)."""
+def _metadata(log_path: str | Path) -> dict[str, Any]:
+    """The flight log's metadata (``OUT.meta.json``); empty when there is none (or it is
+    not ours)."""
     import json
 
     path = Path(log_path)
     meta = path.with_name(path.name.removesuffix(".csv") + ".meta.json")
     try:
-        home = json.loads(meta.read_text())["home"]
+        data = json.loads(meta.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _home_altitude_m(log_path: str | Path) -> float | None:
+    """The home's altitude AMSL from the flight log's metadata."""
+    try:
+        home = _metadata(log_path)["home"]
         altitude = float(home["altitude_amsl_m"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None  # no metadata (or not ours): the origin's altitude is not known
+    except (ValueError, KeyError, TypeError):
+        return None  # not recorded: the origin's altitude is not known
     return altitude if math.isfinite(altitude) else None
 
 
