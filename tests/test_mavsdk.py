@@ -21,7 +21,7 @@ from mavsdk.plugins.info import Info
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw, MissionRawError
 from mavsdk.plugins.mission_raw_server import MissionRawServer
 from mavsdk.plugins.offboard import Attitude, Offboard
-from mavsdk.plugins.param import Param
+from mavsdk.plugins.param import Param, ParamError
 from mavsdk.plugins.telemetry import Telemetry
 
 from gcs.mavlink import GcsLink
@@ -145,6 +145,22 @@ def test_parameters_by_px4_names(sitl: MavlinkSitl, system: object) -> None:
     everything = param.get_all_params()
     names = {p.name for p in everything.int_params} | {p.name for p in everything.float_params}
     assert {"COM_OF_LOSS_T", "COM_OBL_RC_ACT", "NAV_DLL_ACT", "FW_AIRSPD_MIN"} <= names
+
+
+def test_a_parameter_set_with_the_wrong_type_fails_and_changes_nothing(
+    sitl: MavlinkSitl, system: object
+) -> None:
+    """PX4 ignores a PARAM_SET whose type is not the parameter's and does not answer:
+    MAVSDK's set times out and the vehicle keeps its value (MAVSDK must not be told
+    WRONG_TYPE by a vehicle that changed the parameter all the same)."""
+    param = Param(system)
+    with pytest.raises(ParamError, match="TIMEOUT"):
+        param.set_param_float("COM_OBL_RC_ACT", 3.0)  # an INT32 parameter
+    with pytest.raises(ParamError, match="TIMEOUT"):
+        param.set_param_int("COM_OF_LOSS_T", 2)  # a REAL32 one
+    assert param.get_param_int("COM_OBL_RC_ACT") == 5
+    assert param.get_param_float("COM_OF_LOSS_T") == pytest.approx(1.0)
+    assert sitl.param_table.offboard_loss_action == 5
 
 
 def test_mission_upload_download_and_current_item(sitl: MavlinkSitl, system: object) -> None:

@@ -299,24 +299,25 @@ class MavlinkSitl:
     def _on_param(self, msg: Message) -> None:
         kind = msg.get_type()
         table = self.param_table
+        # PX4's parameter manager answers its own system exactly (not a broadcast), and
+        # its own component or all.
+        target = (int(getattr(msg, "target_system", -1)), int(getattr(msg, "target_component", -1)))
+        if target[0] != self.params.system_id or target[1] not in (0, self.params.component_id):
+            return
         with self._lock:
             if kind == "PARAM_REQUEST_LIST":
                 names = [d.name for d in table.defs]
             elif kind == "PARAM_REQUEST_READ":
                 name = _param_name(msg.param_id)
                 index = int(msg.param_index)
-                if index >= 0:
+                if index >= 0:  # the index decides; the name is not looked at
                     names = [table.defs[index].name] if index < len(table.defs) else []
                 else:
                     names = [name] if name in table else []
             elif kind == "PARAM_SET":
-                name = _param_name(msg.param_id)
-                if name not in table:
-                    names = []  # PX4 stays silent about parameters it has not
-                else:
-                    table.set(name, decode_param(float(msg.param_value), int(msg.param_type)))
-                    names = [name]
-                    _log.info("parameter %s set to %g", name, table.value(name))
+                names = self._param_set(
+                    _param_name(msg.param_id), float(msg.param_value), int(msg.param_type)
+                )
             else:
                 return
             values = [(n, table.index(n), table.defs[table.index(n)].param_type) for n in names]
@@ -326,6 +327,30 @@ class MavlinkSitl:
             self.endpoint.send(
                 mav.param_value_encode(name.encode(), raw, param_type, len(table.defs), index)
             )
+
+    def _param_set(self, name: str, raw: float, param_type: int) -> list[str]:
+        """PARAM_SET as PX4 takes it: the parameters to answer with PARAM_VALUE.
+
+        A name it has not, or a ``param_type`` other than the parameter's (PX4: "param
+        types mismatch"; an INT32 sent as REAL32 or the reverse), changes nothing and
+        is not answered: PX4's parameter manager logs it on its console and sends
+        nothing, so a ground station sees its retries run out.
+        """
+        table = self.param_table
+        if name not in table:
+            return []
+        wanted = table.defs[table.index(name)].param_type
+        if param_type != wanted:
+            _log.warning(
+                "PARAM_SET %s ignored: sent as %s, it is %s (PX4: param types mismatch)",
+                name,
+                _param_type_name(param_type),
+                _param_type_name(wanted),
+            )
+            return []
+        table.set(name, decode_param(raw, param_type))
+        _log.info("parameter %s set to %g", name, table.value(name))
+        return [name]
 
     def _mission_changed(self, items: list[MavMissionItem]) -> None:
         with self._lock:
@@ -381,6 +406,11 @@ class MavlinkSitl:
                 messages.extend(ENCODERS[name](mav, snapshot) for name in due)
         for msg in messages:
             self.endpoint.send(msg)
+
+
+def _param_type_name(param_type: int) -> str:
+    entry = mavlink.enums["MAV_PARAM_TYPE"].get(param_type)
+    return entry.name if entry else f"MAV_PARAM_TYPE({param_type})"
 
 
 def _param_name(raw: object) -> str:

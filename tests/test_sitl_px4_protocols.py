@@ -1,0 +1,119 @@
+"""`gcs sitl` answers the parameter, mission and command protocols as PX4 does, over real
+UDP, to pymavlink driven message by message as third-party scripts drive it: what PX4
+refuses is refused the same way (and what PX4 does not answer is not answered), so a
+client that works against the simulator works against PX4.
+
+PX4's side is read from its sources: ``mavlink_parameters.cpp`` (PARAM_*),
+``mavlink_mission.cpp`` (MavlinkMissionManager), ``Commander.cpp`` (modes, arming),
+``mavlink_receiver.cpp`` (COMMAND_INT), ``streams/VFR_HUD.hpp``.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+
+import pytest
+
+from gcs.vehicle.pointmass import PointMassVehicle
+from gcs.vehicle.sitl import MavlinkSitl
+from tests.support.pymav import M, PymavGcs
+
+pytestmark = pytest.mark.timeout(180)
+
+INT32, REAL32 = M.MAV_PARAM_TYPE_INT32, M.MAV_PARAM_TYPE_REAL32
+NAV_WAYPOINT = 16
+FENCE_VERTEX_INCLUSION = 5001
+RALLY_POINT = 5100
+FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+MISSION, FENCE, RALLY = 0, 1, 2
+
+
+def bits_of_int(value: int) -> float:
+    """An INT32 in PARAM_*'s float field, PX4's bytewise way."""
+    return float(struct.unpack("<f", struct.pack("<i", value))[0])
+
+
+@pytest.fixture
+def sitl() -> Iterator[MavlinkSitl]:
+    with MavlinkSitl(PointMassVehicle(), port=0) as sim:
+        yield sim
+
+
+@pytest.fixture
+def gcs(sitl: MavlinkSitl) -> Iterator[PymavGcs]:
+    with PymavGcs(sitl.port) as g:
+        yield g
+
+
+def read_param(gcs: PymavGcs, name: str) -> tuple[float, int]:
+    gcs.mav.param_request_read_send(1, 1, name.encode(), -1)
+    msg = gcs.wait("PARAM_VALUE", lambda m: m.param_id == name)
+    return float(msg.param_value), int(msg.param_type)
+
+
+# -- parameters ----------------------------------------------------------------------------
+
+
+def test_a_param_set_of_the_wrong_type_changes_nothing_and_is_not_answered(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    """PX4 ("param types mismatch") keeps the value and sends no PARAM_VALUE: an INT32
+    parameter set as REAL32 (pymavlink's ``param_set_send`` default), or the reverse."""
+    with PymavGcs(sitl.port, sysid=250) as other:
+        gcs.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", 3.0, REAL32)
+        gcs.mav.param_set_send(1, 1, b"COM_OF_LOSS_T", bits_of_int(3), INT32)
+        assert gcs.collect(["PARAM_VALUE"], 1.5) == []
+        assert sitl.param_table.offboard_loss_action == 5  # Hold, as it was
+        assert sitl.param_table.offboard_loss_t_s == pytest.approx(1.0)
+        assert read_param(gcs, "COM_OBL_RC_ACT") == (bits_of_int(5), INT32)
+        assert read_param(gcs, "COM_OF_LOSS_T") == (pytest.approx(1.0), REAL32)
+        # Of the right type, it is set and answered, to every ground station.
+        gcs.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", bits_of_int(3), INT32)
+        answer = gcs.wait("PARAM_VALUE", lambda m: m.param_id == "COM_OBL_RC_ACT")
+        assert (answer.param_value, answer.param_type) == (bits_of_int(3), INT32)
+        other.wait(
+            "PARAM_VALUE",
+            lambda m: m.param_id == "COM_OBL_RC_ACT" and m.param_value == bits_of_int(3),
+        )
+        assert sitl.param_table.offboard_loss_action == 3
+
+
+def test_param_reads_by_list_index_and_name(sitl: MavlinkSitl, gcs: PymavGcs) -> None:
+    gcs.mav.param_request_list_send(1, 1)
+    listed = gcs.collect(["PARAM_VALUE"], 2.0)
+    count = len(sitl.param_table.defs)
+    assert sorted(int(m.param_index) for m in listed) == list(range(count))
+    assert {int(m.param_count) for m in listed} == {count}
+    by_index = {int(m.param_index): m.param_id for m in listed}
+    # By index, the name is not looked at (PX4 reads the name only for index -1).
+    gcs.mav.param_request_read_send(1, 1, b"NAV_DLL_ACT", 0)
+    assert gcs.wait("PARAM_VALUE").param_id == by_index[0]
+    gcs.mav.param_request_read_send(1, 1, b"", 3)
+    assert gcs.wait("PARAM_VALUE").param_id == by_index[3]
+    gcs.mav.param_request_read_send(1, 1, b"NAV_DLL_ACT", -1)
+    named = gcs.wait("PARAM_VALUE")
+    assert (named.param_id, named.param_index) == (
+        "NAV_DLL_ACT",
+        sitl.param_table.index("NAV_DLL_ACT"),
+    )
+    # PX4 (v1.15) stays silent about what it has not: an unknown name, an index past the
+    # end, an empty name.
+    gcs.mav.param_request_read_send(1, 1, b"NO_SUCH_PARAM", -1)
+    gcs.mav.param_request_read_send(1, 1, b"", count)
+    gcs.mav.param_request_read_send(1, 1, b"", -1)
+    gcs.mav.param_set_send(1, 1, b"NO_SUCH_PARAM", 1.0, REAL32)
+    assert gcs.collect(["PARAM_VALUE"], 1.0) == []
+
+
+def test_parameters_answer_only_this_system_and_component(sitl: MavlinkSitl, gcs: PymavGcs) -> None:
+    """PX4's parameter manager takes its own system id exactly (a broadcast, system 0,
+    is not for it) and its own component or all (0)."""
+    for target in ((0, 1), (0, 0), (2, 1), (1, 100)):
+        gcs.mav.param_request_read_send(*target, b"NAV_DLL_ACT", -1)
+        gcs.mav.param_request_list_send(*target)
+        gcs.mav.param_set_send(*target, b"NAV_DLL_ACT", bits_of_int(2), INT32)
+    assert gcs.collect(["PARAM_VALUE"], 1.0) == []
+    assert sitl.param_table.value("NAV_DLL_ACT") == 0
+    gcs.mav.param_request_read_send(1, 0, b"NAV_DLL_ACT", -1)
+    assert gcs.wait("PARAM_VALUE").param_id == "NAV_DLL_ACT"
