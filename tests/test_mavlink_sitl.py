@@ -63,7 +63,9 @@ def test_telemetry_round_trip_through_the_px4_decoders() -> None:
     truth = flying()
     battery = Battery(2200.0)
     battery.drain(10.0, 360.0)  # 1000 mAh of 2200
-    snapshot = Snapshot(truth, 12.5, PX4_DEFAULT_HOME, battery.reading(5.0))
+    # The engine's throttle (truth.throttle, 0.6) is not what PX4 reports: VFR_HUD
+    # carries the commanded throttle (its thrust setpoint), here 0.45.
+    snapshot = Snapshot(truth, 12.5, PX4_DEFAULT_HOME, battery.reading(5.0), throttle_setpoint=0.45)
     latest: dict[str, Received] = {
         name: (wire(encode(MAV, snapshot)), 1.0) for name, encode in ENCODERS.items()
     }
@@ -80,7 +82,7 @@ def test_telemetry_round_trip_through_the_px4_decoders() -> None:
     np.testing.assert_allclose(state.omega_frd_rad_s, truth.omega_frd_rad_s, atol=1e-6)
     np.testing.assert_allclose(state.wind_enu_m_s, truth.wind_enu_m_s, atol=1e-6)
     assert state.airspeed_m_s == pytest.approx(14.2, abs=1e-5)
-    assert state.throttle == pytest.approx(0.6)
+    assert state.throttle == pytest.approx(0.45)
     assert state.battery_fraction == pytest.approx(0.55)  # 1200 of 2200 mAh left
     hud = latest["VFR_HUD"][0]
     assert hud.heading == round(math.degrees(2.0))  # compass degrees, clockwise from north
@@ -153,8 +155,11 @@ def test_offboard_needs_a_setpoint_younger_than_com_of_loss_t() -> None:
     command = c.command(state, 0.01)
     assert (command.roll_rad, command.yaw_rad) == (0.3, 1.0)
     assert command.thrust_n == pytest.approx(0.5 * 4.3)  # throttle through the thrust map
-    c.receive_setpoint(setpoint(10.0, throttle=None))  # thrust ignored: keep the throttle
-    assert c.command(state, 0.01).thrust_n == pytest.approx(0.6 * 4.3)
+    assert c.throttle_setpoint == pytest.approx(0.5)  # what VFR_HUD reports
+    # Thrust ignored: the throttle commanded last stays (not the engine's, 0.6).
+    c.receive_setpoint(setpoint(10.0, throttle=None))
+    assert c.command(state, 0.01).thrust_n == pytest.approx(0.5 * 4.3)
+    assert c.throttle_setpoint == pytest.approx(0.5)
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,11 @@ PX4's side is read from its sources: ``mavlink_parameters.cpp`` (PARAM_*),
 
 from __future__ import annotations
 
+import socket
 import struct
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -27,6 +31,11 @@ FENCE_VERTEX_INCLUSION = 5001
 RALLY_POINT = 5100
 FRAME_GLOBAL_RELATIVE_ALT_INT = 6
 MISSION, FENCE, RALLY = 0, 1, 2
+DO_SET_MODE = M.MAV_CMD_DO_SET_MODE
+ARM_DISARM = M.MAV_CMD_COMPONENT_ARM_DISARM
+ACCEPTED = M.MAV_RESULT_ACCEPTED
+REJECTED = M.MAV_RESULT_TEMPORARILY_REJECTED
+CUSTOM = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 
 
 def bits_of_int(value: int) -> float:
@@ -117,3 +126,44 @@ def test_parameters_answer_only_this_system_and_component(sitl: MavlinkSitl, gcs
     assert sitl.param_table.value("NAV_DLL_ACT") == 0
     gcs.mav.param_request_read_send(1, 0, b"NAV_DLL_ACT", -1)
     assert gcs.wait("PARAM_VALUE").param_id == "NAV_DLL_ACT"
+
+
+# -- VFR_HUD ---------------------------------------------------------------------------------
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.realtime
+@pytest.mark.jsbsim
+def test_vfr_hud_throttle_is_the_commanded_thrust_not_the_engines() -> None:
+    """`gcs sitl` (the JSBSim aircraft) in OFFBOARD at thrust 0.6: PX4 reports its thrust
+    setpoint, 60 %, in VFR_HUD.throttle (``streams/VFR_HUD.hpp``). The engine turns the
+    thrust into a throttle of its own (above 80 % here), which is not what PX4 reports;
+    disarmed, PX4 reports 0."""
+    port = free_udp_port()
+    server = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "sitl", "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        with PymavGcs(port) as gcs:
+            level = [1.0, 0.0, 0.0, 0.0]  # wings level, the nose on the horizon
+            gcs.mav.set_attitude_target_send(0, 1, 1, 0b111, level, 0, 0, 0, 0.6)
+            assert gcs.command(DO_SET_MODE, CUSTOM, 6, 0) == ACCEPTED
+            throttles = []
+            end = time.time() + 4.0
+            while time.time() < end:
+                gcs.mav.set_attitude_target_send(0, 1, 1, 0b111, level, 0, 0, 0, 0.6)
+                throttles += [m.throttle for m in gcs.collect(["VFR_HUD"], 0.02)]
+            assert len(throttles) > 5 and set(throttles[-5:]) == {60}, throttles
+            assert gcs.command(ARM_DISARM, 0, 21196) == ACCEPTED
+            hud = gcs.wait("VFR_HUD", lambda m: m.throttle == 0, timeout_s=10.0)
+            assert hud.throttle == 0
+    finally:
+        server.terminate()
+        server.wait(timeout=30)

@@ -115,6 +115,10 @@ class Commander:
         self.armed = True
         self.target: LoiterTarget | None = None
         self.setpoint: Setpoint | None = None
+        #: The normalised throttle (0..1) the current mode commands: the setpoint's in
+        #: OFFBOARD, Hold's and Return's own, 0 disarmed. PX4 reports this (its thrust
+        #: setpoint) as VFR_HUD.throttle, not what the engine makes of it.
+        self.throttle_setpoint = 0.0
         #: Everything the sim switched modes for, newest last: (sim time, mode, reason).
         self.mode_log: list[tuple[float, str, str]] = []
 
@@ -226,12 +230,15 @@ class Commander:
 
     def command(self, state: VehicleState, dt_s: float) -> AttitudeCommand:
         """The attitude command for the next ``dt_s``: motor off when disarmed, the
-        setpoint in OFFBOARD, else the loiter controller on the current target."""
+        setpoint in OFFBOARD (a setpoint that ignores thrust keeps the throttle
+        commanded last), else the loiter controller on the current target."""
         if not self.armed:
+            self.throttle_setpoint = 0.0
             return AttitudeCommand(state.t_s, 0.0, 0.0, 0.0, 0.0, 0.0)
         if self.mode is Px4Mode.OFFBOARD and self.setpoint is not None:
             sp = self.setpoint
-            throttle = sp.throttle if sp.throttle is not None else state.throttle
+            throttle = sp.throttle if sp.throttle is not None else self.throttle_setpoint
+            self.throttle_setpoint = min(1.0, max(0.0, throttle))
             return AttitudeCommand(
                 t_s=state.t_s,
                 roll_rad=sp.roll_rad,
@@ -242,4 +249,6 @@ class Commander:
                 yaw_rad=sp.yaw_rad,
             )
         assert self.target is not None, "enter_hold() first"
-        return self._loiter.command(state, self.target, dt_s)
+        command = self._loiter.command(state, self.target, dt_s)
+        self.throttle_setpoint = self.thrust_map.throttle_from_thrust(command.thrust_n)
+        return command

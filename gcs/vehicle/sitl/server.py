@@ -402,6 +402,7 @@ class MavlinkSitl:
                     mission_seq=self._mission_seq,
                     mission_count=len(self.mission.items),
                     armed=self._commander.armed,
+                    throttle_setpoint=self._commander.throttle_setpoint,
                 )
                 messages.extend(ENCODERS[name](mav, snapshot) for name in due)
         for msg in messages:

@@ -35,6 +35,7 @@ __all__ = [
     "TelemetrySchedule",
     "heartbeat_encode",
     "message_name",
+    "vfr_hud_throttle",
 ]
 
 # PX4 caps stream rates by the link's bandwidth; loopback has plenty, but not infinitely.
@@ -53,6 +54,8 @@ class Snapshot:
     mission_seq: int = 0  # the mission's current item
     mission_count: int = 0
     armed: bool = True
+    #: The normalised throttle the autopilot commands (PX4's thrust setpoint), 0..1.
+    throttle_setpoint: float = 0.0
 
     @property
     def time_boot_ms(self) -> int:
@@ -120,6 +123,15 @@ def _global_position_int(mav: mavlink.MAVLink, snap: Snapshot) -> Message:
     )
 
 
+def vfr_hud_throttle(throttle_setpoint: float, armed: bool) -> int:
+    """VFR_HUD.throttle as PX4 fills it: 100 times its thrust setpoint's magnitude in
+    float32, truncated to an integer percent, 0 disarmed (``streams/VFR_HUD.hpp``)."""
+    if not armed or not math.isfinite(throttle_setpoint):
+        return 0
+    magnitude = np.float32(min(1.0, abs(throttle_setpoint)))
+    return int(np.float32(100.0) * magnitude)
+
+
 def _vfr_hud(mav: mavlink.MAVLink, snap: Snapshot) -> Message:
     s = snap.state
     v_e, v_n, v_u = (float(c) for c in np.asarray(s.v_enu_m_s).reshape(3))
@@ -127,7 +139,9 @@ def _vfr_hud(mav: mavlink.MAVLink, snap: Snapshot) -> Message:
         float(s.airspeed_m_s),
         math.hypot(v_e, v_n),  # ground speed
         round(_heading_deg(s.yaw_rad)) % 360,
-        round(100.0 * min(1.0, max(0.0, s.throttle))),
+        # The commanded throttle, not the engine's (which a JSBSim engine, or a
+        # thrust map unlike the airframe's, makes something else of).
+        vfr_hud_throttle(snap.throttle_setpoint, snap.armed),
         snap.altitude_amsl_m,
         v_u,  # climb rate
     )
