@@ -120,7 +120,7 @@ def test_statustext_reaches_the_callback_and_the_queue(sitl: MavlinkSitl) -> Non
     seen: list[StatusText] = []
     with GcsLink(sitl.connection_string, on_statustext=seen.append).open() as link:
         link.wait_for_vehicle(DEADLINE_S)
-        with pytest.raises(Exception, match="DENIED"):
+        with pytest.raises(Exception, match="TEMPORARILY_REJECTED"):
             link.set_mode("OFFBOARD")
         # The callback runs once the text is queued.
         wait_until(lambda: seen, 30.0, "the STATUSTEXT that says why")

@@ -92,14 +92,16 @@ def test_mode_changes_are_acked(sitl: MavlinkSitl) -> None:
         link.set_mode("hold")
         assert sitl.mode is Px4Mode.AUTO_LOITER
         # No setpoint stream: PX4 refuses OFFBOARD and says why.
-        with pytest.raises(CommandError, match="DO_SET_MODE refused: MAV_RESULT_DENIED"):
+        refused = "DO_SET_MODE refused: MAV_RESULT_TEMPORARILY_REJECTED"
+        with pytest.raises(CommandError, match=refused):
             link.set_mode(Px4Mode.OFFBOARD)
+        # PX4 answers a mode it cannot switch to now TEMPORARILY_REJECTED, never DENIED.
         for mode in (Px4Mode.MANUAL, Px4Mode.STABILIZED, Px4Mode.POSCTL, Px4Mode.AUTO_MISSION):
-            with pytest.raises(CommandError, match="DENIED"):
+            with pytest.raises(CommandError, match="TEMPORARILY_REJECTED"):
                 link.set_mode(mode)
         assert sitl.mode is Px4Mode.AUTO_LOITER
         link.arm()
-        with pytest.raises(CommandError, match="DENIED"):
+        with pytest.raises(CommandError, match="TEMPORARILY_REJECTED"):
             link.disarm()  # in the air
         with pytest.raises(CommandError, match="UNSUPPORTED"):
             link.command_long(mavlink.MAV_CMD_DO_CHANGE_SPEED, (0.0, 16.0))
@@ -259,7 +261,7 @@ def test_arming_needs_confirmation(sitl: MavlinkSitl) -> None:
         with pytest.raises(ValueError, match="confirm=True"):
             vehicle.arm()
         vehicle.arm(confirm=True)
-        with pytest.raises(CommandError, match="DENIED"):
+        with pytest.raises(CommandError, match="TEMPORARILY_REJECTED"):
             vehicle.disarm()
     finally:
         vehicle.close()
@@ -367,7 +369,7 @@ def test_offboard_refused_is_reported(sitl: MavlinkSitl) -> None:
         vehicle.connect()
         try:
             relay.block(message_ids=[mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET])
-            with pytest.raises(OffboardError, match=r"PX4 refused OFFBOARD.*DENIED"):
+            with pytest.raises(OffboardError, match=r"PX4 refused OFFBOARD.*TEMPORARILY_REJECTED"):
                 vehicle.start_offboard()
             assert not vehicle.streaming and sitl.mode is Px4Mode.AUTO_LOITER
         finally:

@@ -145,10 +145,11 @@ def test_offboard_needs_a_setpoint_younger_than_com_of_loss_t() -> None:
     """PX4's offboardCheck: one setpoint is enough if it is fresh; a stale one is not."""
     c, texts = commander(com_of_loss_t_s=1.0)
     state = flying()
-    assert c.request_mode(Px4Mode.OFFBOARD, state, 10.0) == mavlink.MAV_RESULT_DENIED
+    rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # PX4's answer, not DENIED
+    assert c.request_mode(Px4Mode.OFFBOARD, state, 10.0) == rejected
     assert texts.texts[-1][1] == "Switching to Offboard is currently not available"
     c.receive_setpoint(setpoint(8.8))  # 1.2 s old at 10.0
-    assert c.request_mode(Px4Mode.OFFBOARD, state, 10.0) == mavlink.MAV_RESULT_DENIED
+    assert c.request_mode(Px4Mode.OFFBOARD, state, 10.0) == rejected
     c.receive_setpoint(setpoint(9.8))  # one setpoint, 0.2 s old
     assert c.request_mode(Px4Mode.OFFBOARD, state, 10.0) == mavlink.MAV_RESULT_ACCEPTED
     assert c.mode is Px4Mode.OFFBOARD and c.loiter_target is None
@@ -238,7 +239,13 @@ def test_commands_read_nan_as_unset() -> None:
     int_msg = wire(
         MAV.command_int_encode(1, 1, 6, 179, 0, 0, nan, 0, 0, 0, 473977420, 85455940, 5.0)
     )
-    assert Command.from_message(int_msg).params == (None, 0.0, 0.0, 0.0, 473977420, 85455940, 5.0)
+    # x, y in degrees, as PX4 reads COMMAND_INT (degE7 / 1e7); INT32_MAX for both is unset.
+    assert Command.from_message(int_msg).params == (
+        None, 0.0, 0.0, 0.0, pytest.approx(47.397742), pytest.approx(8.545594), 5.0,
+    )  # fmt: skip
+    unused = 2**31 - 1
+    no_xy = wire(MAV.command_int_encode(1, 1, 0, 176, 0, 0, 1.0, 4, 3, 0, unused, unused, 0.0))
+    assert Command.from_message(no_xy).params[4:6] == (None, None)
 
 
 def test_return_climbs_to_rtl_return_alt() -> None:
@@ -253,21 +260,27 @@ def test_return_climbs_to_rtl_return_alt() -> None:
 def test_modes_the_simulator_refuses() -> None:
     c, texts = commander()
     state = flying()
-    assert c.request_mode(Px4Mode.POSCTL, state, 1.0) == mavlink.MAV_RESULT_DENIED
+    rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    assert c.request_mode(Px4Mode.POSCTL, state, 1.0) == rejected
     assert texts.texts[-1][1] == "No manual control input"
-    assert c.request_mode(Px4Mode.AUTO_MISSION, state, 1.0) == mavlink.MAV_RESULT_DENIED
+    assert c.request_mode(Px4Mode.AUTO_MISSION, state, 1.0) == rejected
     assert texts.texts[-1][1] == "AUTO.MISSION is not simulated"
     assert c.mode is Px4Mode.AUTO_LOITER
 
 
 def test_disarming_in_the_air_needs_force() -> None:
     c, texts = commander()
-    assert c.request_arming(arm=False, forced=False) == mavlink.MAV_RESULT_DENIED
+    accepted = mavlink.MAV_RESULT_ACCEPTED
+    assert c.request_arming(arm=True, forced=False) == accepted  # armed already: no change
+    rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # PX4's commander, not DENIED
+    assert c.request_arming(arm=False, forced=False) == rejected
     assert c.armed and texts.texts[-1][1] == "Disarming denied: not landed"
-    assert c.request_arming(arm=False, forced=True) == mavlink.MAV_RESULT_ACCEPTED
+    assert c.request_arming(arm=False, forced=True) == accepted
     assert not c.armed
     assert c.command(flying(), 0.01).thrust_n == 0.0  # motor off
-    assert c.request_arming(arm=True, forced=False) == mavlink.MAV_RESULT_ACCEPTED
+    assert c.throttle_setpoint == 0.0
+    assert c.request_arming(arm=False, forced=False) == accepted  # disarmed already
+    assert c.request_arming(arm=True, forced=False) == accepted
 
 
 def attitude_target(type_mask: int, q: list[float], thrust: float = 0.5) -> Message:

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 
 import pytest
 from mavsdk import ComponentType, Configuration, Mavsdk
-from mavsdk.plugins.action import Action
+from mavsdk.plugins.action import Action, ActionError, ActionResult
 from mavsdk.plugins.info import Info
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw, MissionRawError
 from mavsdk.plugins.mission_raw_server import MissionRawServer
@@ -161,6 +161,32 @@ def test_a_parameter_set_with_the_wrong_type_fails_and_changes_nothing(
     assert param.get_param_int("COM_OBL_RC_ACT") == 5
     assert param.get_param_float("COM_OF_LOSS_T") == pytest.approx(1.0)
     assert sitl.param_table.offboard_loss_action == 5
+
+
+def test_action_arms_refuses_to_disarm_in_the_air_and_changes_modes(
+    sitl: MavlinkSitl, system: object
+) -> None:
+    action, telemetry = Action(system), Telemetry(system)
+    action.arm()  # armed already: PX4 accepts
+    with pytest.raises(ActionError) as refused:
+        action.disarm()  # in the air: PX4's TEMPORARILY_REJECTED
+    assert refused.value.result is ActionResult.COMMAND_DENIED
+    assert sitl.armed
+    action.return_to_launch()
+    assert sitl.mode.value == "AUTO.RTL"
+    wait_until(
+        lambda: telemetry.flight_mode().name == "RETURN_TO_LAUNCH", DEADLINE_S, "MAVSDK's RTL"
+    )
+    action.hold()
+    assert sitl.mode.value == "AUTO.LOITER"
+    for unsimulated in (action.land, action.takeoff, action.terminate):
+        with pytest.raises(ActionError, match="UNSUPPORTED"):
+            unsimulated()  # not simulated (docs/sitl.md), said so
+    action.kill()  # a forced disarm: the motor stops
+    assert not sitl.armed
+    wait_until(lambda: not telemetry.armed(), DEADLINE_S, "MAVSDK to see it disarmed")
+    action.arm()
+    assert sitl.armed
 
 
 def test_mission_upload_download_and_current_item(sitl: MavlinkSitl, system: object) -> None:

@@ -10,6 +10,7 @@ PX4's side is read from its sources: ``mavlink_parameters.cpp`` (PARAM_*),
 
 from __future__ import annotations
 
+import math
 import socket
 import struct
 import subprocess
@@ -21,7 +22,8 @@ import pytest
 
 from gcs.vehicle.pointmass import PointMassVehicle
 from gcs.vehicle.sitl import MavlinkSitl
-from tests.support.pymav import M, PymavGcs
+from tests.support.pymav import DEADLINE_S, M, PymavGcs
+from tests.support.wait import wait_until
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -128,6 +130,61 @@ def test_parameters_answer_only_this_system_and_component(sitl: MavlinkSitl, gcs
     assert gcs.wait("PARAM_VALUE").param_id == "NAV_DLL_ACT"
 
 
+# -- commands ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("as_int", [False, True], ids=["COMMAND_LONG", "COMMAND_INT"])
+def test_refusals_are_temporarily_rejected_as_by_px4s_commander(
+    sitl: MavlinkSitl, gcs: PymavGcs, as_int: bool
+) -> None:
+    """PX4 answers a mode it cannot switch to, or a disarm in the air, with
+    TEMPORARILY_REJECTED (never DENIED), the same whether the command comes as
+    COMMAND_LONG or COMMAND_INT; what changes nothing is ACCEPTED."""
+    assert gcs.command(DO_SET_MODE, CUSTOM, 6, 0, as_int=as_int) == REJECTED  # no setpoints
+    assert gcs.command(DO_SET_MODE, CUSTOM, 3, 0, as_int=as_int) == REJECTED  # POSCTL: no RC
+    assert gcs.command(DO_SET_MODE, CUSTOM, 4, 0, as_int=as_int) == REJECTED  # AUTO: Mission
+    assert gcs.command(DO_SET_MODE, CUSTOM, 4, 7, as_int=as_int) == REJECTED  # no such AUTO
+    assert gcs.command(ARM_DISARM, 0, as_int=as_int) == REJECTED  # in the air
+    assert sitl.armed and sitl.mode.value == "AUTO.LOITER"
+    assert gcs.command(ARM_DISARM, 1, as_int=as_int) == ACCEPTED  # armed already
+    assert gcs.command(ARM_DISARM, 2, as_int=as_int) == M.MAV_RESULT_UNSUPPORTED
+    # No mode named (PX4: an unknown main mode, no flags): nothing changes, ACCEPTED.
+    assert gcs.command(DO_SET_MODE, CUSTOM, 9, 0, as_int=as_int) == ACCEPTED
+    assert gcs.command(DO_SET_MODE, 0, 0, 0, as_int=as_int) == ACCEPTED
+    assert gcs.command(DO_SET_MODE, M.MAV_MODE_FLAG_AUTO_ENABLED, as_int=as_int) == REJECTED
+    assert sitl.mode.value == "AUTO.LOITER"
+    assert gcs.command(DO_SET_MODE, CUSTOM, 4, 5, as_int=as_int) == ACCEPTED
+    assert sitl.mode.value == "AUTO.RTL"
+    assert gcs.command(M.MAV_CMD_NAV_LOITER_UNLIM, as_int=as_int) == ACCEPTED
+    assert sitl.mode.value == "AUTO.LOITER"
+    assert gcs.command(ARM_DISARM, 0, 21196, as_int=as_int) == ACCEPTED  # forced
+    assert not sitl.armed
+    assert gcs.command(ARM_DISARM, 0, as_int=as_int) == ACCEPTED  # disarmed already
+    texts = gcs.texts()
+    assert "Switching to Offboard is currently not available" in texts
+    assert "Disarming denied: not landed" in texts
+    assert "Unsupported auto mode" in texts
+
+
+def test_command_int_carries_the_same_command_as_command_long(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    """COMMAND_INT's x and y are degE7 (PX4 divides them by 1e7; INT32_MAX is unset):
+    a command means the same thing in either message."""
+    unused = 2**31 - 1
+    gcs.mav.command_int_send(
+        1, 1, 0, M.MAV_CMD_REQUEST_MESSAGE, 0, 0,
+        M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, unused, unused, 0,
+    )  # fmt: skip
+    ack = gcs.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_REQUEST_MESSAGE)
+    assert ack.result == ACCEPTED
+    assert gcs.wait("AUTOPILOT_VERSION").flight_sw_version >> 24 == 1
+    assert gcs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH, as_int=True) == ACCEPTED
+    assert sitl.mode.value == "AUTO.RTL"
+    assert "Returning to launch" in gcs.texts()  # PX4 says so
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, as_int=True) == M.MAV_RESULT_UNSUPPORTED
+
+
 # -- VFR_HUD ---------------------------------------------------------------------------------
 
 
@@ -167,3 +224,18 @@ def test_vfr_hud_throttle_is_the_commanded_thrust_not_the_engines() -> None:
     finally:
         server.terminate()
         server.wait(timeout=30)
+
+
+def test_heartbeat_and_status_say_what_px4_says(sitl: MavlinkSitl, gcs: PymavGcs) -> None:
+    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1)
+    assert (hb.type, hb.autopilot) == (M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_PX4)
+    assert hb.base_mode & CUSTOM and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert (hb.custom_mode >> 16) & 0xFF == 4 and hb.custom_mode >> 24 == 3  # AUTO.LOITER
+    assert hb.system_status == M.MAV_STATE_ACTIVE
+    gcs.command(ARM_DISARM, 0, 21196)
+    hb = gcs.wait("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb.system_status == M.MAV_STATE_STANDBY
+    status = gcs.wait("SYS_STATUS")
+    assert status.onboard_control_sensors_health == status.onboard_control_sensors_present
+    assert math.isfinite(status.voltage_battery) and status.voltage_battery > 11000
+    wait_until(lambda: not sitl.armed, DEADLINE_S, "the forced disarm")

@@ -137,14 +137,20 @@ class Commander:
         self.set_mode(mode, sim_s, reason)
 
     def request_mode(self, mode: Px4Mode, state: VehicleState, sim_s: float) -> int:
-        """A DO_SET_MODE to ``mode``: the MAV_RESULT, with a STATUSTEXT when refused."""
+        """A DO_SET_MODE to ``mode``: the MAV_RESULT, with a STATUSTEXT when refused.
+
+        PX4's commander answers a mode it cannot switch to now with
+        MAV_RESULT_TEMPORARILY_REJECTED (never DENIED), and so does this one, for the
+        modes it does not simulate too.
+        """
+        rejected = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         if mode is Px4Mode.OFFBOARD:
             if not self.offboard_signal_ok(sim_s):
                 self._statustext(
                     mavlink.MAV_SEVERITY_CRITICAL,
                     "Switching to Offboard is currently not available",
                 )
-                return mavlink.MAV_RESULT_DENIED
+                return rejected
             self.set_mode(Px4Mode.OFFBOARD, sim_s, "commanded")
             return mavlink.MAV_RESULT_ACCEPTED
         if mode in (Px4Mode.AUTO_LOITER, Px4Mode.AUTO_RTL):
@@ -153,21 +159,23 @@ class Commander:
             return mavlink.MAV_RESULT_ACCEPTED
         if mode in MANUAL_MODES:
             self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "No manual control input")
-            return mavlink.MAV_RESULT_DENIED
+            return rejected
         self._statustext(mavlink.MAV_SEVERITY_CRITICAL, f"{mode.value} is not simulated")
-        return mavlink.MAV_RESULT_DENIED
+        return rejected
 
     # -- arming ------------------------------------------------------------------------
 
     def request_arming(self, arm: bool, forced: bool) -> int:
-        """COMPONENT_ARM_DISARM: the MAV_RESULT."""
-        if arm:
-            self.armed = True
+        """COMPONENT_ARM_DISARM: the MAV_RESULT, as PX4's commander gives it: ACCEPTED
+        when nothing changes (armed already, disarmed already), TEMPORARILY_REJECTED
+        when it refuses."""
+        if arm or not self.armed:
+            self.armed = self.armed or arm
             return mavlink.MAV_RESULT_ACCEPTED
         if not forced:
             # The aircraft is always airborne here; PX4 refuses to disarm in the air.
             self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
-            return mavlink.MAV_RESULT_DENIED
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         self.armed = False
         return mavlink.MAV_RESULT_ACCEPTED
 

@@ -32,6 +32,9 @@ __all__ = ["Command", "CommandHandlers", "mode_from_set_mode", "setpoint_from"]
 
 _log = logging.getLogger(__name__)
 
+#: COMMAND_INT's "x, y unused".
+_INT32_MAX = 2**31 - 1
+
 #: ``handler(command) -> MAV_RESULT``.
 Handler = Callable[["Command"], int]
 
@@ -84,8 +87,10 @@ class Command:
     """A COMMAND_LONG or COMMAND_INT, its parameters with NaN (and any non-finite
     number) as None: MAVLink's "unset", which MAVSDK sends in every unused parameter.
 
-    COMMAND_INT's x and y (degE7 or local 1e-4 m) and z are parameters 5 to 7, as
-    COMMAND_LONG numbers them.
+    COMMAND_INT's x, y and z are parameters 5 to 7, as COMMAND_LONG numbers them, read
+    as PX4 reads them: x and y divided by 1e7 (degE7 to degrees), both unset when both
+    are INT32_MAX (the protocol's "unused" for them), so that the same command means
+    the same thing either way it comes.
     """
 
     command: int
@@ -99,7 +104,9 @@ class Command:
     @classmethod
     def from_message(cls, msg: Message) -> Command:
         if msg.get_type() == "COMMAND_INT":
-            raw = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+            unset = int(msg.x) == _INT32_MAX and int(msg.y) == _INT32_MAX
+            x, y = (math.nan, math.nan) if unset else (int(msg.x) / 1e7, int(msg.y) / 1e7)
+            raw = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
         else:
             raw = tuple(getattr(msg, f"param{i}") for i in range(1, 8))
         params = tuple(float(v) if math.isfinite(float(v)) else None for v in raw)
@@ -153,21 +160,49 @@ class CommandHandlers:
 
     def set_mode(self, base_mode: int, main: int, sub: int) -> int:
         """DO_SET_MODE's parameters 1 to 3 (or SET_MODE's base mode and custom mode's
-        bytes): the MAV_RESULT."""
-        if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return mavlink.MAV_RESULT_UNSUPPORTED  # only PX4 custom modes are simulated
-        mode = mode_from_set_mode(main, sub)
+        bytes): the MAV_RESULT, read as PX4's commander reads them.
+
+        With CUSTOM_MODE_ENABLED: the PX4 mode (main mode AUTO without a sub mode is
+        Mission; an AUTO sub mode PX4 has not is "Unsupported auto mode", rejected; a
+        main mode PX4 has not changes nothing and is ACCEPTED, as on PX4). Without it,
+        the base mode's flags: AUTO is Mission, MANUAL_INPUT is Position (with GUIDED),
+        Stabilized (with STABILIZE) or Manual, anything else changes nothing.
+        """
+        mode: Px4Mode | None
+        if base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            if main == Px4Mode.AUTO_MISSION.main_mode:
+                mode = Px4Mode.AUTO_MISSION if sub == 0 else mode_from_set_mode(main, sub)
+                if mode is None:
+                    self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "Unsupported auto mode")
+                    return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+            else:
+                mode = mode_from_set_mode(main, sub)
+        elif base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED:
+            mode = Px4Mode.AUTO_MISSION
+        elif base_mode & mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED:
+            if base_mode & mavlink.MAV_MODE_FLAG_GUIDED_ENABLED:
+                mode = Px4Mode.POSCTL
+            elif base_mode & mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED:
+                mode = Px4Mode.STABILIZED
+            else:
+                mode = Px4Mode.MANUAL
+        else:
+            mode = None
         if mode is None:
-            self._statustext(
-                mavlink.MAV_SEVERITY_CRITICAL, f"main {main} sub {sub} is not simulated"
-            )
-            return mavlink.MAV_RESULT_DENIED
+            return mavlink.MAV_RESULT_ACCEPTED  # PX4: no mode named, nothing changes
         return self._sim.commander.request_mode(mode, self._sim.state, self._sim.sim_s)
 
     def _arm_disarm(self, cmd: Command) -> int:
-        arm = cmd.param(1) >= 0.5
+        action = cmd.params[0]
+        if action is None or round(action) not in (0, 1):
+            # PX4: only 0 (disarm) and 1 (arm), rounded.
+            shown = "nan" if action is None else f"{action:.3f}"
+            self._statustext(
+                mavlink.MAV_SEVERITY_CRITICAL, f"Unsupported ARM_DISARM param: {shown}"
+            )
+            return mavlink.MAV_RESULT_UNSUPPORTED
         forced = round(cmd.param(2)) == FORCE_DISARM_MAGIC
-        return self._sim.commander.request_arming(arm, forced)
+        return self._sim.commander.request_arming(round(action) == 1, forced)
 
     def _message_interval(self, cmd: Command) -> int:
         name = message_name(int(cmd.param(1)))
@@ -188,7 +223,12 @@ class CommandHandlers:
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _return(self, cmd: Command) -> int:
-        return self._sim.commander.request_mode(Px4Mode.AUTO_RTL, self._sim.state, self._sim.sim_s)
+        result = self._sim.commander.request_mode(
+            Px4Mode.AUTO_RTL, self._sim.state, self._sim.sim_s
+        )
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            self._statustext(mavlink.MAV_SEVERITY_INFO, "Returning to launch")
+        return result
 
     def _loiter(self, cmd: Command) -> int:
         return self._sim.commander.request_mode(
