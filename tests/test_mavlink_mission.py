@@ -229,10 +229,18 @@ def test_deprecated_float_messages_both_ways(sitl: MavlinkSitl) -> None:
         link.mission.upload(items)
         assert close_items(sitl.mission.items, items)
         assert not same_items(sitl.mission.items, items)  # float32 did round
-        # A GCS that asks with MISSION_REQUEST gets MISSION_ITEM in degrees.
-        with link.endpoint.subscription(("MISSION_ITEM",), (1, 1)) as sub:
-            link.send(link.mav.mission_request_encode(1, 1, 2, 0))
-            msg = sub.get(30.0)
-        assert msg is not None and msg.seq == 2
+        # A GCS that asks with MISSION_REQUEST gets MISSION_ITEM in degrees (in a
+        # download: MISSION_REQUEST_LIST first, then the items in order, as PX4 wants).
+        with link.endpoint.subscription(("MISSION_COUNT", "MISSION_ITEM"), (1, 1)) as sub:
+            link.send(link.mav.mission_request_list_encode(1, 1, 0))
+            count = sub.get(30.0)
+            assert count is not None and count.get_type() == "MISSION_COUNT"
+            assert count.count == 6
+            for seq in range(3):
+                link.send(link.mav.mission_request_encode(1, 1, seq, 0))
+                msg = sub.get(30.0)
+                assert msg is not None and msg.get_type() == "MISSION_ITEM"
+            link.send(link.mav.mission_ack_encode(1, 1, 0, 0))
+        assert msg.seq == 2
         assert msg.x == pytest.approx(items[2].x_lat_e7 / 1e7, abs=1e-5)
         assert close_items([item_from_message(msg)], [items[2]])

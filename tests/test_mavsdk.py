@@ -189,6 +189,57 @@ def test_action_arms_refuses_to_disarm_in_the_air_and_changes_modes(
     assert sitl.armed
 
 
+def test_geofence_and_rally_points_round_trip(sitl: MavlinkSitl, system: object) -> None:
+    """MAVSDK's upload_geofence and upload_rally_points (mission types 1 and 2), which PX4
+    stores beside the mission."""
+    mission = MissionRaw(system)
+    mission.upload_mission(mavsdk_items(3))
+    vertices = [
+        MissionItem(
+            seq=i, frame=5, command=5001, current=0, autocontinue=0, param1=4.0, param2=0.0,
+            param3=0.0, param4=0.0, x=473977420 + 9000 * (i in (1, 2)),
+            y=85455940 + 13000 * (i in (2, 3)), z=0.0, mission_type=1,
+        )
+        for i in range(4)
+    ]  # fmt: skip
+    rally = [
+        MissionItem(
+            seq=0, frame=6, command=5100, current=0, autocontinue=0, param1=0.0, param2=0.0,
+            param3=0.0, param4=0.0, x=473980000, y=85460000, z=60.0, mission_type=2,
+        )
+    ]  # fmt: skip
+    mission.upload_geofence(vertices)
+    mission.upload_rally_points(rally)
+    assert as_tuples(mission.download_geofence()) == as_tuples(vertices)
+    assert as_tuples(mission.download_rallypoints()) == as_tuples(rally)
+    assert as_tuples(mission.download_mission()) == as_tuples(mavsdk_items(3))
+    assert len(sitl.mission.items_of(1)) == 4 and len(sitl.mission.items_of(2)) == 1
+
+
+def test_a_cancelled_upload_frees_the_vehicle_at_once(sitl: MavlinkSitl) -> None:
+    """MAVSDK's cancel_mission_upload sends MISSION_ACK(OPERATION_CANCELLED); PX4 ends the
+    upload then, so a download right after it works (it timed out while the simulator
+    went on asking for items for 5 s)."""
+    with UdpRelay(sitl.port) as relay:
+        sdk, system = ground_station(relay.connection_string.replace("udpout:", "udpout://"))
+        try:
+            mission = MissionRaw(system)
+            mission.upload_mission(mavsdk_items(3))
+            relay.block(message_ids=[73])  # MISSION_ITEM_INT never reaches the vehicle
+            results: list[object] = []
+            mission.upload_mission_async(mavsdk_items(6), lambda result, *_: results.append(result))
+            wait_until(lambda: sitl.mission.receiving, DEADLINE_S, "the upload to start")
+            mission.cancel_mission_upload()
+            wait_until(lambda: not sitl.mission.busy, 3.0, "the vehicle to end the upload")
+            relay.unblock()
+            start = time.monotonic()
+            assert as_tuples(mission.download_mission()) == as_tuples(mavsdk_items(3))
+            assert time.monotonic() - start < 2.0
+            wait_until(lambda: results, DEADLINE_S, "MAVSDK's upload callback")
+        finally:
+            sdk.destroy()
+
+
 def test_mission_upload_download_and_current_item(sitl: MavlinkSitl, system: object) -> None:
     mission = MissionRaw(system)
     items = mavsdk_items(6)

@@ -16,7 +16,8 @@ import struct
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import pytest
 
@@ -224,6 +225,247 @@ def test_vfr_hud_throttle_is_the_commanded_thrust_not_the_engines() -> None:
     finally:
         server.terminate()
         server.wait(timeout=30)
+
+
+# -- missions ------------------------------------------------------------------------------
+
+MISSION_KINDS = (
+    "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT",
+    "MISSION_ITEM_INT", "MISSION_ITEM",
+)  # fmt: skip
+
+
+def send_item(
+    gcs: PymavGcs, seq: int, mission_type: int = MISSION, current: int = 0, as_int: bool = True
+) -> None:
+    command = {MISSION: NAV_WAYPOINT, FENCE: FENCE_VERTEX_INCLUSION, RALLY: RALLY_POINT}
+    lat_e7, lon_e7 = 473977420 + 1000 * seq, 85455940 + 700 * (seq % 2)
+    p1 = 4.0 if mission_type == FENCE else 0.0  # a fence vertex: the polygon's vertex count
+    if as_int:
+        gcs.mav.mission_item_int_send(
+            1, 1, seq, FRAME_GLOBAL_RELATIVE_ALT_INT, command[mission_type], current, 1,
+            p1, 0, 0, 0, lat_e7, lon_e7, 50.0 + seq, mission_type,
+        )  # fmt: skip
+    else:
+        gcs.mav.mission_item_send(
+            1, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, command[mission_type], current, 1,
+            p1, 0, 0, 0, lat_e7 / 1e7, lon_e7 / 1e7, 50.0 + seq, mission_type,
+        )  # fmt: skip
+
+
+def to_me(gcs: PymavGcs) -> Callable[[Any], bool]:
+    """Messages addressed to this ground station (a vehicle sends to every one)."""
+    return lambda m: int(m.target_system) == gcs.sysid
+
+
+def ack_of(gcs: PymavGcs, timeout_s: float = DEADLINE_S) -> tuple[str, int]:
+    ack = gcs.wait("MISSION_ACK", to_me(gcs), timeout_s=timeout_s)
+    return M.enums["MAV_MISSION_RESULT"][ack.type].name, int(ack.mission_type)
+
+
+def upload(gcs: PymavGcs, count: int, mission_type: int = MISSION) -> None:
+    """An upload, item by item as the vehicle asks for them: ACCEPTED."""
+    gcs.mav.mission_count_send(1, 1, count, mission_type)
+    for _ in range(count):
+        seq = gcs.wait("MISSION_REQUEST_INT", to_me(gcs)).seq
+        send_item(gcs, seq, mission_type, current=int(seq == 0))
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", mission_type)
+
+
+def download(gcs: PymavGcs, mission_type: int = MISSION, as_int: bool = True) -> list[object]:
+    gcs.mav.mission_request_list_send(1, 1, mission_type)
+    mine = to_me(gcs)
+    count = gcs.wait("MISSION_COUNT", lambda m: mine(m) and m.mission_type == mission_type).count
+    kind = "MISSION_ITEM_INT" if as_int else "MISSION_ITEM"
+    items = []
+    for seq in range(count):
+        if as_int:
+            gcs.mav.mission_request_int_send(1, 1, seq, mission_type)
+        else:
+            gcs.mav.mission_request_send(1, 1, seq, mission_type)
+        items.append(gcs.wait(kind, lambda m, s=seq: mine(m) and m.seq == s))
+    gcs.mav.mission_ack_send(1, 1, M.MAV_MISSION_ACCEPTED, mission_type)
+    return items
+
+
+def test_download_needs_a_request_list_and_marks_the_current_item(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    upload(gcs, 4)
+    # PX4 ignores an item request outside a download (one started by REQUEST_LIST).
+    gcs.mav.mission_request_int_send(1, 1, 1, MISSION)
+    assert gcs.collect(MISSION_KINDS, 0.6) == []
+    gcs.mav.mission_set_current_send(1, 1, 2)
+    current = gcs.wait("MISSION_CURRENT", lambda m: m.seq == 2)
+    assert (current.total, current.mission_state) == (4, M.MISSION_STATE_NOT_STARTED)
+    # Served back, the current item (2) is the one marked current, in either message.
+    for as_int in (True, False):
+        items = download(gcs, as_int=as_int)
+        assert [item.current for item in items] == [0, 0, 1, 0]
+    # Out of order in a download: PX4 ends it with MISSION_ERROR.
+    gcs.mav.mission_request_list_send(1, 1, MISSION)
+    gcs.wait("MISSION_COUNT")
+    gcs.mav.mission_request_int_send(1, 1, 3, MISSION)
+    assert ack_of(gcs) == ("MAV_MISSION_ERROR", MISSION)
+    gcs.mav.mission_set_current_send(1, 1, 9)
+    gcs.wait("STATUSTEXT", lambda m: m.text == "WPM: WP CURR CMD: Not in list")
+    gcs.mav.mission_clear_all_send(1, 1, MISSION)
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", MISSION)
+    # No mission: MISSION_CURRENT's total is UINT16_MAX, as PX4 sends it.
+    assert gcs.wait("MISSION_CURRENT", lambda m: m.total != 4).total == 0xFFFF
+
+
+@pytest.mark.slow
+def test_a_new_upload_over_a_half_done_one_is_busy_until_that_one_times_out(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    """PX4: a second MISSION_COUNT once items came is "WPM: REJ. CMD: Busy"
+    (MAV_MISSION_ERROR), and the first upload goes on; 5 s without a message, it gives
+    up with "Operation timeout" (a STATUSTEXT, no MISSION_ACK) and keeps the mission it
+    had; then a new upload is taken."""
+    upload(gcs, 2)
+    before = sitl.mission.items
+    gcs.mav.mission_count_send(1, 1, 5, MISSION)
+    assert gcs.wait("MISSION_REQUEST_INT").seq == 0
+    send_item(gcs, 0)
+    assert gcs.wait("MISSION_REQUEST_INT").seq == 1
+    send_item(gcs, 1)
+    assert gcs.wait("MISSION_REQUEST_INT").seq == 2  # abandoned here
+    gcs.mav.mission_count_send(1, 1, 3, MISSION)
+    assert ack_of(gcs) == ("MAV_MISSION_ERROR", MISSION)
+    assert "WPM: REJ. CMD: Busy" in gcs.texts()
+    assert gcs.wait("MISSION_REQUEST_INT").seq == 2  # still asking for the first one
+    start = time.monotonic()
+    gcs.wait("STATUSTEXT", lambda m: m.text == "Operation timeout", timeout_s=DEADLINE_S)
+    assert time.monotonic() - start > 4.0
+    assert [m for m in gcs.collect(MISSION_KINDS, 1.0) if m.get_type() == "MISSION_ACK"] == []
+    assert not sitl.mission.busy and sitl.mission.items == before
+    upload(gcs, 3)
+    assert len(sitl.mission.items) == 3
+
+
+def test_the_ground_station_cancels_an_upload(sitl: MavlinkSitl, gcs: PymavGcs) -> None:
+    """MISSION_ACK(OPERATION_CANCELLED) from the ground station ends the upload at once
+    (no more requests, the mission kept): a download works right after it."""
+    upload(gcs, 2)
+    gcs.mav.mission_count_send(1, 1, 6, MISSION)
+    gcs.wait("MISSION_REQUEST_INT")
+    send_item(gcs, 0)
+    gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 1)
+    gcs.mav.mission_ack_send(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, MISSION)
+    time.sleep(0.1)  # a request on its way before the cancel may still come
+    assert gcs.collect(["MISSION_REQUEST_INT"], 0.8) == []
+    assert len(download(gcs)) == 2
+
+
+def test_out_of_sequence_items_are_ignored_and_the_missing_one_asked_again(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    gcs.mav.mission_count_send(1, 1, 3, MISSION)
+    assert gcs.wait("MISSION_REQUEST_INT").seq == 0
+    send_item(gcs, 2)
+    send_item(gcs, 1)
+    asked = gcs.collect(MISSION_KINDS, 0.8)
+    assert asked and {(m.get_type(), m.seq) for m in asked} == {("MISSION_REQUEST_INT", 0)}
+    for seq in range(3):
+        send_item(gcs, seq)
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", MISSION)
+    assert [i.x_lat_e7 for i in sitl.mission.items] == [473977420, 473978420, 473979420]
+    # The last item again (our ACK was lost): acknowledged again; another one is an error.
+    send_item(gcs, 2)
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", MISSION)
+    send_item(gcs, 1)
+    assert ack_of(gcs) == ("MAV_MISSION_ERROR", MISSION)
+    assert "IGN MISSION_ITEM: No transfer" in gcs.texts()
+
+
+def test_clear_all_during_an_upload_is_ignored_and_a_count_of_0_clears(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    upload(gcs, 3)
+    gcs.mav.mission_count_send(1, 1, 4, MISSION)
+    gcs.wait("MISSION_REQUEST_INT")
+    gcs.mav.mission_clear_all_send(1, 1, MISSION)
+    gcs.wait("STATUSTEXT", lambda m: m.text == "WPM: IGN CLEAR CMD: Busy")
+    assert [m for m in gcs.collect(["MISSION_ACK"], 0.5)] == []
+    assert len(sitl.mission.items) == 3
+    gcs.mav.mission_ack_send(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, MISSION)
+    gcs.mav.mission_count_send(1, 1, 0, MISSION)
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", MISSION)
+    assert sitl.mission.items == []
+    assert download(gcs) == []
+
+
+def test_a_float_ground_station_is_asked_in_floats(sitl: MavlinkSitl, gcs: PymavGcs) -> None:
+    """PX4 switches to the deprecated MISSION_REQUEST when a ground station answers with
+    MISSION_ITEM (degrees in float32), and back on MISSION_ITEM_INT."""
+    gcs.mav.mission_count_send(1, 1, 3, MISSION)
+    assert gcs.wait("MISSION_REQUEST_INT").seq == 0
+    send_item(gcs, 0, as_int=False)
+    assert gcs.wait("MISSION_REQUEST").seq == 1
+    send_item(gcs, 1, as_int=False)
+    assert gcs.wait("MISSION_REQUEST").seq == 2
+    send_item(gcs, 2)
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", MISSION)
+    lats = [i.x_lat_e7 for i in sitl.mission.items]
+    assert lats[2] == 473979420  # the last came as MISSION_ITEM_INT
+    # float32 degrees: about 0.4 m of resolution at 47 deg
+    assert abs(lats[0] - 473977420) <= 40 and abs(lats[1] - 473978420) <= 40
+
+
+def test_fence_and_rally_points_are_stored_apart_from_the_mission(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    """PX4 keeps a geofence (mission type 1) and rally points (2) beside the mission and
+    says so in AUTOPILOT_VERSION: QGroundControl and MAVSDK's upload_geofence use them."""
+    gcs.mav.command_long_send(
+        1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+    )
+    capabilities = gcs.wait("AUTOPILOT_VERSION").capabilities
+    assert capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    assert capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+    upload(gcs, 2)
+    upload(gcs, 4, FENCE)
+    upload(gcs, 1, RALLY)
+    fence = download(gcs, FENCE)
+    assert [(m.command, m.mission_type) for m in fence] == [(FENCE_VERTEX_INCLUSION, FENCE)] * 4
+    assert [(m.command, m.mission_type) for m in download(gcs, RALLY)] == [(RALLY_POINT, RALLY)]
+    assert [m.command for m in download(gcs)] == [NAV_WAYPOINT] * 2
+    assert len(sitl.mission.items_of(FENCE)) == 4
+    gcs.mav.mission_clear_all_send(1, 1, RALLY)
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", RALLY)
+    assert download(gcs, RALLY) == [] and len(download(gcs, FENCE)) == 4
+    gcs.mav.mission_clear_all_send(1, 1, M.MAV_MISSION_TYPE_ALL)
+    assert ack_of(gcs) == ("MAV_MISSION_ACCEPTED", M.MAV_MISSION_TYPE_ALL)
+    assert download(gcs) == [] and download(gcs, FENCE) == []
+    gcs.mav.mission_count_send(1, 1, 65, FENCE)  # more vertices than PX4 keeps
+    assert ack_of(gcs) == ("MAV_MISSION_NO_SPACE", FENCE)
+
+
+def test_a_second_ground_station_is_refused_while_the_first_uploads(
+    sitl: MavlinkSitl, gcs: PymavGcs
+) -> None:
+    """PX4 serves one transfer at a time: another ground station's MISSION_COUNT is
+    MAV_MISSION_ERROR and its download is ignored with a STATUSTEXT; the first upload is
+    not disturbed."""
+    with PymavGcs(sitl.port, sysid=250) as other:
+        gcs.mav.mission_count_send(1, 1, 3, MISSION)
+        assert gcs.wait("MISSION_REQUEST_INT").seq == 0
+        send_item(gcs, 0, current=1)
+        other.mav.mission_count_send(1, 1, 2, MISSION)
+        refused = other.wait("MISSION_ACK", lambda m: m.target_system == 250)
+        assert refused.type == M.MAV_MISSION_ERROR
+        other.mav.mission_request_list_send(1, 1, MISSION)
+        other.wait(
+            "STATUSTEXT", lambda m: m.text == "Mission download request ignored, already active"
+        )
+        for seq in (1, 2):
+            gcs.wait("MISSION_REQUEST_INT", lambda m, s=seq: m.seq == s and m.target_system == 255)
+            send_item(gcs, seq)
+        assert gcs.wait("MISSION_ACK", lambda m: m.target_system == 255).type == 0
+        assert len(sitl.mission.items) == 3
+        upload(other, 2)  # then it is the other's turn
+        assert len(download(gcs)) == 2
 
 
 def test_heartbeat_and_status_say_what_px4_says(sitl: MavlinkSitl, gcs: PymavGcs) -> None:

@@ -19,7 +19,8 @@ Download (vehicle -> GCS)::
 Timeouts and retries are the protocol's defaults: the ground station waiting for a reply
 resends its last message after 1500 ms (250 ms when it waits for a mission item), at
 most five times, then gives up with a clear error. The vehicle side re-requests a
-missing item every 250 ms until 5 s pass without a message, as PX4 does. Both sides
+missing item every 250 ms until 5 s pass without a message, and refuses what PX4's
+mission manager refuses (:class:`MissionServer`). Both sides
 answer the deprecated MISSION_REQUEST with a MISSION_ITEM (float coordinates) as the
 specification asks.
 Every wait has a deadline: a transfer ends in success or an exception, never a hang.
@@ -114,18 +115,21 @@ def _item_message(
     item: MavMissionItem,
     target: tuple[int, int],
     as_int: bool,
+    mission_type: int = MISSION_TYPE_MISSION,
+    current: int | None = None,
 ) -> Message:
+    flag = item.current if current is None else current
     if as_int:
         return endpoint.mav.mission_item_int_encode(
-            target[0], target[1], item.seq, item.frame, item.command, item.current,
+            target[0], target[1], item.seq, item.frame, item.command, flag,
             item.autocontinue, item.param1, item.param2, item.param3, item.param4,
-            item.x_lat_e7, item.y_lon_e7, item.z_alt_m, MISSION_TYPE_MISSION,
+            item.x_lat_e7, item.y_lon_e7, item.z_alt_m, mission_type,
         )  # fmt: skip
     scale = _xy_scale(item.frame)
     return endpoint.mav.mission_item_encode(
-        target[0], target[1], item.seq, item.frame, item.command, item.current,
+        target[0], target[1], item.seq, item.frame, item.command, flag,
         item.autocontinue, item.param1, item.param2, item.param3, item.param4,
-        item.x_lat_e7 / scale, item.y_lon_e7 / scale, item.z_alt_m, MISSION_TYPE_MISSION,
+        item.x_lat_e7 / scale, item.y_lon_e7 / scale, item.z_alt_m, mission_type,
     )  # fmt: skip
 
 
@@ -314,13 +318,49 @@ class MissionClient:
         )
 
 
+#: The mission types PX4 stores (MAV_MISSION_TYPE), and how many items each holds
+#: (PX4's dataman sizes: the mission's is ``max_items``).
+MISSION_TYPE_FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+MISSION_TYPE_RALLY = mavlink.MAV_MISSION_TYPE_RALLY
+MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
+_FENCE_MAX_ITEMS = 64
+_RALLY_MAX_ITEMS = 32
+#: MISSION_CURRENT.total when there is no mission (PX4: UINT16_MAX).
+NO_MISSION_TOTAL = 0xFFFF
+#: PX4's mission manager answers messages addressed to the mission planner too.
+_COMP_MISSIONPLANNER = mavlink.MAV_COMP_ID_MISSIONPLANNER
+
+_IDLE, _RECEIVING, _SENDING = "idle", "receiving", "sending"
+
+
 class MissionServer:
-    """The vehicle side, as PX4 runs it: stores the mission, serves it back.
+    """The vehicle side, as PX4's MavlinkMissionManager runs it: stores the mission, the
+    geofence and the rally points (mission types 0, 1, 2), serves them back.
+
+    One transfer at a time, with one partner (system, component), as on PX4:
+
+    - an upload (MISSION_COUNT) or a download (MISSION_REQUEST_LIST) starts a transfer;
+      anything else from anyone while it runs is refused with MAV_MISSION_ERROR (a
+      second MISSION_COUNT from the partner once items came: "WPM: REJ. CMD: Busy"), or
+      ignored with a STATUSTEXT (MISSION_CLEAR_ALL, another download);
+    - items come in order; one out of sequence is ignored, the expected one asked
+      again every ``item_s``; the partner's MISSION_ACK(OPERATION_CANCELLED) ends it;
+    - a download needs MISSION_REQUEST_LIST first (a MISSION_REQUEST_INT outside one
+      is ignored); items are asked in order (the next or the last one again), anything
+      else ends it with MAV_MISSION_ERROR; the partner's MISSION_ACK ends it;
+    - ``give_up_s`` without a message from the partner: "Operation timeout"
+      (STATUSTEXT, no MISSION_ACK), the stored items unchanged;
+    - a MISSION_ITEM repeated after the last one was acknowledged is acknowledged again
+      (our ACK was lost), any other item outside a transfer is MAV_MISSION_ERROR;
+    - the items served back carry ``current`` on the mission's current item only.
 
     Feed it every message with :meth:`handle` (receive thread) and call :meth:`poll`
     every few tens of milliseconds (any thread) so it can time out and re-request.
-    ``on_change(items)`` runs after every accepted upload or clear. With
-    ``request_int=False`` it asks for items with the deprecated MISSION_REQUEST.
+    ``on_change(items)`` runs after every accepted change of the mission (not of the
+    fence or rally points). With ``request_int=False`` it asks for items with the
+    deprecated MISSION_REQUEST until the ground station speaks MISSION_ITEM_INT (PX4
+    switches the same way, both ways, on what it hears). ``statustext(severity, text)``
+    says why a message was refused, as PX4 does.
     """
 
     def __init__(
@@ -330,184 +370,328 @@ class MissionServer:
         on_change: Callable[[list[MavMissionItem]], None] | None = None,
         max_items: int = 500,
         request_int: bool = True,
+        statustext: Callable[[int, str], None] | None = None,
     ) -> None:
         self._ep = endpoint
         self.timeouts = timeouts or MissionTimeouts()
         self._on_change = on_change
-        self._max_items = max_items
+        self._statustext = statustext
+        self._max_items = {
+            MISSION_TYPE_MISSION: max_items,
+            MISSION_TYPE_FENCE: _FENCE_MAX_ITEMS,
+            MISSION_TYPE_RALLY: _RALLY_MAX_ITEMS,
+        }
         self._lock = threading.Lock()
-        self._items: list[MavMissionItem] = []
-        # Upload in progress: partner, count, received items, when we last asked, retries.
+        self._stored: dict[int, list[MavMissionItem]] = {t: [] for t in self._max_items}
+        self._current = 0  # the mission's current item
+        # The transfer: state, partner (kept after it ends, as PX4 keeps it), type,
+        # count, the next item expected (upload) or asked for (download), items so far.
+        self._state = _IDLE
         self._partner: tuple[int, int] | None = None
+        self._type = MISSION_TYPE_MISSION
         self._count = 0
+        self._seq = 0
         self._buffer: list[MavMissionItem] = []
         self._asked_at = 0.0
         self._heard_at = 0.0
-        self._asked_retries = 0
         # PX4 asks with MISSION_REQUEST_INT; False behaves like older autopilots.
         self._ask_int = request_int
-        # Last completed upload: a repeated last item means our ACK was lost.
-        self._completed: tuple[tuple[int, int], int, float] | None = None
+        # The last upload completed: its last item repeated means our ACK was lost.
+        self._completed = False
+
+    # -- what the simulator reads ---------------------------------------------------------
 
     @property
     def items(self) -> list[MavMissionItem]:
         """The stored mission."""
-        with self._lock:
-            return list(self._items)
+        return self.items_of(MISSION_TYPE_MISSION)
 
-    def set_items(self, items: Sequence[MavMissionItem]) -> None:
-        """Store a mission directly (as if uploaded)."""
+    def items_of(self, mission_type: int) -> list[MavMissionItem]:
+        """The stored items of a mission type (mission, fence, rally points)."""
         with self._lock:
-            self._items = list(items)
-        if self._on_change:
-            self._on_change(list(items))
+            return list(self._stored[mission_type])
+
+    @property
+    def current(self) -> int:
+        """The mission's current item (0 without a mission)."""
+        with self._lock:
+            return self._current
+
+    def set_items(
+        self, items: Sequence[MavMissionItem], mission_type: int = MISSION_TYPE_MISSION
+    ) -> None:
+        """Store items directly (as if uploaded)."""
+        with self._lock:
+            changed = self._store(mission_type, list(items))
+        if changed is not None and self._on_change:
+            self._on_change(changed)
+
+    def set_current(self, seq: int, *, from_message: bool = True) -> bool:
+        """Make ``seq`` the mission's current item; False (with PX4's STATUSTEXT) when
+        there is no such item, or, for MISSION_SET_CURRENT (``from_message``), while a
+        transfer runs (PX4's mission manager ignores it then; DO_SET_MISSION_CURRENT
+        goes to its navigator, which does not)."""
+        with self._lock:
+            if from_message and self._state != _IDLE:
+                self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: IGN WP CURR CMD: Busy")
+                return False
+            if not 0 <= seq < len(self._stored[MISSION_TYPE_MISSION]):
+                if from_message:
+                    self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: WP CURR CMD: Not in list")
+                return False
+            self._current = seq
+            return True
 
     @property
     def receiving(self) -> bool:
+        """An upload is in progress."""
         with self._lock:
-            return self._partner is not None
+            return self._state == _RECEIVING
+
+    @property
+    def busy(self) -> bool:
+        """An upload or a download is in progress."""
+        with self._lock:
+            return self._state != _IDLE
+
+    # -- receiving ------------------------------------------------------------------------
 
     def handle(self, msg: Message) -> None:
         """Process one received message (ignores everything that is not for us)."""
         kind = msg.get_type()
         if kind not in _SERVER_TYPES:
             return
-        if getattr(msg, "target_system", 0) not in (0, self._ep.system_id):
+        # PX4's CHECK_SYSID_COMPID_MISSION: this system exactly; this component, the
+        # mission planner's or all.
+        if int(getattr(msg, "target_system", -1)) != self._ep.system_id:
             return
-        partner = (msg.get_srcSystem(), msg.get_srcComponent())
-        if _mission_type(msg) != MISSION_TYPE_MISSION:
-            # Fences and rally points are not simulated.
-            self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, _mission_type(msg))
+        if int(getattr(msg, "target_component", 0)) not in (
+            0,
+            self._ep.component_id,
+            _COMP_MISSIONPLANNER,
+        ):
+            return
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        mission_type = _mission_type(msg)
+        known = mission_type in self._max_items or (
+            kind == "MISSION_CLEAR_ALL" and mission_type == MISSION_TYPE_ALL
+        )
+        if not known:
+            self._ack(sender, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
             return
         changed: list[MavMissionItem] | None = None
         with self._lock:
             if kind == "MISSION_COUNT":
-                changed = self._on_count(partner, int(msg.count))
+                changed = self._on_count(sender, int(msg.count), mission_type)
             elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-                changed = self._on_item(partner, msg)
+                self._ask_int = kind == "MISSION_ITEM_INT"
+                changed = self._on_item(sender, msg, mission_type)
             elif kind == "MISSION_REQUEST_LIST":
-                if self._partner is None:  # PX4 ignores it during an upload
-                    self._send_count(partner)
+                self._on_request_list(sender, mission_type)
             elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-                self._on_request(partner, int(msg.seq), as_int=kind == "MISSION_REQUEST_INT")
+                self._ask_int = kind == "MISSION_REQUEST_INT"
+                self._on_request(sender, int(msg.seq), mission_type)
             elif kind == "MISSION_CLEAR_ALL":
-                self._partner = None
-                self._items = []
-                changed = []
-                self._ack(partner, ACCEPTED)
-            # MISSION_ACK from the GCS ends a download: nothing to do.
+                changed = self._on_clear(sender, mission_type)
+            elif kind == "MISSION_ACK":
+                self._on_ack(sender, int(msg.type), mission_type)
         if changed is not None and self._on_change:
             self._on_change(changed)
 
     def poll(self) -> None:
-        """Re-request a missing item every ``item_s``; give up after ``give_up_s`` without
-        a message from the ground station (PX4's rule)."""
+        """Re-request a missing item every ``item_s``; give a transfer up after
+        ``give_up_s`` without a message from the partner (PX4's rules)."""
         with self._lock:
-            if self._partner is None:
+            if self._state == _IDLE:
                 return
             now = time.monotonic()
-            if now - self._asked_at < self.timeouts.item_s:
-                return
-            self._asked_retries += 1
-            if now - self._heard_at > self.timeouts.give_up_s:
-                _log.info("mission upload timed out at item %d", len(self._buffer))
-                partner = self._partner
-                self._partner = None
-                self._ack(partner, mavlink.MAV_MISSION_OPERATION_CANCELLED)
-                return
-            self._ask(len(self._buffer), reset_retries=False)
+            if self._state == _RECEIVING and now - self._asked_at >= self.timeouts.item_s:
+                self._ask(self._seq)
+            elif now - self._heard_at > self.timeouts.give_up_s:
+                _log.info("mission %s timed out at item %d", self._state, self._seq)
+                self._text(mavlink.MAV_SEVERITY_CRITICAL, "Operation timeout")
+                self._state = _IDLE
 
     # -- upload -------------------------------------------------------------------------
 
-    def _on_count(self, partner: tuple[int, int], count: int) -> list[MavMissionItem] | None:
-        self._heard_at = time.monotonic()
-        if self._partner == partner and count == self._count and self._buffer:
-            # Our first request crossed a repeated count: carry on where we are.
-            self._ask(len(self._buffer))
+    def _on_count(
+        self, sender: tuple[int, int], count: int, mission_type: int
+    ) -> list[MavMissionItem] | None:
+        if self._state == _SENDING:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: IGN MISSION_COUNT: Busy")
+            self._ack(sender, mavlink.MAV_MISSION_ERROR, self._type)
             return None
-        if count > self._max_items:
-            self._partner = None
-            self._ack(partner, mavlink.MAV_MISSION_NO_SPACE)
+        if self._state == _RECEIVING:
+            self._heard_at = time.monotonic()
+            if sender != self._partner:
+                # Another ground station while one uploads: refused, that one goes on.
+                self._ack(sender, mavlink.MAV_MISSION_ERROR, self._type)
+            elif self._seq == 0:
+                self._ask(0)  # our first request crossed a repeated count: ask again
+            else:
+                self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: Busy")
+                self._ack(sender, mavlink.MAV_MISSION_ERROR, self._type)
+            return None
+        self._heard_at = time.monotonic()
+        self._partner = sender
+        self._type = mission_type
+        self._completed = False
+        if count > self._max_items[mission_type]:
+            self._ack(sender, mavlink.MAV_MISSION_NO_SPACE, mission_type)
             return None
         if count == 0:
-            self._partner = None
-            self._items = []
-            self._completed = (partner, 0, time.monotonic())
-            self._ack(partner, ACCEPTED)
-            return []
-        self._partner = partner
+            changed = self._store(mission_type, [])
+            self._ack(sender, ACCEPTED, mission_type)
+            return changed
+        self._state = _RECEIVING
         self._count = count
+        self._seq = 0
         self._buffer = []
-        self._completed = None
         self._ask(0)
         return None
 
-    def _on_item(self, partner: tuple[int, int], msg: Message) -> list[MavMissionItem] | None:
+    def _on_item(
+        self, sender: tuple[int, int], msg: Message, mission_type: int
+    ) -> list[MavMissionItem] | None:
         seq = int(msg.seq)
-        if self._partner == partner:
-            self._heard_at = time.monotonic()
-        if self._partner != partner:
-            done = self._completed
-            if (
-                done
-                and done[0] == partner
-                and seq == done[1] - 1
-                and time.monotonic() - done[2] < 5
-            ):
-                self._ack(partner, ACCEPTED)  # the GCS missed our ACK and resent the last item
+        if sender != self._partner:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "REJ. MIS ITEM: partner id mismatch")
+            return None
+        if mission_type != self._type:
+            self._ack(sender, mavlink.MAV_MISSION_ERROR, self._type)
+            return None
+        if self._state == _IDLE:
+            if self._completed and seq == self._seq - 1:
+                self._ack(sender, ACCEPTED, self._type)  # it missed our ACK: resent the last
             else:
-                self._ack(partner, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+                self._text(mavlink.MAV_SEVERITY_CRITICAL, "IGN MISSION_ITEM: No transfer")
+                self._ack(sender, mavlink.MAV_MISSION_ERROR, self._type)
             return None
-        expected = len(self._buffer)
-        if seq != expected:
-            # A repeat (our request was lost) or a gap: ask again for what we need.
-            self._ask(expected, reset_retries=False)
+        if self._state == _SENDING:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "IGN MISSION_ITEM: Busy")
+            self._ack(sender, mavlink.MAV_MISSION_ERROR, self._type)
             return None
+        self._heard_at = time.monotonic()
+        if seq != self._seq:
+            return None  # a repeat or a gap: ignored; the expected one is asked again
         self._buffer.append(item_from_message(msg))
-        if len(self._buffer) < self._count:
-            self._ask(len(self._buffer))
+        self._seq = seq + 1
+        if self._seq < self._count:
+            self._ask(self._seq)
             return None
-        self._items = self._buffer
+        self._state = _IDLE
+        self._completed = True
+        changed = self._store(self._type, self._buffer)
         self._buffer = []
-        self._partner = None
-        self._completed = (partner, self._count, time.monotonic())
-        self._ack(partner, ACCEPTED)
-        return list(self._items)
+        self._ack(sender, ACCEPTED, self._type)
+        return changed
 
-    def _ask(self, seq: int, reset_retries: bool = True) -> None:
+    def _store(self, mission_type: int, items: list[MavMissionItem]) -> list[MavMissionItem] | None:
+        """Keep ``items`` of a type; the mission's items when the mission changed."""
+        if mission_type == MISSION_TYPE_ALL:
+            for kind in self._stored:
+                self._store(kind, [])
+            self._current = 0
+            return []
+        if mission_type != MISSION_TYPE_MISSION:
+            self._stored[mission_type] = items
+            return None
+        if [repr(i) for i in items] == [repr(i) for i in self._stored[mission_type]] and items:
+            return None  # the same mission again: PX4 keeps it, and its current item
+        self._stored[mission_type] = items
+        # The current item is the one the upload marks current (the last so marked).
+        flagged = [i for i, item in enumerate(items) if item.current]
+        self._current = flagged[-1] if flagged else 0
+        return list(items)
+
+    def _ask(self, seq: int) -> None:
         assert self._partner is not None
         self._asked_at = time.monotonic()
-        if reset_retries:
-            self._asked_retries = 0
         sys_id, comp_id = self._partner
         mav = self._ep.mav
         if self._ask_int:
-            msg = mav.mission_request_int_encode(sys_id, comp_id, seq, MISSION_TYPE_MISSION)
+            msg = mav.mission_request_int_encode(sys_id, comp_id, seq, self._type)
         else:
-            msg = mav.mission_request_encode(sys_id, comp_id, seq, MISSION_TYPE_MISSION)
+            msg = mav.mission_request_encode(sys_id, comp_id, seq, self._type)
         self._ep.send(msg)
 
     # -- download -----------------------------------------------------------------------
 
-    def _send_count(self, partner: tuple[int, int]) -> None:
-        self._ep.send(
-            self._ep.mav.mission_count_encode(
-                partner[0], partner[1], len(self._items), MISSION_TYPE_MISSION
+    def _on_request_list(self, sender: tuple[int, int], mission_type: int) -> None:
+        if self._state == _SENDING and self._seq >= self._count:
+            self._state = _IDLE  # everything was sent, the closing ACK never came
+        restart = self._state == _SENDING and sender == self._partner and mission_type == self._type
+        if self._state != _IDLE and not restart:
+            self._text(
+                mavlink.MAV_SEVERITY_INFO, "Mission download request ignored, already active"
             )
+            return
+        self._state = _SENDING
+        self._heard_at = time.monotonic()
+        self._partner = sender
+        self._type = mission_type
+        self._count = len(self._stored[mission_type])
+        self._seq = 0
+        self._completed = False
+        self._ep.send(
+            self._ep.mav.mission_count_encode(sender[0], sender[1], self._count, mission_type)
         )
 
-    def _on_request(self, partner: tuple[int, int], seq: int, as_int: bool) -> None:
-        if self._partner is not None:
-            # Uploading and downloading at once is not a thing PX4 does either.
-            self._ack(partner, mavlink.MAV_MISSION_DENIED)
+    def _on_request(self, sender: tuple[int, int], seq: int, mission_type: int) -> None:
+        if sender != self._partner:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: partner id mismatch")
             return
-        if not 0 <= seq < len(self._items):
-            self._ack(partner, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+        if self._state == _IDLE:
+            return  # no download running: PX4 ignores it (some OSDs send these)
+        if self._state == _RECEIVING:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: Busy")
             return
-        self._ep.send(_item_message(self._ep, self._items[seq], partner, as_int))
+        if mission_type != self._type:
+            return
+        self._heard_at = time.monotonic()
+        if seq == self._seq and seq < self._count:
+            self._seq += 1
+        elif seq != self._seq - 1:  # neither the next item nor the last one again
+            seq = -1
+        if not 0 <= seq < len(self._stored[self._type]):
+            self._state = _IDLE
+            self._ack(sender, mavlink.MAV_MISSION_ERROR, self._type)
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: Req. WP was unexpected")
+            return
+        item = self._stored[self._type][seq]
+        current = int(seq == self._current)  # PX4 marks its current item, nothing else
+        self._ep.send(_item_message(self._ep, item, sender, self._ask_int, self._type, current))
 
-    def _ack(self, partner: tuple[int, int], result: int, mission_type: int = 0) -> None:
+    def _on_ack(self, sender: tuple[int, int], result: int, mission_type: int) -> None:
+        if sender != self._partner:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "REJ. WP CMD: partner id mismatch")
+            return
+        if self._state == _SENDING and mission_type == self._type:
+            self._state = _IDLE  # the download's end (whatever the result)
+        elif self._state == _RECEIVING:
+            if result == mavlink.MAV_MISSION_UNSUPPORTED:
+                self._ask_int = not self._ask_int  # it cannot read this request: the other
+                self._ask(self._seq)
+            elif result == mavlink.MAV_MISSION_OPERATION_CANCELLED:
+                self._state = _IDLE  # the ground station gave the upload up
+                _log.info("mission upload cancelled by the ground station")
+
+    def _on_clear(self, sender: tuple[int, int], mission_type: int) -> list[MavMissionItem] | None:
+        if self._state != _IDLE:
+            self._text(mavlink.MAV_SEVERITY_CRITICAL, "WPM: IGN CLEAR CMD: Busy")
+            return None
+        self._heard_at = time.monotonic()
+        changed = self._store(mission_type, [])
+        self._ack(sender, ACCEPTED, mission_type)
+        return changed
+
+    def _ack(self, partner: tuple[int, int], result: int, mission_type: int) -> None:
         self._ep.send(self._ep.mav.mission_ack_encode(partner[0], partner[1], result, mission_type))
+
+    def _text(self, severity: int, text: str) -> None:
+        _log.info("mission: %s", text)
+        if self._statustext is not None:
+            self._statustext(severity, text)
 
 
 _SERVER_TYPES = frozenset(

@@ -7,9 +7,10 @@ What it does, as PX4 does it (``docs/sitl.md`` lists every known difference):
   LOCAL_POSITION_NED, GLOBAL_POSITION_INT, VFR_HUD, WIND_COV, HOME_POSITION, SYS_STATUS,
   BATTERY_STATUS, EXTENDED_SYS_STATE) at rates set by MAV_CMD_SET_MESSAGE_INTERVAL, and
   any of them on MAV_CMD_REQUEST_MESSAGE;
-- the vehicle side of the mission protocol (the mission is stored, not flown);
-- COMMAND_ACK for every COMMAND_LONG: DO_SET_MODE, COMPONENT_ARM_DISARM,
-  SET_MESSAGE_INTERVAL, REQUEST_MESSAGE; anything else is UNSUPPORTED;
+- the vehicle side of the mission protocol, as PX4's mission manager runs it (the mission,
+  geofence and rally points are stored, not flown);
+- COMMAND_ACK for every COMMAND_LONG and COMMAND_INT: DO_SET_MODE, COMPONENT_ARM_DISARM,
+  SET_MESSAGE_INTERVAL, REQUEST_MESSAGE and a few more; anything else is UNSUPPORTED;
 - OFFBOARD accepted only while SET_ATTITUDE_TARGET streams (more than 2 Hz); when the
   stream stops for ``COM_OF_LOSS_T`` the vehicle runs ``COM_OBL_RC_ACT`` (Hold:
   AUTO.LOITER around where it was, flown by :class:`~gcs.vehicle.hold.LoiterController`).

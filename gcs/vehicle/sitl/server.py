@@ -137,8 +137,7 @@ class MavlinkSitl:
         )
         p = self.params
         self.endpoint = MavlinkEndpoint(self._transport, p.system_id, p.component_id, name="sitl")
-        self.mission = MissionServer(self.endpoint, p.mission_timeouts, self._mission_changed)
-        self._mission_seq = 0
+        self.mission = MissionServer(self.endpoint, p.mission_timeouts, statustext=self._statustext)
         self.param_table = ParamTable(p)
         # Guards the simulation, the commander and the telemetry schedule.
         self._lock = threading.RLock()
@@ -148,7 +147,7 @@ class MavlinkSitl:
         self._sim = Simulation(self.vehicle, p, self._commander)
         self._schedule = TelemetrySchedule()
         self._commands = CommandHandlers(
-            self._sim, self._schedule, self._statustext, self._set_mission_current
+            self._sim, self._schedule, self._statustext, self._set_mission_current_command
         )
         self._last_gcs_heartbeat = -math.inf
         self.endpoint.add_handler(self._on_message)
@@ -290,7 +289,7 @@ class MavlinkSitl:
         elif kind.startswith("PARAM_"):
             self._on_param(msg)
         elif kind == "MISSION_SET_CURRENT":
-            self._set_mission_current(int(msg.seq))
+            self._on_set_current(msg)
         else:
             self.mission.handle(msg)
 
@@ -352,19 +351,26 @@ class MavlinkSitl:
         _log.info("parameter %s set to %g", name, table.value(name))
         return [name]
 
-    def _mission_changed(self, items: list[MavMissionItem]) -> None:
-        with self._lock:
-            self._mission_seq = 0
+    def _on_set_current(self, msg: Message) -> None:
+        """MISSION_SET_CURRENT, to PX4's mission manager: for this system and component
+        (or its mission planner, or all) only; answered by MISSION_CURRENT alone."""
+        target = (int(msg.target_system), int(msg.target_component))
+        if target[0] != self.params.system_id or target[1] not in (
+            0,
+            self.params.component_id,
+            mavlink.MAV_COMP_ID_MISSIONPLANNER,
+        ):
+            return
+        if self.mission.set_current(int(msg.seq)):
+            with self._lock:
+                self._schedule.request("MISSION_CURRENT")
 
-    def _set_mission_current(self, seq: int) -> bool:
-        """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: answered with MISSION_CURRENT."""
-        count = len(self.mission.items)
-        if not 0 <= seq < max(count, 1):
-            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Mission item {seq} does not exist")
+    def _set_mission_current_command(self, seq: int) -> bool:
+        """DO_SET_MISSION_CURRENT (PX4's navigator): False for no such item; told by
+        MISSION_CURRENT. Called under the lock."""
+        if not self.mission.set_current(seq, from_message=False):
             return False
-        with self._lock:
-            self._mission_seq = seq
-            self._schedule.request("MISSION_CURRENT")
+        self._schedule.request("MISSION_CURRENT")
         return True
 
     def _ack(self, msg: Message, result: int, command: int | None = None) -> None:
@@ -399,7 +405,7 @@ class MavlinkSitl:
                     self._sim.sim_s,
                     self.params.home,
                     self._sim.battery_reading(),
-                    mission_seq=self._mission_seq,
+                    mission_seq=self.mission.current,
                     mission_count=len(self.mission.items),
                     armed=self._commander.armed,
                     throttle_setpoint=self._commander.throttle_setpoint,

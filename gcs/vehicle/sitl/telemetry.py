@@ -22,6 +22,7 @@ from gcs.core.frames import ned_from_enu, quat_wxyz_from_euler, wrap_pi
 from gcs.core.geodesy import geodetic_from_enu
 from gcs.core.vehicle import VehicleState
 from gcs.mavlink.endpoint import Message, mavlink
+from gcs.mavlink.mission_protocol import NO_MISSION_TOTAL
 from gcs.mavlink.px4 import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, Px4Mode
 from gcs.mission import Home
 
@@ -216,6 +217,8 @@ CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
     | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
@@ -233,7 +236,11 @@ def _autopilot_version(mav: mavlink.MAVLink, snap: Snapshot) -> Message:
 
 
 def _mission_current(mav: mavlink.MAVLink, snap: Snapshot) -> Message:
-    return mav.mission_current_encode(snap.mission_seq, snap.mission_count)
+    # PX4: total UINT16_MAX without a mission; a mission uploaded and not flown is
+    # MISSION_STATE_NOT_STARTED (PX4 reports UNKNOWN without one).
+    total = snap.mission_count if snap.mission_count > 0 else NO_MISSION_TOTAL
+    state = mavlink.MISSION_STATE_NOT_STARTED if snap.mission_count > 0 else 0
+    return mav.mission_current_encode(snap.mission_seq, total, state)
 
 
 def _battery_status(mav: mavlink.MAVLink, snap: Snapshot) -> Message:
