@@ -55,6 +55,11 @@ class VehicleState:
     """Height above the ground under the aircraft; None where the vehicle cannot tell (a
     real aircraft without a range finder). Simulators fly over flat ground at home's
     altitude and report it; under 1 m, a simulated aircraft has crashed."""
+    ground_contact: bool = False
+    """A simulated aircraft's gear or structure touches the ground (JSBSim's contact
+    points push on it): crashed too. A light aircraft's centre of gravity (the height
+    above) sits more than 1 m over its wheels, so it could roll along the ground at
+    cruise speed never under 1 m (a Piper PA-28, 20 s at 48 m/s, reported completed)."""
 
 
 @dataclass(frozen=True)

@@ -79,6 +79,19 @@ class OutcomeJudge:
                     f"airspeed {state.airspeed_m_s:.1f} m/s)",
                     t_s,
                 )
+        if self.simulated and state.ground_contact:
+            # Its wheels (or a wing tip) on the ground, the centre of gravity above 1 m.
+            cg = (
+                f", its centre of gravity {agl:.2f} m above it"
+                if agl is not None and math.isfinite(agl)
+                else ""
+            )
+            return FlightOutcome(
+                Outcome.CRASHED,
+                f"hit the ground at t = {t_s:.1f} s (in contact with it{cg}, "
+                f"airspeed {state.airspeed_m_s:.1f} m/s)",
+                t_s,
+            )
         moved = self._last_vehicle_t is None or state.t_s != self._last_vehicle_t
         self._last_vehicle_t = state.t_s
         stale = self._stale.held(t_s, not moved or not state.link.connected)

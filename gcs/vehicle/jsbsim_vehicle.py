@@ -40,7 +40,7 @@ import dataclasses
 import functools
 import math
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -256,15 +256,155 @@ def _new_fdm(dt_s: float, model: JsbsimModel | None = None) -> jsbsim.FGFDMExec:
     return fdm
 
 
-def _start_engines(fdm: jsbsim.FGFDMExec, model: JsbsimModel) -> None:
-    """Start a user's model's engines (a piston engine starts stopped, with its mixture
-    lean); the project's own electric models need nothing and are left exactly as they
-    were flown before airframes existed."""
+def _engine_count(fdm: jsbsim.FGFDMExec) -> int:
+    return int(fdm.get_propulsion().get_num_engines())
+
+
+def _total_thrust_n(fdm: jsbsim.FGFDMExec, n_engines: int) -> float:
+    """Thrust of all the model's engines (N): a twin flies on both."""
+    if n_engines <= 1:
+        return fdm["propulsion/engine/thrust-lbs"] * LBF_N
+    return sum(fdm[f"propulsion/engine[{i}]/thrust-lbs"] for i in range(n_engines)) * LBF_N
+
+
+def _set_throttles(fdm: jsbsim.FGFDMExec, n_engines: int, throttle: float) -> None:
+    """Every engine's throttle (JSBSim's ``fcs/throttle-cmd-norm`` is engine 0's only)."""
+    fdm["fcs/throttle-cmd-norm"] = throttle
+    for i in range(1, n_engines):
+        fdm[f"fcs/throttle-cmd-norm[{i}]"] = throttle
+
+
+def _isa_pressure_pa(altitude_m: float) -> float:
+    t_k = ISA_T0_K - ISA_LAPSE_K_M * altitude_m
+    return ISA_P0_PA * (t_k / ISA_T0_K) ** ISA_PRESSURE_EXPONENT
+
+
+def field_mixture(field_altitude_m: float) -> float:
+    """The mixture lever of a piston engine flown from a field ``field_altitude_m`` high.
+
+    JSBSim's piston engine burns at an equivalence ratio of ``1.3 x mixture x p0 / p``
+    and makes no power beyond a fuel-air ratio of 0.125 (equivalence 1.84): full rich,
+    right at sea level (1.3, the rich end of its full-efficiency band), is too rich
+    higher up (half the power at 2500 m, none from about 3000 m). A pilot leans it; here
+    it is leaned to 1.3 at the field, ``p / p0`` (1 at sea level, as before).
+    """
+    return min(1.0, _isa_pressure_pa(field_altitude_m) / ISA_P0_PA)
+
+
+def _start_engines(
+    fdm: jsbsim.FGFDMExec,
+    model: JsbsimModel,
+    field_altitude_m: float,
+    pitch_deg: tuple[float, ...] | None = None,
+) -> None:
+    """Start a user's model's engines; the project's own electric models need nothing and
+    are left exactly as they were flown before airframes existed.
+
+    A piston engine starts stopped. Before JSBSim starts it (``propulsion/set-running``,
+    which puts every mixture lever full rich), every variable-pitch propeller is held at
+    a fixed blade angle, ``pitch_deg`` (:func:`_cruise_pitch`), else its finest: JSBSim's
+    steady-state solver (its start, its trim and the throttle map all use it) steps a
+    constant-speed governor half a second at a time, and the governor's hunting stalled
+    the engines of the Cessna 182, the PA-28 and the Cessna 310 (JSBSim could not trim
+    them, or the throttle map held no thrust up to 48 m/s). JSBSim's start leans each
+    engine to ``1.3 x P / P_sl``, the pressure ratio of its own sea level; over a high
+    field this module makes the field JSBSim's sea level (the module docstring), so that
+    ratio is 1 and the start drowned the engine (the J-3 Cub's, from a 1500 m field): the
+    engines are started in the standard atmosphere, then the field's is put back, and
+    every mixture is leaned for the field (:func:`field_mixture`; full rich at 2500 m, the
+    Cub's engine stopped at idle). The calls to ``run_ic`` carry the levers and the air
+    into the engines' inputs.
+    """
     if model.builtin:
         return
-    fdm["propulsion/set-running"] = -1
-    if fdm.get_property_manager().get_node("fcs/mixture-cmd-norm") is not None:
-        fdm["fcs/mixture-cmd-norm"] = 1.0
+    n = _engine_count(fdm)
+    _hold_pitch(fdm, n, pitch_deg)
+    p_sl_psf = fdm["atmosphere/P-sl-psf"]
+    delta_t_r = fdm["atmosphere/delta-T"]
+    shifted = abs(p_sl_psf - ISA_P0_PA / PSF_PA) > 1e-6 or delta_t_r != 0.0
+    if shifted:
+        fdm["atmosphere/P-sl-psf"] = ISA_P0_PA / PSF_PA
+        fdm["atmosphere/delta-T"] = 0.0
+    fdm.run_ic()
+    fdm["propulsion/set-running"] = -1  # sets every mixture lever to 1: leaned after
+    mixture = field_mixture(field_altitude_m)
+    for i in range(n):
+        fdm[f"fcs/mixture-cmd-norm[{i}]"] = mixture
+    if shifted:
+        fdm["atmosphere/P-sl-psf"] = p_sl_psf
+        fdm["atmosphere/delta-T"] = delta_t_r
+    fdm.run_ic()
+
+
+def _propeller_nodes(fdm: jsbsim.FGFDMExec, n_engines: int) -> list[int]:
+    """The engines that turn a variable-pitch propeller (JSBSim gives those a governor)."""
+    pm = fdm.get_property_manager()
+    return [
+        i
+        for i in range(n_engines)
+        if pm.get_node(f"propulsion/engine[{i}]/constant-speed-mode") is not None
+        and pm.get_node(f"propulsion/engine[{i}]/blade-angle") is not None
+    ]
+
+
+def _hold_pitch(fdm: jsbsim.FGFDMExec, n_engines: int, pitch_deg: tuple[float, ...] | None) -> None:
+    """Every variable-pitch propeller in JSBSim's manual pitch mode, at ``pitch_deg[i]``
+    (None: at its finest, where JSBSim starts it), with its lever full forward."""
+    for k, i in enumerate(_propeller_nodes(fdm, n_engines)):
+        fdm[f"fcs/advance-cmd-norm[{i}]"] = 1.0
+        fdm[f"propulsion/engine[{i}]/constant-speed-mode"] = 0
+        if pitch_deg is not None and k < len(pitch_deg):
+            fdm[f"propulsion/engine[{i}]/blade-angle"] = pitch_deg[k]
+
+
+#: Seconds the governor of a variable-pitch propeller is let settle (it takes about 3).
+_GOVERNOR_SETTLE_S = 6.0
+
+
+@functools.cache
+def _cruise_pitch(
+    model: JsbsimModel, altitude_m: float, airspeed_m_s: float
+) -> tuple[float, ...] | None:
+    """The blade angle each variable-pitch propeller of a user's model flies at: the one
+    its own governor holds at full throttle, lever full forward (its highest rpm), at
+    ``airspeed_m_s`` ``altitude_m`` AMSL (None: no such propeller, or no running engine).
+
+    Found by stepping the governor in real time (1/120 s, where it is stable), the
+    airframe frozen, in a JSBSim instance of its own. The aircraft then flies on a
+    fixed-pitch propeller at that angle (the Cessna 182's: 24.6 deg at 55 m/s, 2400 rpm
+    at full throttle): its thrust map and its trim hold, unlike those of the governor
+    under JSBSim's steady-state solver (:func:`_start_engines`).
+    """
+    if model.builtin:
+        return None
+    fdm = _new_fdm(PHYSICS_DT_MAX_S, model)
+    n = _engine_count(fdm)
+    propellers = _propeller_nodes(fdm, n)
+    if not propellers:
+        return None
+    with _quiet_jsbsim():
+        fdm["ic/terrain-elevation-ft"] = 0.0
+        fdm["ic/h-sl-ft"] = (altitude_m + 200.0) / FT_M
+        fdm["ic/vt-fps"] = airspeed_m_s / FT_M
+        fdm["ic/alpha-rad"] = 0.0
+        fdm.run_ic()
+        _start_engines(fdm, model, altitude_m)
+        if not engines_running(fdm):
+            return None
+        _freeze_airframe(fdm)
+        for i in propellers:
+            fdm[f"propulsion/engine[{i}]/constant-speed-mode"] = 1
+        _set_throttles(fdm, n, 1.0)
+        for _ in range(round(_GOVERNOR_SETTLE_S / PHYSICS_DT_MAX_S)):
+            fdm.run()
+        if not engines_running(fdm):
+            return None
+        return tuple(float(fdm[f"propulsion/engine[{i}]/blade-angle"]) for i in propellers)
+
+
+def engines_running(fdm: jsbsim.FGFDMExec) -> bool:
+    """Whether every engine of the model runs."""
+    return all(fdm[f"propulsion/engine[{i}]/set-running"] > 0.5 for i in range(_engine_count(fdm)))
 
 
 def _freeze_airframe(fdm: jsbsim.FGFDMExec) -> None:
@@ -285,28 +425,38 @@ def check_model(model: JsbsimModel) -> None:
 
 
 def measure_throttle_map(
-    altitude_m: float, model: JsbsimModel | None = None, max_airspeed_m_s: float = 22.0
+    altitude_m: float,
+    model: JsbsimModel | None = None,
+    max_airspeed_m_s: float = 22.0,
+    pitch_deg: tuple[float, ...] | None = None,
 ) -> ThrottleMap:
     """:func:`_measure_throttle_map` of a model (the default airframe's when None), on a
-    grid of airspeeds reaching beyond ``max_airspeed_m_s``."""
+    grid of airspeeds reaching beyond ``max_airspeed_m_s``, its variable-pitch
+    propellers held at ``pitch_deg`` (:func:`_cruise_pitch`)."""
     top = max(_THROTTLE_MAP_AIRSPEEDS_M_S[-1], 2.0 * math.ceil(max_airspeed_m_s / 2.0) + 4.0)
     speeds = tuple(float(v) for v in range(6, int(top) + 1, 2))
-    return _measure_throttle_map(altitude_m, model or default_model(), speeds)
+    return _measure_throttle_map(altitude_m, model or default_model(), speeds, pitch_deg)
 
 
 @functools.cache
 def _measure_throttle_map(
-    altitude_m: float, model: JsbsimModel, airspeeds_m_s: tuple[float, ...]
+    altitude_m: float,
+    model: JsbsimModel,
+    airspeeds_m_s: tuple[float, ...],
+    pitch_deg: tuple[float, ...] | None = None,
 ) -> ThrottleMap:
     """Steady thrust of the model's motor and propeller over airspeed and throttle.
 
     Measured from JSBSim itself, in a JSBSim instance of its own, with the airframe frozen
     (integrators off) at zero angle of attack and ``altitude_m`` AMSL, using the
     propulsion's steady-state solver; cached per altitude (callers round it to 100 m), as
-    it depends only on the model. Takes about 0.1 s.
+    it depends only on the model. Takes about 0.1 s. The thrust is all the engines'
+    (each throttle moved together), a user's model's engines started as for a flight
+    (:func:`_start_engines`).
     """
     fdm = _new_fdm(PHYSICS_DT_MAX_S, model)
     prop = fdm.get_propulsion()
+    n_engines = _engine_count(fdm)
     rows: list[tuple[float, ...]] = []
     with _quiet_jsbsim():
         for v in airspeeds_m_s:
@@ -315,14 +465,14 @@ def _measure_throttle_map(
             fdm["ic/vt-fps"] = v / FT_M
             fdm["ic/alpha-rad"] = 0.0
             fdm.run_ic()
-            _start_engines(fdm, model)
+            _start_engines(fdm, model, altitude_m, pitch_deg)
             _freeze_airframe(fdm)
             row = []
             for throttle in _THROTTLE_MAP_THROTTLES:
-                fdm["fcs/throttle-cmd-norm"] = throttle
+                _set_throttles(fdm, n_engines, throttle)
                 fdm.run()  # loads the throttle into the engine's inputs
                 prop.get_steady_state()
-                row.append(fdm["propulsion/engine/thrust-lbs"] * LBF_N)
+                row.append(_total_thrust_n(fdm, n_engines))
             rows.append(tuple(row))
     return ThrottleMap(airspeeds_m_s, _THROTTLE_MAP_THROTTLES, tuple(rows))
 
@@ -403,10 +553,20 @@ class JsbsimVehicle:
         self._base_params = inner_loop_params or inner_loop_params_of(self._airframe)
         wind_enu = Wind(wind_speed_m_s, wind_from_deg).enu_m_s
         self._wind_enu_m_s = (float(wind_enu[0]), float(wind_enu[1]), 0.0)
+        # The field to the nearest 100 m: the throttle map's altitude (cached per
+        # altitude) and the mixture lever's (the same engine in both).
+        self._engine_altitude_m = round(alt, -2)
+        self._pitch_deg = _cruise_pitch(
+            self._model, self._engine_altitude_m, self._airframe.envelope.cruise_airspeed_m_s
+        )
         self._throttle_map = measure_throttle_map(
-            round(alt, -2), self._model, self._airframe.envelope.max_airspeed_m_s
+            self._engine_altitude_m,
+            self._model,
+            self._airframe.envelope.max_airspeed_m_s,
+            self._pitch_deg,
         )
         self._fdm: jsbsim.FGFDMExec | None = _new_fdm(self._dt_s, self._model)
+        self._n_engines = _engine_count(self._fdm)
         self._bind_properties()
         self._inner = InnerLoop(self._base_params, self._throttle_map)
         self._trim: TrimPoint | None = None
@@ -461,7 +621,11 @@ class JsbsimVehicle:
         v_air = v_enu - wind
         airspeed = float(np.linalg.norm(v_air))
         env = self._airframe.envelope
-        if not env.min_airspeed_m_s <= airspeed <= env.max_airspeed_m_s:
+        # With a hair of tolerance: a start at the envelope's minimum in wind comes out
+        # of |v_ground - wind| a rounding error under it (a campaign's flight at 30 m/s
+        # in 4 m/s of wind was refused "30.0 m/s is outside 30..75 m/s").
+        slack = 1e-9 * env.max_airspeed_m_s
+        if not env.min_airspeed_m_s - slack <= airspeed <= env.max_airspeed_m_s + slack:
             raise ValueError(
                 f"initial airspeed |v - wind| = {airspeed:.1f} m/s is outside "
                 f"{env.min_airspeed_m_s:g}..{env.max_airspeed_m_s:g} m/s "
@@ -491,6 +655,7 @@ class JsbsimVehicle:
                 "fcs/throttle-cmd-norm",
             ):
                 fdm[name] = 0.0
+            _set_throttles(fdm, self._n_engines, 0.0)
             trimmed = self._trim_at(
                 float(lat), float(lon), float(alt), airspeed, heading, gamma, roll
             )
@@ -530,6 +695,40 @@ class JsbsimVehicle:
         self._debt_s = 0.0
         self._rng = np.random.default_rng(self._seed)
         return self.state()
+
+    def trim_check(
+        self, airspeed_m_s: float, height_m: float, roll_rad: float = 0.0
+    ) -> TrimPoint | None:
+        """JSBSim's own trim of the aircraft, in still air: straight and level (``roll_rad``
+        0) or in a coordinated level turn banked ``roll_rad``, ``height_m`` above home at
+        ``airspeed_m_s`` (true). Its trim point, or None where JSBSim cannot trim it (no
+        fallback, unlike :meth:`reset`). The vehicle must be reset before it flies."""
+        fdm = self._require_fdm()
+        if not (math.isfinite(airspeed_m_s) and airspeed_m_s > 0.0):
+            raise ValueError(f"airspeed must be finite and > 0, got {airspeed_m_s}")
+        self._trim = None
+        lat, lon, alt = pymap3d.enu2geodetic(0.0, 0.0, height_m, *self._sim_home, deg=True)
+        with _quiet_jsbsim():
+            fdm.reset_to_initial_conditions(0)
+            self._apply_field_atmosphere()
+            fdm["atmosphere/turb-type"] = 0
+            for name in (
+                "fcs/aileron-cmd-norm",
+                "fcs/elevator-cmd-norm",
+                "fcs/rudder-cmd-norm",
+                "fcs/pitch-trim-cmd-norm",
+            ):
+                fdm[name] = 0.0
+            _set_throttles(fdm, self._n_engines, 0.0)
+            ok = self._trim_at(
+                float(lat), float(lon), float(alt), float(airspeed_m_s), 0.0, 0.0, roll_rad
+            )
+            return self._read_trim(jsbsim_trimmed=True) if ok else None
+
+    @property
+    def engines_running(self) -> bool:
+        """Whether every engine of the model runs (after a reset or a trim check)."""
+        return engines_running(self._require_fdm())
 
     def send(self, command: AttitudeCommand) -> None:
         """Store the command for the inner loop (applied from the next physics step)."""
@@ -590,6 +789,7 @@ class JsbsimVehicle:
             t_s,
             agl_ft,
         ) = [get() for get in self._state_getters]
+        on_ground = any(get() != 0.0 for get in self._ground_force_getters)
         # ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
         # geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
         # per-call cost (~30 us) would be most of a 50 Hz control step.
@@ -635,6 +835,7 @@ class JsbsimVehicle:
             link=_PERFECT_LINK,
             # JSBSim's terrain is flat at home's altitude (ic/terrain-elevation-ft).
             height_agl_m=agl_ft * FT_M,
+            ground_contact=on_ground,
         )
 
     # -- extras --------------------------------------------------------------------------
@@ -740,6 +941,30 @@ class JsbsimVehicle:
                 raise RuntimeError(f"JSBSim property {name!r} missing")
             nodes[name] = node
         self._nodes = nodes
+        # Every engine's throttle (a twin's second engine is fcs/throttle-cmd-norm[1]).
+        throttles = [nodes["fcs/throttle-cmd-norm"]]
+        for i in range(1, self._n_engines):
+            node = pm.get_node(f"fcs/throttle-cmd-norm[{i}]")
+            if node is None:
+                raise RuntimeError(f"JSBSim property fcs/throttle-cmd-norm[{i}] missing")
+            throttles.append(node)
+        setters = tuple(node.set_double_value for node in throttles)
+        self._set_throttle: Callable[[float], object]
+        if len(setters) == 1:
+            self._set_throttle = setters[0]
+        else:
+
+            def set_all(throttle: float) -> None:
+                for set_one in setters:
+                    set_one(throttle)
+
+            self._set_throttle = set_all
+        # A gear leg or a structure point touching the ground pushes on the airframe.
+        self._ground_force_getters = tuple(
+            nodes_ground.get_double_value
+            for name in ("forces/fbx-gear-lbs", "forces/fby-gear-lbs", "forces/fbz-gear-lbs")
+            if (nodes_ground := pm.get_node(name)) is not None
+        )
         self._state_getters = tuple(
             nodes[name].get_double_value
             for name in (
@@ -781,7 +1006,7 @@ class JsbsimVehicle:
         nodes["fcs/aileron-cmd-norm"].set_double_value(aileron)
         nodes["fcs/elevator-cmd-norm"].set_double_value(-elevator)
         nodes["fcs/rudder-cmd-norm"].set_double_value(-rudder)
-        nodes["fcs/throttle-cmd-norm"].set_double_value(throttle)
+        self._set_throttle(throttle)
 
     def _run(self, fdm: jsbsim.FGFDMExec, n_steps: int) -> None:
         """The hot loop: inner loop plus one JSBSim step, ``n_steps`` times."""
@@ -795,7 +1020,7 @@ class JsbsimVehicle:
         set_ail = nodes["fcs/aileron-cmd-norm"].set_double_value
         set_ele = nodes["fcs/elevator-cmd-norm"].set_double_value
         set_rud = nodes["fcs/rudder-cmd-norm"].set_double_value
-        set_thr = nodes["fcs/throttle-cmd-norm"].set_double_value
+        set_thr = self._set_throttle
         update = self._inner.update
         roll_c, pitch_c, p_ff, q_ff, thrust_c = self._cmd
         dt = self._dt_s
@@ -859,7 +1084,7 @@ class JsbsimVehicle:
         fdm["ic/q-rad_sec"] = 0.0
         fdm["ic/r-rad_sec"] = 0.0
         fdm.run_ic()
-        _start_engines(fdm, self._model)
+        _start_engines(fdm, self._model, self._engine_altitude_m, self._pitch_deg)
         try:
             fdm["simulation/do_simple_trim"] = _TRIM_TURN if abs(roll_rad) > 1e-3 else _TRIM_FULL
         except jsbsim.TrimFailureError:
@@ -880,7 +1105,7 @@ class JsbsimVehicle:
             roll_rad=fdm["attitude/phi-rad"],
             pitch_rad=fdm["attitude/theta-rad"],
             throttle=fdm["fcs/throttle-cmd-norm"],
-            thrust_n=fdm["propulsion/engine/thrust-lbs"] * LBF_N,
+            thrust_n=_total_thrust_n(fdm, self._n_engines),
             lift_to_drag=fdm["forces/lod-norm"],
             aileron=fdm["fcs/aileron-cmd-norm"],
             elevator=-(fdm["fcs/pitch-trim-cmd-norm"] + fdm["fcs/elevator-cmd-norm"]),
