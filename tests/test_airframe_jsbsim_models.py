@@ -9,6 +9,7 @@ of the project's own aircraft never could."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import math
@@ -31,6 +32,8 @@ from gcs.flight import FlightConfig
 from gcs.flight.outcome import Outcome
 from gcs.flight.safety import OutcomeJudge
 from gcs.mission import Mission, load_mission
+from gcs.planner.airframe import scaled_for
+from gcs.planner.plan import plan_mission
 
 JSBSIM_AIRCRAFT = Path(jsbsim.get_default_root_dir()) / "aircraft"
 
@@ -236,3 +239,23 @@ def test_a_start_at_the_envelopes_minimum_airspeed_is_not_refused(tmp_path):
     vehicle = vehicle_of(c182)
     vehicle.reset(level_start(float(np.nextafter(30.0, 0.0))))
     assert vehicle.trim is not None
+
+
+def test_a_mission_scaled_to_a_light_aircrafts_speed_plans_within_its_bounds():
+    # Split into 200 m segments, the scaled paper mission's legs at 57-60 m/s were some 30
+    # segments of 3 s; OSQP came out "solved inaccurate", then with kinks of radius under
+    # 1 m, and the mission was refused as too sharp for its bank limit.
+    aerosonde = load_airframe("aerosonde")
+    for v in (50.0, 57.0, 60.0):
+        envelope = dataclasses.replace(
+            aerosonde.envelope, cruise_airspeed_m_s=v, max_airspeed_m_s=80.0
+        )
+        mission = scaled_for(paper_mission(), dataclasses.replace(aerosonde, envelope=envelope))
+        plan = plan_mission(mission)  # raised MissionError at 57 and 60 m/s
+        for piece in plan.legs():
+            d = piece.diagnostics
+            if d is None:
+                continue
+            assert d.status == "solved", (v, d.status)
+            # Legs end on their loiters' circles, curvature 1.11 x kappa_max here.
+            assert d.max_abs_kappa <= 1.12 * mission.settings.kappa_max, (v, d.max_abs_kappa)

@@ -483,10 +483,25 @@ def _first(state: FlatState) -> FlatState:
     return FlatState(state.p_enu_m[0], state.v_enu_m_s[0], state.a_enu_m_s2[0], state.j_enu_m_s3[0])
 
 
-#: Longest segment between a leg's points. A polynomial segment of many seconds cannot
-#: unwind a loiter's turn quickly: left alone it carries the turn on and swings wide
-#: (a 450 m segment leaving a 45 m loiter strayed 60-230 m off its chord).
+#: Longest segment between a leg's points at the Bixler's 14 m/s. A polynomial segment of
+#: many seconds cannot unwind a loiter's turn quickly: left alone it carries the turn on
+#: and swings wide (a 450 m segment leaving a 45 m loiter strayed 60-230 m off its chord).
 MAX_SEGMENT_M = 200.0
+#: The airspeed MAX_SEGMENT_M is for: a faster aircraft's segments are as many seconds
+#: long (:func:`max_segment_m`).
+MAX_SEGMENT_AIRSPEED_M_S = 14.0
+
+
+def max_segment_m(speed_m_s: float) -> float:
+    """Longest segment for an aircraft flying ``speed_m_s``: 200 m up to 14 m/s, then the
+    same 14.3 s of flight. Split into 200 m, the legs of a mission scaled for a faster
+    aircraft (:func:`gcs.planner.airframe.scaled_for`) were cut into ever shorter
+    segments, about 3 s each at 60 m/s; from about 30 of them OSQP's solution came out
+    "solved inaccurate" and then as a curve with kinks of radius under 1 m (the paper's
+    mission scaled to 57-60 m/s, a Cessna's speed, was refused as "too sharp"). Its turns
+    grow as the square of the speed, so the segments stay short beside them.
+    """
+    return MAX_SEGMENT_M * max(1.0, speed_m_s / MAX_SEGMENT_AIRSPEED_M_S)
 
 
 def split_long_segments(points_enu_m: np.ndarray, max_m: float = MAX_SEGMENT_M) -> np.ndarray:
@@ -522,7 +537,7 @@ def refine_leg(
     thread's CPU time: the work done, whatever the machine's load) passes ``deadline``
     (the best pass so far is kept; the first is always made).
     """
-    points = split_long_segments(points)
+    points = split_long_segments(points, max_segment_m(solver.speed_m_s))
     T = chord_durations(points, solver.speed_m_s)
     result = solver.solve(points, start, end, T, None)
     if not result.ok:
