@@ -25,15 +25,19 @@ import tomli_w
 
 from gcs.aircraft import load_airframe
 from gcs.aircraft.airframe import Airframe
+from gcs.campaign import with_field_altitude
+from gcs.campaign.grid import AirframeSource, FlightSpec, MissionSource
+from gcs.campaign.worker import fly
 from gcs.control import EnvelopeLimits, EnvelopeMode
 from gcs.core.resources import resolve_mission
 from gcs.core.vehicle import AttitudeCommand, InitialCondition
 from gcs.flight import FlightConfig
 from gcs.flight.outcome import Outcome
 from gcs.flight.safety import OutcomeJudge
-from gcs.mission import Mission, load_mission
+from gcs.mission import Mission, dumps_json, load_mission
 from gcs.planner.airframe import scaled_for
 from gcs.planner.plan import plan_mission
+from tests.support.server import LiveServer, server_config
 
 JSBSIM_AIRCRAFT = Path(jsbsim.get_default_root_dir()) / "aircraft"
 
@@ -207,6 +211,107 @@ def test_a_light_aircraft_on_its_wheels_has_crashed(tmp_path):
     assert state.ground_contact and state.height_agl_m is not None
     assert state.height_agl_m > 1.0  # the old judge's test would not have seen it
     assert "in contact with it" in outcome.reason
+
+
+@pytest.mark.jsbsim
+def test_a_profile_short_of_thrust_for_the_turns_is_refused(tmp_path):
+    # The PA-28's profile holds its 24 deg loiter with 3 % of its thrust to spare: it was
+    # flown, sank at 0.8 m/s with the thrust at its limit and hit the ground (reported
+    # completed after 60 s, before the ground was seen).
+    pa28 = profile(tmp_path, "pa28")
+    for command in ("plan", "fly"):
+        out = gcs(command, "paper_mission", "--aircraft", str(pa28), "--scale-to-aircraft",
+                  *(("--duration", "20") if command == "fly" else ()))  # fmt: skip
+        assert out.returncode == 2, (command, out.stdout, out.stderr)
+        assert "Traceback" not in out.stderr
+        assert "loiter" in out.stderr and "climb back lost height at 2 deg" in out.stderr
+        assert "over its 1400 N" in out.stderr
+
+
+@pytest.mark.jsbsim
+def test_a_model_that_cannot_trim_over_the_field_is_refused_everywhere(tmp_path):
+    # At 2500 m the Cessna 310's engines give 2500 N at 58 m/s, not the 4000 N of its
+    # profile: `gcs fly` flew it as "error: ValueError: JSBSim cannot trim the aircraft",
+    # exit 1, and a campaign filed the flight as an error.
+    c310 = profile(tmp_path, "c310")
+    out = gcs("fly", "paper_mission", "--aircraft", str(c310), "--scale-to-aircraft",
+              "--field-alt", "2500", "--duration", "20", "--json")  # fmt: skip
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "refused" in out.stderr and "JSBSim cannot trim the my-c310" in out.stderr
+    assert "2500 m above sea level" in out.stderr and out.stdout == ""
+    airframe = load_airframe(c310)
+    mission = scaled_for(paper_mission(), airframe)
+    spec = FlightSpec(
+        mission=MissionSource.of(mission, "scaled.json"), vehicle="jsbsim",
+        airframe=AirframeSource.of(airframe, str(c310)), field_alt_m=2500.0,
+        controller="path", wind_speed_m_s=0.0, wind_from_deg=0.0, turbulence="none", seed=0,
+        laps=None, duration_s=10.0,
+    )  # fmt: skip
+    row = fly(spec)
+    assert row["status"] == Outcome.REFUSED.value, row
+    assert "JSBSim cannot trim the my-c310" in row["reason"]
+    # From a sea-level field its turns ask more than its profile's 4000 N (with the
+    # reserve), which the check says with the figures.
+    out = gcs("fly", "paper_mission", "--aircraft", str(c310), "--scale-to-aircraft",
+              "--duration", "20")  # fmt: skip
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "cannot hold the mission's tightest turn" in out.stderr
+    assert "its profile lets the controller ask for 4000 N" in out.stderr
+
+
+@pytest.mark.jsbsim
+def test_a_mission_flown_near_the_stall_is_refused_for_its_turns(tmp_path):
+    # The Cub's mission (30 m/s, 207 m loiters) is within the Cessna 182's 30..75 m/s,
+    # but at 1.13 times its stall the controller's lift margin gives it 19.7 deg of bank
+    # for the loiters' 23.9: flown, every flight of a campaign hit the ground in 15-18 s.
+    cub, c182 = load_airframe(profile(tmp_path, "J3Cub")), profile(tmp_path, "c182")
+    mission_path = tmp_path / "cub-mission.json"
+    mission_path.write_text(dumps_json(scaled_for(paper_mission(), cub)))
+    for vehicle in ("jsbsim", "pointmass"):
+        out = gcs("fly", str(mission_path), "--aircraft", str(c182), "--field-alt", "0",
+                  "--vehicle", vehicle, "--duration", "20")  # fmt: skip
+        assert out.returncode == 2, (vehicle, out.stdout, out.stderr)
+        assert "the my-c182 banks at most 19.7 deg at 30 m/s" in out.stderr
+        assert "its loiter of radius 207 m, needs 23.9 deg" in out.stderr
+    airframe = load_airframe(c182)
+    spec = FlightSpec(
+        mission=MissionSource.of(scaled_for(paper_mission(), cub), "cub.json"),
+        vehicle="jsbsim", airframe=AirframeSource.of(airframe, str(c182)), field_alt_m=0.0,
+        controller="path", wind_speed_m_s=4.0, wind_from_deg=90.0, turbulence="none",
+        seed=0, laps=None, duration_s=20.0,
+    )  # fmt: skip
+    row = fly(spec)
+    assert row["status"] == Outcome.REFUSED.value and "banks at most" in row["reason"], row
+    # Its own mission, at its 55 m/s cruise, is flown.
+    out = gcs("fly", "paper_mission", "--aircraft", str(c182), "--scale-to-aircraft",
+              "--duration", "20", "--json")  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["status"] == "completed"
+
+
+@pytest.mark.jsbsim
+def test_the_server_refuses_a_start_jsbsim_cannot_trim(tmp_path):
+    # The server started it: the flight's record was an error a moment later.
+    c310 = profile(tmp_path, "c310")
+    mission = with_field_altitude(scaled_for(paper_mission(), load_airframe(c310)), 2500.0)
+    body = json.loads(dumps_json(mission))
+    body.pop("format")
+    body.pop("version")
+    config = server_config(tmp_path / "data", vehicle="jsbsim")
+    with LiveServer(config) as live, live.client() as client:
+        imported = client.post("/api/airframes", json={"toml": c310.read_text()})
+        assert imported.status_code in (200, 201), imported.text
+        created = client.post("/api/missions", json=body)
+        assert created.status_code == 201, created.text
+        started = client.post(
+            "/api/flights",
+            json={"mission_id": created.json()["id"], "aircraft": "my-c310", "duration_s": 5.0},
+        )
+        assert started.status_code == 422, started.text
+        problem = started.json()["problems"][0]
+        assert problem["field"] == "settings.cruise_airspeed_m_s"
+        assert "JSBSim cannot trim the my-c310" in problem["reason"]
+        assert client.get("/api/flights").json() == []
 
 
 @pytest.mark.jsbsim

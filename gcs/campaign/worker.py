@@ -24,6 +24,7 @@ from gcs.planner.airframe import check_mission
 from gcs.planner.plan import MissionPlan, PlanningError, plan_mission
 from gcs.vehicle.ground import ground_problem
 from gcs.vehicle.registry import make_vehicle
+from gcs.vehicle.trim_check import flight_problem
 
 from .grid import FlightSpec, with_field_altitude
 
@@ -176,6 +177,9 @@ def fly(spec: FlightSpec) -> dict[str, Any]:
             below = ground_problem(mission)
             if below is not None:
                 raise MissionError((below,))
+            unflyable = flight_problem(spec.vehicle, mission, airframe)
+            if unflyable is not None:
+                raise MissionError((unflyable,))
             plan = plan_mission(mission)
         except (MissionError, PlanningError) as exc:
             # This mission cannot be flown with this aircraft at this field, as `gcs fly`

@@ -34,6 +34,7 @@ from gcs.vehicle.registry import (
     make_vehicle,
     spec_help,
 )
+from gcs.vehicle.trim_check import flight_problem
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -146,6 +147,8 @@ def run(args: argparse.Namespace) -> int:
         mission = check_mission(mission, airframe)
         if kind_of(args.vehicle).simulated and (below := ground_problem(mission)) is not None:
             raise UsageError(f"gcs fly: refused: {below}")
+        if (unflyable := flight_problem(args.vehicle, mission, airframe)) is not None:
+            raise UsageError(f"gcs fly: refused: {unflyable}")
         vehicle = make_vehicle(
             args.vehicle, mission.home, wind, args.turbulence, args.seed, airframe=airframe
         )

@@ -10,12 +10,145 @@ are held to the airframe's.
 from __future__ import annotations
 
 import dataclasses
+import math
+from dataclasses import dataclass
 
+from gcs.aircraft.aero import trim
 from gcs.aircraft.airframe import Airframe
-from gcs.core.atmosphere import true_airspeed_factor
+from gcs.core.atmosphere import isa_density_kg_m3, true_airspeed_factor
+from gcs.core.units import G_M_S2
 from gcs.mission import Item, Loiter, Mission, MissionError, Problem, Waypoint
 
-__all__ = ["airframe_problems", "check_mission", "scaled_for"]
+__all__ = [
+    "CLIMB_RESERVE_DEG",
+    "SteepestTurn",
+    "TurnThrust",
+    "airframe_problems",
+    "check_mission",
+    "newtons",
+    "scaled_for",
+    "steepest_turn",
+    "turn_thrust",
+]
+
+
+@dataclass(frozen=True)
+class SteepestTurn:
+    """The tightest turn a mission flies: the loiter of the smallest radius, or its legs'
+    ``kappa_max`` if tighter, at its planned turn speed (cruise, plus the wind it is
+    planned for, downwind), and the bank that takes."""
+
+    kappa_1_m: float
+    bank_deg: float
+    item: int | None
+    """The loiter it is flown on; None: the legs' ``kappa_max``."""
+
+    @property
+    def field(self) -> str:
+        return "settings.kappa_max" if self.item is None else "radius_m"
+
+    @property
+    def where(self) -> str:
+        """What the mission asks for, in its own words."""
+        if self.item is None:
+            return f"its kappa_max {self.kappa_1_m:g} 1/m"
+        return f"its loiter of radius {1.0 / self.kappa_1_m:.0f} m"
+
+
+def steepest_turn(mission: Mission) -> SteepestTurn:
+    """The tightest turn of ``mission`` (:class:`SteepestTurn`)."""
+    s = mission.settings
+    kappa, item = s.kappa_max, None
+    for i, it in enumerate(mission.items):
+        if isinstance(it, Loiter) and it.radius_m > 0.0 and 1.0 / it.radius_m > kappa:
+            kappa, item = 1.0 / it.radius_m, i
+    bank = math.degrees(math.atan(s.turn_speed_m_s**2 * kappa / G_M_S2))
+    return SteepestTurn(kappa, bank, item)
+
+
+#: Climb (deg) the aircraft must still have the thrust for in the mission's tightest turn,
+#: at cruise: the reserve the controller wins back lost height with. A PA-28 whose profile
+#: held its 24 deg loiter with 3 % of its thrust to spare (a 0.3 deg climb) sank at
+#: 0.8 m/s, thrust at its limit, into the ground; a J-3 Cub and a Cessna 182 with
+#: reserves of 3.6-3.8 deg held their height.
+CLIMB_RESERVE_DEG = 2.0
+
+
+@dataclass(frozen=True)
+class TurnThrust:
+    """What the mission's tightest turn asks of the airframe's own model (its profile's
+    lift, drag and thrust) at cruise, in the air of the mission's field."""
+
+    turn: SteepestTurn
+    airspeed_m_s: float
+    level_n: float
+    """Thrust of straight and level flight at cruise."""
+    turn_n: float
+    """Thrust of the tightest turn, level, at cruise."""
+    reserve_n: float
+    """Thrust to climb at CLIMB_RESERVE_DEG besides: ``m g sin(gamma)``."""
+    available_n: float
+    """The profile's most thrust at cruise (what the controller may ask for)."""
+    lift_short: bool
+    """The turn needs more lift than ``CL_max`` gives (at this airspeed and air)."""
+
+
+def newtons(force_n: float) -> str:
+    """A force as a pilot reads it: ``1400 N``, ``2.15 N``."""
+    return f"{force_n:.0f} N" if abs(force_n) >= 100.0 else f"{force_n:.3g} N"
+
+
+def turn_thrust(mission: Mission, airframe: Airframe) -> TurnThrust:
+    """:class:`TurnThrust` of ``mission`` flown with ``airframe``."""
+    v = mission.settings.cruise_airspeed_m_s
+    turn = steepest_turn(mission)
+    available = airframe.max_thrust_n(v)
+    # Unbounded thrust, so that the trim says what the turn needs, not what is there.
+    params = dataclasses.replace(
+        airframe.aero,
+        air_density_kg_m3=isa_density_kg_m3(mission.home.altitude_amsl_m),
+        thrust_max_n=1e3 * available + 1e3 * airframe.aero.mass_kg * G_M_S2,
+    )
+    level = trim(params, v)
+    banked = trim(params, v, 0.0, math.radians(turn.bank_deg))
+    reserve = params.mass_kg * G_M_S2 * math.sin(math.radians(CLIMB_RESERVE_DEG))
+    return TurnThrust(
+        turn=turn,
+        airspeed_m_s=v,
+        level_n=level.thrust_n,
+        turn_n=banked.thrust_n,
+        reserve_n=reserve,
+        available_n=available,
+        lift_short=banked.alpha_saturated,
+    )
+
+
+def _turn_problem(mission: Mission, airframe: Airframe) -> Problem | None:
+    """The airframe's own model cannot hold the mission's tightest turn level at cruise
+    over its field, or not with the thrust to climb at CLIMB_RESERVE_DEG besides. The
+    profile is checked for level flight at cruise at sea level when it is read; a turn
+    needs ``1 / cos(bank)`` times the lift, and so more induced drag, a high field's
+    thinner air more angle of attack, and the controller thrust to correct with."""
+    s = mission.settings
+    t = turn_thrust(mission, airframe)
+    field_m = mission.home.altitude_amsl_m
+    what = (
+        f"the {airframe.name}'s profile cannot hold {t.turn.where}: "
+        f"{t.turn.bank_deg:.1f} deg of bank at {t.airspeed_m_s:g} m/s{s.wind_note} over a "
+        f"field {field_m:.0f} m above sea level "
+    )
+    if t.lift_short:
+        why = f"needs more lift than its CL_max {airframe.aero.CL_max:g} gives"
+    elif t.turn_n + t.reserve_n > t.available_n:
+        why = (
+            f"needs {newtons(t.turn_n)} of thrust level, and {newtons(t.reserve_n)} more to "
+            f"climb back lost height at {CLIMB_RESERVE_DEG:g} deg: over its "
+            f"{newtons(t.available_n)}"
+        )
+    else:
+        return None
+    kind = "loiter" if t.turn.item is not None else None
+    return Problem(t.turn.item, t.turn.field, what + why, kind)
 
 
 def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
@@ -23,7 +156,9 @@ def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
 
     The cruise airspeed must lie within the airframe's minimum and maximum airspeed, the
     mission's bank limit within the airframe's, and so its ``kappa_max`` and loiter radii
-    within the turns the airframe can fly at that airspeed.
+    within the turns the airframe can fly at that airspeed; and its profile's model must
+    hold the mission's tightest turn level at cruise over the mission's field, with the
+    thrust to climb at CLIMB_RESERVE_DEG besides (:func:`turn_thrust`).
     """
     s = mission.settings
     env = airframe.envelope
@@ -91,6 +226,8 @@ def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
                     "loiter",
                 )
             )
+    if not problems and (power := _turn_problem(mission, airframe)) is not None:
+        problems.append(power)
     return problems
 
 

@@ -16,6 +16,7 @@ from gcs.mission.export import Path3D
 from gcs.planner.airframe import check_mission
 from gcs.planner.join import join_refusal
 from gcs.vehicle.ground import ground_problem
+from gcs.vehicle.trim_check import flight_problem
 
 from ..dependencies import FlightsDep, ServicesDep, StoreDep
 from ..errors import REFUSALS, problem, problem_response
@@ -89,6 +90,15 @@ async def start_flight(
         return problem_response([problem(None, "laps", refusal)])
     if flights.vehicles.simulated and (below := ground_problem(mission)) is not None:
         return problem_response([problem(below.item, below.field, below.reason, below.kind)])
+    spec = flights.vehicles.spec
+    if spec is not None:
+        # The controller's envelope, and JSBSim's trim of a simulated aircraft (tens of
+        # ms), off the event loop.
+        unflyable = await asyncio.to_thread(flight_problem, spec, mission, airframe)
+        if unflyable is not None:
+            return problem_response(
+                [problem(unflyable.item, unflyable.field, unflyable.reason, unflyable.kind)]
+            )
     # Planned now, in a worker process with a deadline (about 20 ms for the paper's
     # mission): an unflyable mission is a 422 now, not a failed flight, and no plan is
     # ever made in the server's own process, where it would starve a flight in the air.
