@@ -186,6 +186,9 @@ def test_a_twin_flies_on_both_engines(tmp_path):
     assert throttles[0] == pytest.approx(throttles[1]) and throttles[0] < trim.throttle
 
 
+# ------------------------------------------------------------------ the ground
+
+
 @pytest.mark.jsbsim
 def test_a_light_aircraft_on_its_wheels_has_crashed(tmp_path):
     # Its centre of gravity rests over 1 m above the ground on its gear: a PA-28 rolled
@@ -211,6 +214,9 @@ def test_a_light_aircraft_on_its_wheels_has_crashed(tmp_path):
     assert state.ground_contact and state.height_agl_m is not None
     assert state.height_agl_m > 1.0  # the old judge's test would not have seen it
     assert "in contact with it" in outcome.reason
+
+
+# ------------------------------------------------------------------ refused before flight
 
 
 @pytest.mark.jsbsim
@@ -346,6 +352,9 @@ def test_a_start_at_the_envelopes_minimum_airspeed_is_not_refused(tmp_path):
     assert vehicle.trim is not None
 
 
+# ------------------------------------------------------------------ the planner
+
+
 def test_a_mission_scaled_to_a_light_aircrafts_speed_plans_within_its_bounds():
     # Split into 200 m segments, the scaled paper mission's legs at 57-60 m/s were some 30
     # segments of 3 s; OSQP came out "solved inaccurate", then with kinks of radius under
@@ -364,3 +373,36 @@ def test_a_mission_scaled_to_a_light_aircrafts_speed_plans_within_its_bounds():
             assert d.status == "solved", (v, d.status)
             # Legs end on their loiters' circles, curvature 1.11 x kappa_max here.
             assert d.max_abs_kappa <= 1.12 * mission.settings.kappa_max, (v, d.max_abs_kappa)
+
+
+# ------------------------------------------------------------------ the fit
+
+
+@pytest.mark.jsbsim
+@pytest.mark.slow
+def test_a_fit_of_a_light_aircrafts_log(tmp_path):
+    # Fitted from its own profile, a PA-28's loiter comes out near its model: CL0 0.522
+    # in its lift table (0.465 with the elevator's lift of the trim), CD0 0.049 with the
+    # gear (0.054). A Cessna 182's log fitted from the Bixler's profile was refused only
+    # for "CL_alpha_per_rad: -51.3 is outside 1..8", not that the fit explains nothing of
+    # the flight (its lift off by 30 times the Bixler's weight).
+    pa28 = profile(tmp_path, "pa28", thrust={"max_thrust_n": 2000.0})
+    log = tmp_path / "pa28.csv"
+    flown = gcs("fly", "paper_mission", "--aircraft", str(pa28), "--scale-to-aircraft",
+                "--duration", "40", "--log", str(log), "--json")  # fmt: skip
+    assert flown.returncode == 0, flown.stderr
+    out = gcs("airframe", "fit", str(log), "--aircraft", str(pa28), "--json")
+    assert out.returncode == 0, out.stderr
+    fit = json.loads(out.stdout)
+    c = fit["coefficients"]
+    assert c["CL0"]["excited"] and 0.40 < c["CL0"]["value"] < 0.56
+    assert c["CD0"]["excited"] and 0.040 < c["CD0"]["value"] < 0.065
+    assert "warning" not in fit
+    c182 = profile(tmp_path, "c182")
+    flown = gcs("fly", "paper_mission", "--aircraft", str(c182), "--scale-to-aircraft",
+                "--duration", "40", "--log", str(log))  # fmt: skip
+    assert flown.returncode == 0, flown.stderr
+    out = gcs("airframe", "fit", str(log), "--aircraft", "bixler3")
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "the fitted profile is refused" in out.stderr
+    assert "a poor fit" in out.stderr and "that it is this aircraft's" in out.stderr

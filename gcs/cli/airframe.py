@@ -285,25 +285,31 @@ def _fit(args: argparse.Namespace) -> int:
         raise UsageError(f"{prog}: {exc}") from None
     airframe = result.airframe
     name = args.name or f"{base.name}-fit"
+    weight_n = base.aero.mass_kg * G_M_S2
+    lift_rms_n = result.rms_residual_n[1]
+    poor = None
+    if lift_rms_n > POOR_FIT_SHARE * weight_n:
+        # The model explains little of the flight: a log in other units (attitude in
+        # degrees), another aircraft's log, or a flight outside the model's range.
+        poor = (
+            f"a poor fit: the lift is off by {lift_rms_n:.3g} N RMS, {lift_rms_n / weight_n:.0%} "
+            f"of the {base.name}'s weight ({weight_n:.3g} N); check the log's units (angles "
+            "in radians) and that it is this aircraft's"
+        )
     try:
         airframe = dataclasses.replace(airframe, name=name, description=(
             f"{base.name} with coefficients fitted to {args.log.name}"
         ))  # fmt: skip
         airframe = parse_airframe_text(dumps_airframe(airframe))  # every check, as on load
     except AirframeError as exc:
-        raise UsageError(f"{prog}: the fitted profile is refused: {exc}") from None
+        # Said with the fit's own verdict: a Cessna's log fitted from the Bixler's profile
+        # was refused only for "CL_alpha_per_rad: -16.1 is outside 1..8".
+        why = f" ({poor})" if poor else ""
+        raise UsageError(f"{prog}: the fitted profile is refused: {exc}{why}") from None
     report = result.report()
     report["aircraft"] = base.name
-    weight_n = base.aero.mass_kg * G_M_S2
-    lift_rms_n = result.rms_residual_n[1]
-    if lift_rms_n > POOR_FIT_SHARE * weight_n:
-        # The model explains little of the flight: a log in other units (attitude in
-        # degrees), another aircraft's log, or a flight outside the model's range.
-        report["warning"] = (
-            f"a poor fit: the lift is off by {lift_rms_n:.3g} N RMS, {lift_rms_n / weight_n:.0%} "
-            f"of the {base.name}'s weight ({weight_n:.3g} N); check the log's units (angles "
-            "in radians) and that it is this aircraft's"
-        )
+    if poor:
+        report["warning"] = poor
     if args.out is not None:
         try:
             dump_airframe(airframe, args.out)
