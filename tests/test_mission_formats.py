@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -643,6 +644,30 @@ BAD_PLANS: dict[str, tuple[str, int | None, str]] = {
         0,
         "latitude_deg is nan",
     ),
+    # MAVLink commands are uint16: a number outside is no command to keep and skip.
+    "command beyond uint16": (
+        plan_text(LOITER, simple(70000)),
+        1,
+        "item 1: command 70000 is not a MAVLink command (0 to 65535)",
+    ),
+    "negative command": (
+        plan_text(LOITER, simple(-1)),
+        1,
+        "item 1: command -1 is not a MAVLink command (0 to 65535)",
+    ),
+    # Whole numbers too large for any field are shown as written, not as 309 digits.
+    "command 1e308": (plan_text(LOITER, simple(1e308)), 1, "'command' 1e+308 is out of range"),  # type: ignore[arg-type]
+    "frame 1e308": (plan_text(LOITER, simple(frame=1e308)), 1, "'frame' 1e+308 is out of range"),
+    "DO_JUMP to 1e308": (
+        plan_text(LOITER, simple(), simple(177, [1e308, -1, 0, 0, 0, 0, 0])),
+        2,
+        "DO_JUMP target 1e+308 is not one of the mission's items (doJumpId 1, 2)",
+    ),
+    "DO_JUMP repeat 1e308": (
+        plan_text(LOITER, simple(), simple(177, [1, 1e308, 0, 0, 0, 0, 0])),
+        2,
+        "DO_JUMP repeat count 1e+308 must be -1 (forever) or a count in 0..10000",
+    ),
 }
 
 
@@ -650,6 +675,7 @@ def _check_error(caught: pytest.ExceptionInfo[MissionError], index: int | None, 
     assert words in str(caught.value)
     assert "\n" not in str(caught.value)
     assert caught.value.problems[0].item == index
+    assert not re.search(r"\d{12}", str(caught.value)), "a number shown as its digits"
 
 
 @pytest.mark.parametrize("case", BAD_PLANS.values(), ids=BAD_PLANS.keys())
@@ -792,6 +818,21 @@ BAD_WPL: dict[str, tuple[str, int | None, str]] = {
         wpl(WPL_HOME, WPL_LOITER, "2\t0\t3\t16\t0\t0\t0\t0\t40.5902\t-73.9995\t55\t1"),
         1,
         "inside its 45.0 m circle",
+    ),
+    "command beyond uint16": (
+        wpl(WPL_HOME, WPL_LOITER, WPL_WAYPOINT.replace("\t16\t", "\t70000\t")),
+        1,
+        "item 1: command 70000 is not a MAVLink command (0 to 65535)",
+    ),
+    "frame 1e308": (
+        wpl(WPL_HOME, WPL_LOITER, WPL_WAYPOINT.replace("\t3\t16\t", "\t1e308\t16\t")),
+        1,
+        "line 4: frame '1e308' is out of range",
+    ),
+    "DO_JUMP repeat 1e308": (
+        wpl(WPL_HOME, WPL_LOITER, WPL_WAYPOINT, "3\t0\t2\t177\t1\t1e308\t0\t0\t0\t0\t0\t1"),
+        2,
+        "DO_JUMP repeat count 1e+308 must be -1 (forever) or a count in 0..10000",
     ),
 }
 

@@ -139,6 +139,28 @@ def test_a_file_that_is_no_mission_is_422_as_a_draft_too(client: httpx.Client) -
         assert r.json()["problems"][0]["item"] is None  # the file's, not an item's
 
 
+def test_a_file_the_api_would_refuse_is_422_as_a_draft_never_500(client: httpx.Client) -> None:
+    # An item whose command no MAVLink command has (a uint16): the draft answered 500
+    # (the API's model refused the kept item the mission layer had let through).
+    plan = json.loads((EXAMPLES / "paper_mission.plan").read_text())
+    plan["mission"]["items"][2]["command"] = 70000
+    for endpoint in ("/api/missions/import/draft", "/api/missions/import"):
+        r = client.post(endpoint, params={"filename": "c.plan"}, content=json.dumps(plan))
+        assert r.status_code == 422, r.text
+        (problem,) = r.json()["problems"]
+        assert (problem["item"], problem["field"]) == (2, "command")
+        assert "command 70000 is not a MAVLink command (0 to 65535)" in problem["reason"]
+    # A ComplexItem of QGroundControl's with a type name longer than a label may be.
+    plan = json.loads((EXAMPLES / "paper_mission.plan").read_text())
+    plan["mission"]["items"].insert(1, {"type": "ComplexItem", "complexItemType": "s" * 500})
+    r = client.post(
+        "/api/missions/import/draft", params={"filename": "s.plan"}, content=json.dumps(plan)
+    )
+    assert r.status_code == 200, r.text
+    (kept,) = r.json()["mission"]["kept"]["items"]
+    assert kept["label"].startswith("ComplexItem (sss") and len(kept["label"]) <= 200
+
+
 @pytest.mark.parametrize("path", MISSION_FILES, ids=lambda p: p.name)
 def test_import_export_round_trips(client: httpx.Client, path: Path) -> None:
     original = load_mission(path)

@@ -9,6 +9,10 @@ from typing import Any
 from ..errors import MissionError, Problem
 
 _MISSING = object()
+#: Largest whole number a file's integer field may hold (either sign): every one of them
+#: (a MAVLink command or frame, a doJumpId, a version, a degree) is far below it, and a
+#: message shows one this size as digits, not 1e+308 as 309 of them.
+MAX_WHOLE = 2**31 - 1
 
 
 def parse_json(text: str) -> Any:
@@ -21,6 +25,14 @@ def parse_json(text: str) -> Any:
         ) from None
     except (RecursionError, ValueError) as err:  # absurd nesting, huge integers
         raise MissionError.single(None, "file", f"not valid JSON: {err}") from None
+
+
+def _number_text(value: object) -> str:
+    """A number as short as it reads: 70000, 1e+308 (a Python int of any size too)."""
+    try:
+        return f"{float(value):g}"  # type: ignore[arg-type]
+    except OverflowError:
+        return "beyond 1e+308"
 
 
 def type_name(value: object) -> str:
@@ -101,10 +113,17 @@ class Reader:
 
     def integer(self, key: str, default: object = _MISSING) -> int:
         value = self.raw(key, default)
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if isinstance(value, float) and value.is_integer():
+        whole = (isinstance(value, int) and not isinstance(value, bool)) or (
+            isinstance(value, float) and value.is_integer()
+        )
+        if whole and abs(value) <= MAX_WHOLE:
             return int(value)
+        if whole:
+            raise self._fail(
+                key,
+                f"'{self.shown}{key}' {_number_text(value)} is out of range "
+                f"(a whole number up to {MAX_WHOLE} either way)",
+            )
         shown = type_name(value) if not is_number(value) else repr(value)
         raise self._fail(key, f"'{self.shown}{key}' must be a whole number, not {shown}")
 

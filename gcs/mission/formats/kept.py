@@ -36,10 +36,18 @@ def simple_item(
     }
 
 
+#: Longest name of a ComplexItem's type shown in its label (a label is at most 200
+#: characters wherever a mission is stored or sent).
+_MAX_TYPE_CHARS = 60
+
+
 def kept_item(before: int, obj: dict[str, Any]) -> KeptItem:
     """A kept item from a ``.plan`` item object, as read."""
     if obj.get("type") == "ComplexItem":
-        command, label = 0, f"ComplexItem ({obj.get('complexItemType', 'unknown')})"
+        kind = str(obj.get("complexItemType", "unknown"))
+        if len(kind) > _MAX_TYPE_CHARS:
+            kind = kind[: _MAX_TYPE_CHARS - 3] + "..."
+        command, label = 0, f"ComplexItem ({kind})"
     else:
         command = int(obj["command"])
         label = f"{command_name(command)} ({command})"

@@ -40,7 +40,7 @@ from ..model import (
     MissionSettings,
     Waypoint,
 )
-from ..validate import validate
+from ..validate import LIMITS, validate
 
 __all__ = [
     "DO_JUMP",
@@ -58,6 +58,7 @@ __all__ = [
     "MavMissionItem",
     "command_from_item",
     "command_name",
+    "command_problem",
     "default_radii",
     "frame_name",
     "from_mav_items",
@@ -135,6 +136,26 @@ def _given(value: float | None) -> float | None:
 def _or(value: float | None, default: float) -> float:
     given = _given(value)
     return default if given is None else given
+
+
+#: MAVLink's command field is a uint16: anything outside is no command at all.
+MAX_COMMAND = 65535
+
+
+def command_problem(index: int, command: int) -> Problem | None:
+    """The refusal of a number no MAVLink command has (a typo, a corrupt file), or None.
+
+    Kept items are commands this planner does not fly but an autopilot does; a number
+    outside MAVLink's uint16 is neither, and keeping it would skip the item in flight
+    (and no autopilot could take the file back).
+    """
+    if 0 <= command <= MAX_COMMAND:
+        return None
+    return Problem(
+        index,
+        "command",
+        f"command {_g(float(command))} is not a MAVLink command (0 to {MAX_COMMAND})",
+    )
 
 
 def unsupported_command(index: int, command: int) -> Problem:
@@ -269,6 +290,18 @@ def repeat_count(index: int, value: float | None) -> int:
     if not math.isfinite(count) or count != int(count):
         raise MissionError(
             [Problem(index, "param2", f"DO_JUMP repeat count {value} is not a whole number")]
+        )
+    if not -1 <= count <= LIMITS.max_loop_repeat:
+        # Named here, on the DO_JUMP and as written (1e+308, not its 309 digits).
+        raise MissionError(
+            [
+                Problem(
+                    index,
+                    "param2",
+                    f"DO_JUMP repeat count {_g(count)} must be -1 (forever) or a count in "
+                    f"0..{LIMITS.max_loop_repeat}",
+                )
+            ]
         )
     return int(count)
 

@@ -34,6 +34,7 @@ from .mav import (
     FLOWN_COMMANDS,
     FRAME_MISSION,
     command_from_item,
+    command_problem,
     default_radii,
     item_from_command,
     jump_not_last_problem,
@@ -341,6 +342,8 @@ def _items(
                     [Problem(index, "type", f"item type {item_type!r} is not supported")]
                 )
             command = reader.integer("command")
+            if (bad := command_problem(index, command)) is not None:
+                raise MissionError([bad])
             params = _params(reader)
             reader.boolean("autoContinue", True)
             jump_id = reader.optional_integer("doJumpId")
@@ -375,7 +378,8 @@ def _items(
         if target is None or not math.isfinite(target) or int(target) != target:
             problems.append(jump_target_problem(index, target, f"doJumpId {valid}"))
         elif int(target) not in jump_ids:
-            problems.append(jump_target_problem(index, int(target), f"doJumpId {valid}"))
+            # As written (1e+308), not as the integer's 309 digits.
+            problems.append(jump_target_problem(index, f"{target:g}", f"doJumpId {valid}"))
         else:
             try:
                 loop = (jump_ids[int(target)], repeat_count(index, params[1]))

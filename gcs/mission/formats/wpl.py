@@ -23,6 +23,7 @@ from dataclasses import replace
 from ..errors import MissionError, Problem
 from ..model import Home, Item, Kept, KeptItem, Mission, MissionSettings
 from ..validate import validate
+from ._json import MAX_WHOLE
 from .kept import interleave, kept_item, simple_item, wpl_fields
 from .mav import (
     DO_JUMP,
@@ -31,6 +32,7 @@ from .mav import (
     FRAME_MISSION,
     NAV_WAYPOINT,
     command_from_item,
+    command_problem,
     default_radii,
     item_from_command,
     jump_not_last_problem,
@@ -173,6 +175,18 @@ def _parse_row(line_number: int, line: str, item: int | None) -> list[float]:
                     )
                 ]
             )
+        if position in _INTEGER_COLUMNS and abs(value) > MAX_WHOLE:
+            # No index, frame or command is this large; its message would be 309 digits.
+            raise MissionError(
+                [
+                    Problem(
+                        item,
+                        _COLUMNS[position],
+                        f"line {line_number}: {_COLUMNS[position]} {text!r} is out of range "
+                        f"(an integer up to {MAX_WHOLE} either way)",
+                    )
+                ]
+            )
         values.append(value)
     return values
 
@@ -220,6 +234,8 @@ def mission_from_wpl(
                     ]
                 )
             params = values[4:8]
+            if (bad := command_problem(item_index, command)) is not None:
+                raise MissionError([bad])
             if command == DO_JUMP:
                 if row_index != len(rows) - 1:
                     raise MissionError([jump_not_last_problem(item_index)])

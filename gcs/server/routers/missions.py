@@ -263,7 +263,7 @@ async def import_draft(
     filename: Annotated[
         str, Query(max_length=255, description="the file's name: picks format and name")
     ] = "",
-) -> dict[str, Any]:
+) -> dict[str, Any] | Response:
     """The file as it is, and the problems that keep it from being flown (none: import
     would store it as it is). 422 for a file that is no mission (unreadable, or a value
     outside what the API takes, a latitude of 200 deg): that is not a draft to edit."""
@@ -274,7 +274,13 @@ async def import_draft(
         try:
             document = body_of(dumps_json(mission))
             MissionBody.model_validate(document)
-        except (ValueError, ValidationError):
+        except ValidationError as err:
+            if not problems:
+                # A value the mission layer takes but the API does not (as import
+                # answers it): a 422 with the API's reasons, never a 500.
+                return problem_response(validation_problems(err.errors()))
+            raise MissionError(problems, source=hint or None) from None
+        except ValueError:
             if not problems:
                 raise
             raise MissionError(problems, source=hint or None) from None
