@@ -38,7 +38,9 @@ def test_the_first_item_under_the_ground_is_named() -> None:
     assert ground_problem(load_mission(PAPER)) is None
     problem = ground_problem(_below_home())
     assert problem is not None and (problem.item, problem.field) == (0, "altitude_m")
-    assert "435 m below home, in the simulators' ground (flat at home's 488 m AMSL)" in str(problem)
+    assert "435 m below home, in the simulators' ground (home's 488 m AMSL everywhere)" in str(
+        problem
+    )
 
 
 @pytest.mark.parametrize("vehicle", ["pointmass", "jsbsim"])

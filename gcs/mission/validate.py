@@ -19,6 +19,8 @@ from typing import TypeGuard
 
 import numpy as np
 
+from gcs.core.geodesy import geodetic_from_enu
+
 from .errors import MissionError, Problem
 from .model import AltitudeFrame, Home, Loiter, LoiterExit, Mission, MissionSettings, Waypoint
 
@@ -748,6 +750,9 @@ def _check_geometry(
                     items[index].kind,
                 )
             )
+    for index, item in enumerate(items):
+        if usable[index] and isinstance(item, Loiter):
+            _check_loiter_level(mission, index, item, enu_m[index], problems)
     last = len(items) - 1
     loop_to = _loop_index(mission)
     pairs = [(i, i + 1) for i in range(last)]
@@ -825,6 +830,46 @@ def _check_geometry(
                 items[at].kind,
                 problems,
             )
+
+
+#: Farthest (m) a loiter's circle may be from its altitude, either way: PX4's altitude
+#: acceptance radius for a fixed-wing (NAV_FW_ALT_RAD, 10 m by default).
+MAX_LOITER_LEVEL_ERROR_M = 10.0
+
+
+def _check_loiter_level(
+    mission: Mission, index: int, item: Loiter, centre_enu_m: np.ndarray, problems: list[Problem]
+) -> None:
+    """A loiter's circle, flown level in the world frame (the planner's: a plane tangent
+    at home), departs from its altitude where the Earth curves away under that plane by
+    about ``(r^2 +- 2 r d) / 2 R`` (``d`` its centre's distance from home): 0.1 m for a
+    45 m loiter 20 km out, 31 m below and 39 m above for a 10 km one 25 km out, which
+    would fly through what the operator set it above. Refused past
+    ``MAX_LOITER_LEVEL_ERROR_M``, with the figures."""
+    radius_m = item.radius_m
+    if not (_is_number(radius_m) and 0 < radius_m <= LIMITS.max_loiter_radius_m):
+        return  # reported as it is
+    theta = np.linspace(0.0, 2.0 * math.pi, 72, endpoint=False)
+    e = centre_enu_m[0] + radius_m * np.cos(theta)
+    n = centre_enu_m[1] + radius_m * np.sin(theta)
+    _, _, h = geodetic_from_enu(mission.home, e, n, np.full_like(e, centre_enu_m[2]))
+    error_m = np.asarray(h, dtype=float) - mission.altitude_amsl_m(item)
+    below_m, above_m = -float(error_m.min()), float(error_m.max())
+    if max(below_m, above_m) <= MAX_LOITER_LEVEL_ERROR_M:
+        return
+    from_home_km = float(np.hypot(centre_enu_m[0], centre_enu_m[1])) / 1000.0
+    problems.append(
+        Problem(
+            index,
+            "radius_m",
+            f"its {_m(radius_m)} m circle {from_home_km:.1f} km from home is flown level in "
+            "home's horizontal plane, which the Earth curves away under: it would pass "
+            f"{max(below_m, 0.0):.0f} m below its altitude and {max(above_m, 0.0):.0f} m "
+            f"above it, more than {_g(MAX_LOITER_LEVEL_ERROR_M)} m; make it smaller or "
+            "move it nearer home",
+            "loiter",
+        )
+    )
 
 
 def _check_lap_length(mission: Mission, problems: list[Problem]) -> None:

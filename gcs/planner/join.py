@@ -110,7 +110,14 @@ def joined(
         if piece is not None and time.thread_time() > deadline:
             break
         candidate, _ = refine_leg(
-            solver, points, start, end, refine_iterations, label="joining leg", deadline=deadline
+            solver,
+            points,
+            start,
+            end,
+            refine_iterations,
+            label="joining leg",
+            deadline=deadline,
+            earth=None if mission is None else mission.home,
         )
         candidate_excess_deg = solver.climb_excess_deg(candidate)
         if candidate_excess_deg < excess_deg:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gcs.core.geodesy import GeodeticOrigin, enu_from_geodetic, geodetic_from_enu
 from gcs.core.reference import FlatState
 from gcs.core.units import G_M_S2
 from gcs.mission import Loiter, LoiterExit, Mission, MissionError, Problem, validate
@@ -383,7 +384,9 @@ def _plan_leg(
         start = FlatState(points[0], V * d / np.linalg.norm(d), np.zeros(3), np.zeros(3))
     if spec.end_visit is None:
         end = terminal_state(points[-1], points[-1] - points[-2], s.kappa_max, V)
-    return refine_leg(solver, points, start, end, refine_iterations, label=_label(spec))
+    return refine_leg(
+        solver, points, start, end, refine_iterations, label=_label(spec), earth=mission.home
+    )
 
 
 def climb_problem(
@@ -504,19 +507,57 @@ def max_segment_m(speed_m_s: float) -> float:
     return MAX_SEGMENT_M * max(1.0, speed_m_s / MAX_SEGMENT_AIRSPEED_M_S)
 
 
-def split_long_segments(points_enu_m: np.ndarray, max_m: float = MAX_SEGMENT_M) -> np.ndarray:
+#: Sag (m) of a straight chord under the Earth's curve below which its extra points
+#: stay on the chord: a chord of 700 m sags 1 cm (L^2 / 8 R), so every leg of an
+#: ordinary mission is planned as it always was.
+MAX_CHORD_SAG_M = 0.01
+#: The Earth's mean radius (m), to tell a chord's sag: only whether it matters.
+_EARTH_RADIUS_M = 6_371_000.0
+
+
+def split_long_segments(
+    points_enu_m: np.ndarray,
+    max_m: float = MAX_SEGMENT_M,
+    earth: GeodeticOrigin | None = None,
+) -> np.ndarray:
     """The same points with extra ones on the chord of every segment longer than ``max_m``.
 
     The extra points split a segment evenly, so each piece is between ``max_m / 2`` and
     ``max_m`` long; the leg passes through them like through waypoints.
+
+    With ``earth`` (the origin of the ENU frame, the mission's home) the extra points of
+    a long segment are lifted onto the Earth's curve: ENU is a plane, and the straight
+    chord between two points at one altitude sags under it by ``L^2 / 8 R``, 49 m in the
+    middle of a 50 km leg (a leg at 50 m above home flew at 1 m there). Each extra point
+    gets the height above the ellipsoid interpolated between the segment's ends, as the
+    climb check reads a leg (rise over run).
     """
     out = [points_enu_m[0]]
     for a, b in itertools.pairwise(points_enu_m):
-        pieces = int(np.ceil(np.linalg.norm(b - a) / max_m))
-        for k in range(1, pieces):
-            out.append(a + (b - a) * (k / pieces))
+        length_m = float(np.linalg.norm(b - a))
+        pieces = int(np.ceil(length_m / max_m))
+        extra = np.array([a + (b - a) * (k / pieces) for k in range(1, pieces)])
+        sag_m = length_m**2 / (8.0 * _EARTH_RADIUS_M)
+        if earth is not None and extra.size and sag_m > MAX_CHORD_SAG_M:
+            extra = _on_the_curve(earth, a, b, extra)
+        out.extend(extra)
         out.append(b)
     return np.array(out)
+
+
+def _on_the_curve(
+    earth: GeodeticOrigin, a: np.ndarray, b: np.ndarray, extra: np.ndarray
+) -> np.ndarray:
+    """``extra`` (points on the chord from ``a`` to ``b``) moved along their vertical to
+    the height above the ellipsoid interpolated between ``a``'s and ``b``'s."""
+    ends = np.vstack([a, b])
+    _, _, h_ends = geodetic_from_enu(earth, ends[:, 0], ends[:, 1], ends[:, 2])
+    lat, lon, _ = geodetic_from_enu(earth, extra[:, 0], extra[:, 1], extra[:, 2])
+    d = b[:2] - a[:2]
+    f = ((extra[:, :2] - a[:2]) @ d) / max(float(d @ d), 1e-12)
+    h_ends = np.asarray(h_ends, dtype=float)
+    e, n, u = enu_from_geodetic(earth, lat, lon, h_ends[0] + f * (h_ends[1] - h_ends[0]))
+    return np.column_stack([e, n, u])
 
 
 def refine_leg(
@@ -527,6 +568,7 @@ def refine_leg(
     iterations: int,
     label: str = "leg",
     deadline: float | None = None,
+    earth: GeodeticOrigin | None = None,
 ) -> tuple[LegPiece, tuple[LegDiagnostics, ...]]:
     """Plan a leg from scratch, then re-linearise and re-time it at a fixed start.
 
@@ -535,9 +577,10 @@ def refine_leg(
     and linearises the curvature and climb rows around it, until the bounds hold and the
     timing settles, or ``iterations`` passes are done, or ``time.thread_time()`` (this
     thread's CPU time: the work done, whatever the machine's load) passes ``deadline``
-    (the best pass so far is kept; the first is always made).
+    (the best pass so far is kept; the first is always made). ``earth``, the origin of
+    the ENU frame, keeps long segments on the Earth's curve (:func:`split_long_segments`).
     """
-    points = split_long_segments(points, max_segment_m(solver.speed_m_s))
+    points = split_long_segments(points, max_segment_m(solver.speed_m_s), earth=earth)
     T = chord_durations(points, solver.speed_m_s)
     result = solver.solve(points, start, end, T, None)
     if not result.ok:

@@ -21,8 +21,10 @@ loop and the aerodynamics (Sec. II-A, :mod:`gcs.aircraft.aero`):
 - ``a_vx, a_vz`` are the aerodynamic accelerations of that ``alpha``, thrust and airspeed.
 
 Sideslip is zero (coordinated flight), so the reported body yaw is the air-relative course.
-A steady wind moves the aircraft over the ground, which is flat at home's altitude (the
-aircraft stops at zero height and reports its height above it). RK4 with sub-steps of at most
+A steady wind moves the aircraft over the ground, which is at home's altitude and follows
+the Earth's curve below the world frame's plane (:func:`gcs.core.geodesy.ground_drop_m`:
+196 m down 50 km out), as JSBSim's does and as the planner's legs do; the aircraft stops
+at zero height and reports its height above it. RK4 with sub-steps of at most
 ``max_step_s``; commands are held over a step (zero-order hold, like a real data link).
 """
 
@@ -36,6 +38,7 @@ import numpy as np
 from gcs.aircraft.aero import AircraftParams, aero_accelerations, trim
 from gcs.aircraft.airframe import Airframe
 from gcs.core.frames import heading_from_enu, wrap_pi
+from gcs.core.geodesy import ground_drop_m
 from gcs.core.units import G_M_S2
 from gcs.core.vehicle import AttitudeCommand, InitialCondition, VehicleInfo, VehicleState
 
@@ -71,6 +74,10 @@ class PointMassParams:
 _State = tuple[float, ...]
 
 
+#: The ground's drop coefficient (1/m) on a sphere of the Earth's mean radius.
+_SPHERE_DROP = 0.5 / 6_371_000.0
+
+
 class PointMassVehicle:
     """Coordinated-flight aircraft with first-order roll, pitch and thrust response.
 
@@ -81,8 +88,16 @@ class PointMassVehicle:
         self,
         params: PointMassParams | None = None,
         wind_enu_m_s: np.ndarray | tuple[float, float, float] = (0.0, 0.0, 0.0),
+        home_latitude_deg: float | None = None,
     ) -> None:
+        """``home_latitude_deg`` (the world frame's origin) shapes the ground's curve
+        (without it, a sphere of the mean radius: the same to 0.5 %)."""
         self.params = params if params is not None else PointMassParams()
+        self._drop_e, self._drop_n = (
+            ground_drop_m(home_latitude_deg)
+            if home_latitude_deg is not None
+            else (_SPHERE_DROP, _SPHERE_DROP)
+        )
         self._info = VehicleInfo(
             name="pointmass",
             simulated=True,
@@ -202,8 +217,13 @@ class PointMassVehicle:
             throttle=thrust / self.params.aircraft.thrust_max_n,
             mode="OFFBOARD",
             armed=True,
-            height_agl_m=pu,
+            height_agl_m=pu - self._ground_up(pe, pn),
         )
+
+    def _ground_up(self, pe: float, pn: float) -> float:
+        """The ground's height (m) in the world frame under ``pe``, ``pn``: home's
+        altitude, curving away below the frame's plane."""
+        return -(self._drop_e * pe * pe + self._drop_n * pn * pn)
 
     # -- model ------------------------------------------------------------------------
 
@@ -287,10 +307,11 @@ class PointMassVehicle:
         y[4] = max(-par.max_flight_path_rad, min(par.max_flight_path_rad, y[4]))
         y[5] = wrap_pi(y[5])
         y[6] = wrap_pi(y[6])
-        if y[2] < 0.0:
-            # The ground: flat at home's altitude. The model does not roll or slide on
-            # it; it stays at zero height, which the flight runner reports as a crash.
-            y[2] = 0.0
+        ground = self._ground_up(y[0], y[1])
+        if y[2] < ground:
+            # The ground: at home's altitude. The model does not roll or slide on it; it
+            # stays at zero height, which the flight runner reports as a crash.
+            y[2] = ground
             y[4] = max(y[4], 0.0)
         y[8] = max(0.0, min(par.aircraft.thrust_max_n, y[8]))
         return tuple(y)

@@ -132,7 +132,11 @@ def _pointmass(connection: str | None, options: VehicleOptions) -> Vehicle:
     if options.turbulence != "none":
         raise ValueError("the point-mass vehicle has no turbulence model; use --vehicle jsbsim")
     params = PointMassParams() if options.airframe is None else PointMassParams.of(options.airframe)
-    return PointMassVehicle(params, wind_enu_m_s=options.wind.enu_m_s)
+    return PointMassVehicle(
+        params,
+        wind_enu_m_s=options.wind.enu_m_s,
+        home_latitude_deg=None if options.home is None else options.home.latitude_deg,
+    )
 
 
 def _mavlink(connection: str | None, options: VehicleOptions) -> Vehicle:
