@@ -22,7 +22,7 @@ from gcs.flight import FlightConfig, FlightRunner, Outcome
 from gcs.mission import Mission, MissionError, loads_json
 from gcs.planner.airframe import check_mission
 from gcs.planner.plan import MissionPlan, PlanningError, plan_mission
-from gcs.vehicle.ground import ground_problem
+from gcs.vehicle.ground import ground_problem, path_ground_problem
 from gcs.vehicle.registry import make_vehicle
 from gcs.vehicle.trim_check import flight_problem
 
@@ -181,6 +181,9 @@ def fly(spec: FlightSpec) -> dict[str, Any]:
             if unflyable is not None:
                 raise MissionError((unflyable,))
             plan = plan_mission(mission)
+            low = path_ground_problem(plan)
+            if low is not None:
+                raise MissionError((low,))
         except (MissionError, PlanningError) as exc:
             # This mission cannot be flown with this aircraft at this field, as `gcs fly`
             # says before it flies: no flight failed, none took off.

@@ -26,7 +26,7 @@ from gcs.mission import MissionError, placed_in_file
 from gcs.planner.airframe import check_mission, scaled_for
 from gcs.planner.join import join_refusal
 from gcs.planner.plan import PlanningError
-from gcs.vehicle.ground import ground_problem
+from gcs.vehicle.ground import ground_problem, path_ground_problem
 from gcs.vehicle.registry import (
     DEFAULT_SPEC,
     TURBULENCE_LEVELS,
@@ -185,6 +185,8 @@ def run(args: argparse.Namespace) -> int:
                 "flight": {"wind": args.wind, "turbulence": args.turbulence, "seed": args.seed},
             },
         )
+        if vehicle.info.simulated and (low := path_ground_problem(runner.plan)) is not None:
+            raise UsageError(f"gcs fly: refused: {low}")
         if not vehicle.info.simulated:
             # Refused before anyone is asked and before control is taken: an aircraft far
             # from the mission (a wrong home, a simulator at its default position) or too

@@ -15,7 +15,7 @@ from gcs.mission import dumps_json, loads_json
 from gcs.mission.export import Path3D
 from gcs.planner.airframe import check_mission
 from gcs.planner.join import join_refusal
-from gcs.vehicle.ground import ground_problem
+from gcs.vehicle.ground import ground_problem, path_ground_problem
 from gcs.vehicle.trim_check import flight_problem
 
 from ..dependencies import FlightsDep, ServicesDep, StoreDep
@@ -104,6 +104,11 @@ async def start_flight(
     # ever made in the server's own process, where it would starve a flight in the air.
     # The mission as checked against the airframe (its limits applied) is what is planned.
     plan = await services.previews.plan(dumps_json(mission), is_gone=http.is_disconnected)
+    if (
+        flights.vehicles.simulated
+        and (low := await asyncio.to_thread(path_ground_problem, plan)) is not None
+    ):
+        return problem_response([problem(low.item, low.field, low.reason, low.kind)])
     # A vehicle on a link too far from the mission (a wrong home, a simulator at its
     # default position) is refused now, before anything is flown: 409 with the reason.
     p_enu_m = await asyncio.to_thread(flights.vehicles.position_in, mission.home)
