@@ -30,9 +30,10 @@ def parse_json(text: str) -> Any:
 def _number_text(value: object) -> str:
     """A number as short as it reads: 70000, 1e+308 (a Python int of any size too)."""
     try:
-        return f"{float(value):g}"  # type: ignore[arg-type]
+        number = float(value)  # type: ignore[arg-type]
     except OverflowError:
         return "beyond 1e+308"
+    return str(int(number)) if abs(number) < 1e15 else f"{number:g}"
 
 
 def type_name(value: object) -> str:
