@@ -843,7 +843,7 @@ def _check_loiter_level(
     """A loiter's circle, flown level in the world frame (the planner's: a plane tangent
     at home), departs from its altitude where the Earth curves away under that plane by
     about ``(r^2 +- 2 r d) / 2 R`` (``d`` its centre's distance from home): 0.1 m for a
-    45 m loiter 20 km out, 31 m below and 39 m above for a 10 km one 25 km out, which
+    45 m loiter 20 km out, 31 m below and 47 m above for a 10 km one 25 km out, which
     would fly through what the operator set it above. Refused past
     ``MAX_LOITER_LEVEL_ERROR_M``, with the figures."""
     radius_m = item.radius_m
