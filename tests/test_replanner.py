@@ -200,3 +200,55 @@ def test_a_replan_that_fails_with_its_curvature_rows_keeps_the_last_plan(plan):
     lin = leg.poly.ctrl
     planned = solver.solve(leg.points_enu_m, start, leg.end, leg.poly.durations_s, lin)
     assert planned.ok and planned.diagnostics.fallback != "none"
+
+
+def _survey_leg_plan():
+    """One leg through 80 waypoints of a back-and-forth survey (lanes 200 m apart,
+    waypoints 150 m apart along them): 80 segments and more."""
+    from gcs.mission import Home, Mission, Waypoint
+
+    home = Home(40.592, -73.999, 3.0)
+    points = []
+    for lane in range(4):
+        xs = range(20) if lane % 2 == 0 else range(19, -1, -1)
+        points += [(150.0 * x, 400.0 * lane + (0.0 if x % 2 else 30.0)) for x in xs]
+    items = tuple(Waypoint.at_enu(home, e, n, 60.0) for e, n in points)
+    return plan_mission(Mission("survey", home, items))
+
+
+def test_a_replan_of_a_long_leg_solves_its_horizon_and_keeps_the_rest():
+    # The whole rest of the leg was solved again at every replan, a solve growing with
+    # the leg: 97 ms each on a 500-waypoint leg, more than the 10 Hz period.
+    from gcs.planner.replanner import HORIZON_SEGMENTS
+
+    plan = _survey_leg_plan()
+    ref = plan.reference()
+    leg = ref.entries[0].piece
+    assert leg.poly.n_segments > 3 * HORIZON_SEGMENTS
+    replanner = Replanner(plan.solver, t_opt_s=0.02)
+    result = replanner.replan(ref, 2.0)
+    d = result.diagnostics
+    assert d.action == "replanned" and d.status == "solved"
+    piece = result.piece
+    # Beyond the horizon: the last plan's own segments, untouched, to the same end.
+    assert np.array_equal(piece.poly.ctrl[HORIZON_SEGMENTS:], leg.poly.ctrl[HORIZON_SEGMENTS:])
+    assert np.array_equal(piece.points_enu_m[-5:], leg.points_enu_m[-5:])
+    assert piece.length_m == pytest.approx(leg.length_m - 14.0 * 2.02, abs=5.0)
+    # Joined C2 in the flown (arc-length) reference at the horizon's end, and so on.
+    t_join = d.t_switch_s + piece.junction_tau_s[HORIZON_SEGMENTS]
+    before = result.reference.sample(np.array([t_join - 1e-4]))
+    after = result.reference.sample(np.array([t_join + 1e-4]))
+    for a, b, tol in (
+        (before.p_enu_m, after.p_enu_m, 0.01),
+        (before.v_enu_m_s, after.v_enu_m_s, 0.01),
+        (before.a_enu_m_s2, after.a_enu_m_s2, 0.01),
+    ):
+        assert np.linalg.norm(a - b) < tol
+    # And a whole flight of replans along it stays continuous and finite.
+    for k in range(40):
+        result = replanner.replan(result.reference, 2.1 + 0.1 * k)
+        assert result.diagnostics.action in ("replanned", "skipped")
+    t = np.arange(0.0, 200.0, 0.05)
+    s = result.reference.sample(t)
+    assert np.all(np.isfinite(s.p_enu_m)) and np.all(np.isfinite(s.a_enu_m_s2))
+    assert np.max(np.linalg.norm(np.diff(s.p_enu_m, axis=0), axis=1)) < 14.0 * 0.05 * 1.01

@@ -24,12 +24,21 @@ from gcs.core.reference import FlatState, ReferenceSample
 
 from . import bernstein
 from .legs import CLIMB_TOLERANCE_DEG, LegResult, LegSolver, refined_durations
-from .pieces import LegPiece, loiter_at
+from .pieces import LegPiece, PolyLeg, loiter_at
 from .reference import MissionReference, PieceInfo
 
 #: The first segment of a replanned leg is at least this long; closer to a waypoint the
 #: new plan starts at the waypoint itself.
 MIN_FIRST_SEGMENT_S = 1.0
+#: Most segments a replan solves again (its horizon). A replan re-solved the whole rest
+#: of the leg, and its solve grows with the leg (paper Fig. "optimization time"): 97 ms
+#: a replan, 150 ms at the 95th percentile, on a 500-waypoint survey leg, more than the
+#: 10 Hz period, and a simulated flight of it ran at 0.6x real time. Beyond the horizon
+#: the last plan is kept as it is, joined at a waypoint with its own position, velocity,
+#: acceleration and jerk (C3); 24 segments reach 2.4 km or more ahead (a segment is 100
+#: to 200 m on long legs), far beyond what the curvature rows still have to shape. The
+#: paper's legs (fewer segments) are replanned whole, as before.
+HORIZON_SEGMENTS = 24
 
 
 @dataclass(frozen=True)
@@ -104,10 +113,20 @@ class Replanner:
         lengths = leg.speed_m_s * np.concatenate([[J[k] - tau], np.diff(J[k:])])
         durations = refined_durations(points, lengths, leg.speed_m_s)
         lin = self._linearisation_ctrl(leg, tau, k)
+        remaining = len(points) - 2
+        end = leg.end
+        tail: int | None = None  # the last plan's first segment kept beyond the horizon
+        if len(points) - 1 > HORIZON_SEGMENTS:
+            h = HORIZON_SEGMENTS
+            tail = k + h - 1  # the old segment that starts at the horizon's last point
+            points, durations, lin = points[: h + 1], durations[:h], lin[:h]
+            # Its state there in its own polynomial time: the two join as one polynomial.
+            p, v, a, j = leg.poly.derivatives_one(tail, 0.0)
+            end = FlatState(p, v, a, j)
         result: LegResult = self.solver.solve(
             points,
             start_state,
-            leg.end,
+            end,
             durations,
             lin,
             dense_check=False,
@@ -125,7 +144,15 @@ class Replanner:
                 t_wall,
                 f"the new plan is {d.climb_excess_deg:.2f} deg steeper than the climb limits",
             )
-        new_ref = ref.spliced(t_switch, result.piece)
+        piece = result.piece
+        if tail is not None:
+            poly = PolyLeg(
+                np.concatenate([piece.poly.ctrl, leg.poly.ctrl[tail:]]),
+                np.concatenate([piece.poly.durations_s, leg.poly.durations_s[tail:]]),
+            )
+            kept = leg.points_enu_m[tail + 1 :]
+            piece = LegPiece(poly, leg.speed_m_s, start_state, leg.end, np.vstack([points, kept]))
+        new_ref = ref.spliced(t_switch, piece)
         return ReplanResult(
             reference=new_ref,
             diagnostics=ReplanDiagnostics(
@@ -141,9 +168,9 @@ class Replanner:
                 worst_violation=d.worst_violation,
                 action="replanned",
                 fallback=d.fallback,
-                remaining_waypoints=len(points) - 2,
+                remaining_waypoints=remaining,
             ),
-            piece=result.piece,
+            piece=piece,
         )
 
     @staticmethod
