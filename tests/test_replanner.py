@@ -230,6 +230,8 @@ def test_a_replan_of_a_long_leg_solves_its_horizon_and_keeps_the_rest():
     d = result.diagnostics
     assert d.action == "replanned" and d.status == "solved"
     piece = result.piece
+    # What was solved is the horizon, which is what the flight checks for sharp turns.
+    assert result.solved is not None and result.solved.poly.n_segments == HORIZON_SEGMENTS
     # Beyond the horizon: the last plan's own segments, untouched, to the same end.
     assert np.array_equal(piece.poly.ctrl[HORIZON_SEGMENTS:], leg.poly.ctrl[HORIZON_SEGMENTS:])
     assert np.array_equal(piece.points_enu_m[-5:], leg.points_enu_m[-5:])

@@ -851,7 +851,9 @@ class FlightRunner:
             # Long after its switch time (a loaded machine, a fast clock), the plan would
             # make the reference jump where it is flown.
             dropped = f"{t - d.t_switch_s:.2f} s after its switch time"
-        elif result.piece is not None and (sharp := self._too_sharp(result.piece)):
+        elif result.piece is not None and (
+            sharp := self._too_sharp(result.solved if result.solved is not None else result.piece)
+        ):
             dropped = sharp
         elif result.piece is not None and d.t_switch_s < self._rewritten_from_s:
             # Planned from before the last plan's switch (a solve time estimate that fell,

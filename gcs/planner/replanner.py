@@ -63,9 +63,14 @@ class ReplanDiagnostics:
 
 @dataclass(frozen=True)
 class ReplanResult:
+    """The new reference; ``piece`` is the rest of the leg as it now is, ``solved`` the
+    part of it this replan solved (the horizon; all of it on a short leg), which is all
+    a check of the new plan needs to read: beyond it the last plan is kept."""
+
     reference: MissionReference
     diagnostics: ReplanDiagnostics
     piece: LegPiece | None = None
+    solved: LegPiece | None = None
 
 
 class Replanner:
@@ -171,6 +176,7 @@ class Replanner:
                 remaining_waypoints=remaining,
             ),
             piece=piece,
+            solved=result.piece,
         )
 
     @staticmethod
