@@ -274,6 +274,18 @@ def _set_throttles(fdm: jsbsim.FGFDMExec, n_engines: int, throttle: float) -> No
         fdm[f"fcs/throttle-cmd-norm[{i}]"] = throttle
 
 
+def _zero_controls(fdm: jsbsim.FGFDMExec, n_engines: int) -> None:
+    """Surfaces, pitch trim and every engine's throttle at zero: where a trim starts."""
+    for name in (
+        "fcs/aileron-cmd-norm",
+        "fcs/elevator-cmd-norm",
+        "fcs/rudder-cmd-norm",
+        "fcs/pitch-trim-cmd-norm",
+    ):
+        fdm[name] = 0.0
+    _set_throttles(fdm, n_engines, 0.0)
+
+
 def _isa_pressure_pa(altitude_m: float) -> float:
     t_k = ISA_T0_K - ISA_LAPSE_K_M * altitude_m
     return ISA_P0_PA * (t_k / ISA_T0_K) ** ISA_PRESSURE_EXPONENT
@@ -647,15 +659,7 @@ class JsbsimVehicle:
             fdm["atmosphere/turbulence/milspec/severity"] = 0
             # The trimmer starts from the current controls: the same start every reset
             # makes the same seed give the same flight to the last digit.
-            for name in (
-                "fcs/aileron-cmd-norm",
-                "fcs/elevator-cmd-norm",
-                "fcs/rudder-cmd-norm",
-                "fcs/pitch-trim-cmd-norm",
-                "fcs/throttle-cmd-norm",
-            ):
-                fdm[name] = 0.0
-            _set_throttles(fdm, self._n_engines, 0.0)
+            _zero_controls(fdm, self._n_engines)
             trimmed = self._trim_at(
                 float(lat), float(lon), float(alt), airspeed, heading, gamma, roll
             )
@@ -712,14 +716,7 @@ class JsbsimVehicle:
             fdm.reset_to_initial_conditions(0)
             self._apply_field_atmosphere()
             fdm["atmosphere/turb-type"] = 0
-            for name in (
-                "fcs/aileron-cmd-norm",
-                "fcs/elevator-cmd-norm",
-                "fcs/rudder-cmd-norm",
-                "fcs/pitch-trim-cmd-norm",
-            ):
-                fdm[name] = 0.0
-            _set_throttles(fdm, self._n_engines, 0.0)
+            _zero_controls(fdm, self._n_engines)
             ok = self._trim_at(
                 float(lat), float(lon), float(alt), float(airspeed_m_s), 0.0, 0.0, roll_rad
             )
