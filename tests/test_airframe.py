@@ -31,10 +31,11 @@ from gcs.campaign import with_field_altitude
 from gcs.cli import main
 from gcs.control import ControllerParams
 from gcs.control.airframe import controller_params_of
-from gcs.mission import MissionError, load_mission
-from gcs.planner.airframe import airframe_problems, check_mission, scaled_for
+from gcs.mission import Mission, MissionError, dumps_json, load_mission
+from gcs.planner.airframe import airframe_problems, check_mission, scaled_for, thrust_climb_deg
 from gcs.vehicle.inner_loop import InnerLoopParams
 from gcs.vehicle.jsbsim_vehicle import inner_loop_params_of
+from tests.support.missions import enu_mission
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER = EXAMPLES / "paper_mission.plan"
@@ -377,3 +378,47 @@ def test_flying_the_bixler_profile_is_bit_identical_to_the_defaults(tmp_path):
             logs.append(_without_wall_clock(log.read_text()))
     assert logs[0] == logs[2] and logs[1] == logs[3]
     assert len(logs[1]) > 1000
+
+
+def _climbing(rise_m: float) -> Mission:
+    """A loop whose first leg climbs ``rise_m`` over 400 m from the loiter's centre."""
+    return enu_mission(
+        [
+            ("loiter", 0, 0, 60, 60, True, 1),
+            ("wp", 400, 0, 60 + rise_m),
+            ("wp", 800, 0, 60 + rise_m),
+            ("loiter", 1200, 0, 60 + rise_m, 60, True, 1),
+            ("wp", 600, -400, 60 + rise_m / 2),
+        ],
+        loop_to=0,
+    )
+
+
+def test_a_climb_steeper_than_the_thrust_holds_is_refused(tmp_path):
+    """A profile of 3.1 N (the Bixler's 4.3 N cut down; 2.08 N flies it level) climbs
+    3 deg with its 2 deg reserve: a 5 deg climb between two items was flown at full
+    thrust under its path (the profile's climb limit is the default 7 deg)."""
+    weak_doc = _set(_set(bixler_doc(), "name", "weak"), "thrust.max_thrust_n", 3.1)
+    weak = parse_airframe_text(tomli_w.dumps(weak_doc))
+    steep, gentle = _climbing(35.0), _climbing(14.0)  # 5.0 and 2.0 deg
+    cap_deg = thrust_climb_deg(steep, weak)
+    assert 2.5 < cap_deg < 3.5 < weak.envelope.max_climb_deg
+    (problem,) = airframe_problems(steep, weak)
+    assert problem.item == 1 and "5.0 deg, more than the weak's thrust holds" in problem.reason
+    assert "3.1 N at most, 2.08 N to fly level" in problem.reason
+    # A gentler climb flies, held to what the thrust holds.
+    assert airframe_problems(gentle, weak) == []
+    assert check_mission(gentle, weak).settings.max_climb_deg == pytest.approx(cap_deg)
+    profile = tmp_path / "weak.toml"
+    profile.write_text(tomli_w.dumps(weak_doc))
+    for mission, code in ((steep, 2), (gentle, 0)):
+        path = tmp_path / "mission.json"
+        path.write_text(dumps_json(mission))
+        out = gcs("fly", str(path), "--vehicle", "pointmass", "--duration", "20",
+                  "--aircraft", str(profile))  # fmt: skip
+        assert out.returncode == code, out.stderr
+    # The built-ins climb well past their 7 deg limit: their missions are as before.
+    for name in builtin_names():
+        airframe = load_airframe(name)
+        mission = scaled_for(load_mission(PAPER), airframe)
+        assert thrust_climb_deg(mission, airframe) > airframe.envelope.max_climb_deg

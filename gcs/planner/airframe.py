@@ -18,6 +18,7 @@ from gcs.aircraft.airframe import Airframe
 from gcs.core.atmosphere import isa_density_kg_m3, true_airspeed_factor
 from gcs.core.units import G_M_S2
 from gcs.mission import Item, Loiter, Mission, MissionError, Problem, Waypoint
+from gcs.mission.validate import LIMITS
 
 __all__ = [
     "CLIMB_RESERVE_DEG",
@@ -28,6 +29,7 @@ __all__ = [
     "newtons",
     "scaled_for",
     "steepest_turn",
+    "thrust_climb_deg",
     "turn_thrust",
 ]
 
@@ -151,6 +153,51 @@ def _turn_problem(mission: Mission, airframe: Airframe) -> Problem | None:
     return Problem(t.turn.item, t.turn.field, what + why, kind)
 
 
+def thrust_climb_deg(mission: Mission, airframe: Airframe) -> float:
+    """The steepest climb (deg) the profile's thrust holds at the mission's cruise over its
+    field, CLIMB_RESERVE_DEG kept back for the controller: ``sin(gamma) = (T_max -
+    T_level) / (m g)`` less the reserve (the drag of a gentle climb is the level one's).
+    The built-ins climb 10.9-13 deg (the Bixler at sea level, the Aerosonde at 3000 m);
+    a J-3 Cub's 700 N, about 5 deg, not the 7 deg of a profile's default."""
+    t = turn_thrust(mission, airframe)
+    share = (t.available_n - t.level_n) / (airframe.aero.mass_kg * G_M_S2)
+    return math.degrees(math.asin(min(max(share, -1.0), 1.0))) - CLIMB_RESERVE_DEG
+
+
+def _climb_problem(mission: Mission, airframe: Airframe) -> Problem | None:
+    """The first climb between consecutive items steeper than :func:`thrust_climb_deg`
+    (where that is under the mission's and the airframe's climb limits), or None.
+
+    The leg between two items cannot be flatter than its straight line, so such a climb
+    is flown at full thrust below its path, the aircraft falling behind the reference.
+    """
+    s, env = mission.settings, airframe.envelope
+    cap_deg = thrust_climb_deg(mission, airframe)
+    if cap_deg >= min(s.max_climb_deg, env.max_climb_deg):
+        return None
+    enu = mission.enu_positions()
+    for i, j in mission.flight_order():
+        rise_m = mission.altitude_amsl_m(mission.items[j]) - mission.altitude_amsl_m(
+            mission.items[i]
+        )
+        run_m = float(math.hypot(*(enu[j, :2] - enu[i, :2])))
+        angle_deg = math.degrees(math.atan2(rise_m, run_m))
+        if rise_m > 0.0 and angle_deg > cap_deg:
+            t = turn_thrust(mission, airframe)
+            return Problem(
+                j,
+                "altitude_m",
+                f"climbs {rise_m:.0f} m over {run_m:.0f} m from item {i}: {angle_deg:.1f} deg, "
+                f"more than the {airframe.name}'s thrust holds at {s.cruise_airspeed_m_s:g} "
+                f"m/s over a field {mission.home.altitude_amsl_m:.0f} m above sea level: "
+                f"{max(cap_deg, 0.0):.1f} deg ({newtons(t.available_n)} at most, "
+                f"{newtons(t.level_n)} to fly level, {CLIMB_RESERVE_DEG:g} deg kept in "
+                "reserve); spread the climb over more distance",
+                mission.items[j].kind,
+            )
+    return None
+
+
 def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
     """What in ``mission`` the airframe cannot fly (empty when it can fly all of it).
 
@@ -228,6 +275,8 @@ def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
             )
     if not problems and (power := _turn_problem(mission, airframe)) is not None:
         problems.append(power)
+    if not problems and (climb := _climb_problem(mission, airframe)) is not None:
+        problems.append(climb)
     return problems
 
 
@@ -235,14 +284,18 @@ def check_mission(mission: Mission, airframe: Airframe) -> Mission:
     """The mission the airframe flies, else :class:`MissionError` with the reasons.
 
     Its climb and descent limits become the tighter of the mission's and the airframe's
-    (``max_climb_deg``, ``max_descent_deg``): the planner never asks for a steeper
-    flight-path angle than the aircraft can hold. Everything else is the mission's own.
+    (``max_climb_deg``, ``max_descent_deg``), and the climb limit no steeper than the
+    profile's thrust holds (:func:`thrust_climb_deg`): the planner never asks for a
+    steeper flight-path angle than the aircraft can hold. Everything else is the
+    mission's own.
     """
     problems = airframe_problems(mission, airframe)
     if problems:
         raise MissionError(problems)
     s, env = mission.settings, airframe.envelope
-    climb = min(s.max_climb_deg, env.max_climb_deg)
+    # Nor a steeper climb than its thrust holds (with its reserve): the legs' shaping too.
+    thrust_deg = max(thrust_climb_deg(mission, airframe), LIMITS.min_path_angle_deg)
+    climb = min(s.max_climb_deg, env.max_climb_deg, thrust_deg)
     descent = min(s.max_descent_deg, env.max_descent_deg)
     if climb == s.max_climb_deg and descent == s.max_descent_deg:
         return mission
