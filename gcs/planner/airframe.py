@@ -93,6 +93,15 @@ class TurnThrust:
     """The profile's most thrust at cruise (what the controller may ask for)."""
     lift_short: bool
     """The turn needs more lift than ``CL_max`` gives (at this airspeed and air)."""
+    weight_n: float
+
+    @property
+    def climb_deg(self) -> float:
+        """The steepest climb (deg) the thrust holds at cruise, CLIMB_RESERVE_DEG kept
+        back for the controller: ``sin(gamma) = (T_max - T_level) / (m g)`` less the
+        reserve (the drag of a gentle climb is the level one's)."""
+        share = (self.available_n - self.level_n) / self.weight_n
+        return math.degrees(math.asin(min(max(share, -1.0), 1.0))) - CLIMB_RESERVE_DEG
 
 
 def newtons(force_n: float) -> str:
@@ -122,17 +131,17 @@ def turn_thrust(mission: Mission, airframe: Airframe) -> TurnThrust:
         reserve_n=reserve,
         available_n=available,
         lift_short=banked.alpha_saturated,
+        weight_n=params.mass_kg * G_M_S2,
     )
 
 
-def _turn_problem(mission: Mission, airframe: Airframe) -> Problem | None:
+def _turn_problem(mission: Mission, airframe: Airframe, t: TurnThrust) -> Problem | None:
     """The airframe's own model cannot hold the mission's tightest turn level at cruise
     over its field, or not with the thrust to climb at CLIMB_RESERVE_DEG besides. The
     profile is checked for level flight at cruise at sea level when it is read; a turn
     needs ``1 / cos(bank)`` times the lift, and so more induced drag, a high field's
     thinner air more angle of attack, and the controller thrust to correct with."""
     s = mission.settings
-    t = turn_thrust(mission, airframe)
     field_m = mission.home.altitude_amsl_m
     what = (
         f"the {airframe.name}'s profile cannot hold {t.turn.where}: "
@@ -155,16 +164,13 @@ def _turn_problem(mission: Mission, airframe: Airframe) -> Problem | None:
 
 def thrust_climb_deg(mission: Mission, airframe: Airframe) -> float:
     """The steepest climb (deg) the profile's thrust holds at the mission's cruise over its
-    field, CLIMB_RESERVE_DEG kept back for the controller: ``sin(gamma) = (T_max -
-    T_level) / (m g)`` less the reserve (the drag of a gentle climb is the level one's).
-    The built-ins climb 10.9-13 deg (the Bixler at sea level, the Aerosonde at 3000 m);
-    a J-3 Cub's 700 N, about 5 deg, not the 7 deg of a profile's default."""
-    t = turn_thrust(mission, airframe)
-    share = (t.available_n - t.level_n) / (airframe.aero.mass_kg * G_M_S2)
-    return math.degrees(math.asin(min(max(share, -1.0), 1.0))) - CLIMB_RESERVE_DEG
+    field (:attr:`TurnThrust.climb_deg`). The built-ins climb 10.9-13 deg (the Bixler at
+    sea level, the Aerosonde at 3000 m); a J-3 Cub's 700 N, about 5 deg, not the 7 deg of
+    a profile's default."""
+    return turn_thrust(mission, airframe).climb_deg
 
 
-def _climb_problem(mission: Mission, airframe: Airframe) -> Problem | None:
+def _climb_problem(mission: Mission, airframe: Airframe, t: TurnThrust) -> Problem | None:
     """The first climb between consecutive items steeper than :func:`thrust_climb_deg`
     (where that is under the mission's and the airframe's climb limits), or None.
 
@@ -172,7 +178,7 @@ def _climb_problem(mission: Mission, airframe: Airframe) -> Problem | None:
     is flown at full thrust below its path, the aircraft falling behind the reference.
     """
     s, env = mission.settings, airframe.envelope
-    cap_deg = thrust_climb_deg(mission, airframe)
+    cap_deg = t.climb_deg
     if cap_deg >= min(s.max_climb_deg, env.max_climb_deg):
         return None
     enu = mission.enu_positions()
@@ -183,7 +189,6 @@ def _climb_problem(mission: Mission, airframe: Airframe) -> Problem | None:
         run_m = float(math.hypot(*(enu[j, :2] - enu[i, :2])))
         angle_deg = math.degrees(math.atan2(rise_m, run_m))
         if rise_m > 0.0 and angle_deg > cap_deg:
-            t = turn_thrust(mission, airframe)
             return Problem(
                 j,
                 "altitude_m",
@@ -273,11 +278,12 @@ def airframe_problems(mission: Mission, airframe: Airframe) -> list[Problem]:
                     "loiter",
                 )
             )
-    if not problems and (power := _turn_problem(mission, airframe)) is not None:
-        problems.append(power)
-    if not problems and (climb := _climb_problem(mission, airframe)) is not None:
-        problems.append(climb)
-    return problems
+    if problems:
+        return problems
+    # The profile's model at cruise over the field, for the turn and the climbs alike.
+    t = turn_thrust(mission, airframe)
+    problem = _turn_problem(mission, airframe, t) or _climb_problem(mission, airframe, t)
+    return [problem] if problem is not None else []
 
 
 def check_mission(mission: Mission, airframe: Airframe) -> Mission:
