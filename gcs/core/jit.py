@@ -1,0 +1,32 @@
+"""Compiled kernels: the per-tick arithmetic of a flight as machine code.
+
+A simulated flight runs its tick (controller step, reference lookup, inner loop) 100 times
+per simulated second; in the interpreter every float operation of it costs 30-50 ns, which
+is most of a tick. :func:`kernel` compiles a function of floats, tuples and numpy arrays
+with numba (nopython mode) and keeps the machine code on disk beside the module, so a
+process pays the compilation once per source change, not once per start.
+
+The kernels are written to give the interpreter's results to the last bit: numba does not
+reorder or fuse floating-point operations without ``fastmath``, ``math`` functions call
+the same C library, and ``x ** 3.0`` (a float exponent) is the C library's ``pow`` as in
+Python. Two things differ and are avoided in kernels: ``x ** 3`` with an integer exponent
+(numba multiplies) and ``math.hypot`` (Python's own algorithm, not the C library's).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TypeVar, cast
+
+import numba
+
+F = TypeVar("F", bound=Callable[..., object])
+
+
+def kernel(fn: F) -> F:
+    """``fn`` compiled (nopython, cached on disk, releasing the GIL while it runs).
+
+    Division by zero raises ``ZeroDivisionError`` as in Python (numba's ``python`` error
+    model), so a kernel fails where its interpreted form would.
+    """
+    return cast(F, numba.njit(cache=True, nogil=True, error_model="python")(fn))
