@@ -154,9 +154,37 @@ def axial_acceleration_range(
 ) -> tuple[float, float]:
     """``a_vx`` at zero and at full thrust (:func:`aero_accelerations`' first value for
     ``thrust_n = 0`` and ``thrust_max_n``), the drag computed once."""
-    q = params.q_accel_m_s2(airspeed_m_s)
-    a_d = q * drag_coefficient(params, lift_coefficient(params, alpha_rad))
-    a_t = params.thrust_max_n / params.mass_kg
+    return axial_acceleration_range_core(
+        params.q_accel_m_s2(airspeed_m_s),
+        params.CL0,
+        params.CL_alpha_per_rad,
+        params.CL_min,
+        params.CL_max,
+        params.CD0,
+        params.induced_drag_factor,
+        params.thrust_max_n,
+        params.mass_kg,
+        alpha_rad,
+    )
+
+
+def axial_acceleration_range_core(
+    q_m_s2: float,
+    cl0: float,
+    cl_alpha_per_rad: float,
+    cl_min: float,
+    cl_max: float,
+    cd0: float,
+    induced_drag_factor: float,
+    thrust_max_n: float,
+    mass_kg: float,
+    alpha_rad: float,
+) -> tuple[float, float]:
+    """:func:`axial_acceleration_range` on the model's figures as floats (``q_m_s2``:
+    :meth:`AircraftParams.q_accel_m_s2` at the airspeed), for compiled kernels."""
+    cl = min(max(cl0 + cl_alpha_per_rad * alpha_rad, cl_min), cl_max)
+    a_d = q_m_s2 * (cd0 + induced_drag_factor * cl * cl)
+    a_t = thrust_max_n / mass_kg
     return 0.0 * math.cos(alpha_rad) - a_d, a_t * math.cos(alpha_rad) - a_d
 
 
@@ -217,29 +245,75 @@ def thrust_and_alpha_f(
     v = min(max(airspeed_m_s, min_airspeed_m_s), max_airspeed_m_s)
     if not (math.isfinite(a_vx_m_s2) and math.isfinite(a_vz_m_s2) and math.isfinite(v)):
         return 0.0, 0.0, 0.0, 0.0, True, True
-    q = params.q_accel_m_s2(v)
-    cla = params.CL_alpha_per_rad
-    k = params.induced_drag_factor
-    a_max = params.alpha_max_rad
-    a_min = params.alpha_min_rad
-    a_t_max = params.thrust_max_n / params.mass_kg
+    return thrust_and_alpha_core(
+        params.q_accel_m_s2(v),
+        params.CL0,
+        params.CL_alpha_per_rad,
+        params.CL_min,
+        params.CL_max,
+        params.CD0,
+        params.induced_drag_factor,
+        params.lift_offset_m_s2,
+        params.mass_kg,
+        params.thrust_max_n,
+        params.alpha_min_rad,
+        params.alpha_max_rad,
+        a_vx_m_s2,
+        a_vz_m_s2,
+        iterations,
+    )
+
+
+def thrust_and_alpha_core(
+    q_m_s2: float,
+    cl0: float,
+    cla: float,
+    cl_min: float,
+    cl_max: float,
+    cd0: float,
+    k: float,
+    lift_offset_m_s2: float,
+    mass_kg: float,
+    thrust_max_n: float,
+    a_min: float,
+    a_max: float,
+    a_vx_m_s2: float,
+    a_vz_m_s2: float,
+    iterations: int,
+) -> tuple[float, float, float, float, bool, bool]:
+    """:func:`thrust_and_alpha_f` on the model's figures as floats, the inputs finite and
+    ``q_m_s2`` (:meth:`AircraftParams.q_accel_m_s2`) at the clamped airspeed: the solve
+    itself, for compiled kernels."""
+    q = q_m_s2
+    a_t_max = thrust_max_n / mass_kg
     alpha = 0.0
     a_t = 0.0
     for _ in range(iterations):
         sa = math.sin(alpha)
         ca = math.cos(alpha)
-        f = a_t * sa + q * (params.CL0 + cla * alpha) + params.lift_offset_m_s2 + a_vz_m_s2
+        f = a_t * sa + q * (cl0 + cla * alpha) + lift_offset_m_s2 + a_vz_m_s2
         alpha -= f / (a_t * ca + q * cla)
         alpha = min(max(alpha, a_min), a_max)
-        cl = params.CL0 + cla * alpha
-        a_d = q * (params.CD0 + k * cl * cl)
+        cl = cl0 + cla * alpha
+        a_d = q * (cd0 + k * cl * cl)
         a_t = (a_vx_m_s2 + a_d) / math.cos(alpha)
         a_t = min(max(a_t, 0.0), a_t_max)
     alpha_sat = alpha <= a_min or alpha >= a_max
     thrust_sat = a_t <= 0.0 or a_t >= a_t_max
-    thrust_n = a_t * params.mass_kg
-    a_vx, a_vz = aero_accelerations(params, v, alpha, thrust_n)
-    return thrust_n, alpha, a_vx, a_vz, thrust_sat, alpha_sat
+    thrust_n = a_t * mass_kg
+    # aero_accelerations at the solution, with the same q.
+    cl = min(max(cl0 + cla * alpha, cl_min), cl_max)
+    a_l = q * cl + lift_offset_m_s2
+    a_d = q * (cd0 + k * cl * cl)
+    a_t = thrust_n / mass_kg
+    return (
+        thrust_n,
+        alpha,
+        a_t * math.cos(alpha) - a_d,
+        -a_t * math.sin(alpha) - a_l,
+        thrust_sat,
+        alpha_sat,
+    )
 
 
 def trim(

@@ -41,30 +41,17 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
-from gcs.aircraft.aero import (
-    AircraftParams,
-    axial_acceleration_range,
-    thrust_and_alpha_f,
-    trim,
-)
-from gcs.core.frames import euler_from_axes, wrap_pi
+from gcs.aircraft.aero import AircraftParams, trim
 from gcs.core.reference import Reference
 from gcs.core.units import G_M_S2
 from gcs.core.vehicle import AttitudeCommand, VehicleState
 
 from .envelope import EnvelopeGuard, EnvelopeLimits, EnvelopeMode
 from .flatness import flat_state_f
+from .step import advance, pack_params, track
 
 Mode = Literal["path", "time"]
 AccelFeedback = Literal["observer", "command"]
-
-#: r_x . x_s at and below which the path parameter follows the wait law alone.
-S_DECOUPLE_FLOOR = 0.2
-#: The wait law: s'' tends to S_WAIT_ACCEL_GAIN (s_dot target - s_dot) at S_WAIT_JERK_GAIN,
-#: a second-order lag of about 1 s (critically damped enough, and slower than the
-#: tracking loop, so the point does not chase the aircraft's velocity noise).
-S_WAIT_ACCEL_GAIN_PER_S = 1.0
-S_WAIT_JERK_GAIN_PER_S = 3.0
 
 
 @dataclass(frozen=True)
@@ -222,25 +209,15 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
 
 
-def _clip_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
-    n = math.sqrt(x * x + y * y + z * z)
-    if n > limit:
-        k = limit / n
-        return x * k, y * k, z * k
-    return x, y, z
-
-
-def _clip_hv(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
-    """Clip the horizontal part's norm and the vertical part separately: a height error
-    the motor cannot make up (a climb too steep) must not shrink the lateral feedback."""
-    n = math.sqrt(x * x + y * y)
-    if n > limit:
-        x, y = x * limit / n, y * limit / n
-    return x, y, _clip(z, -limit, limit)
-
-
-def _finite3(v: tuple[float, float, float]) -> bool:
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+def _floats3(a: np.ndarray) -> list[float]:
+    """A 3-vector's entries as Python floats (non-finite ones are the kernels' to clean)."""
+    try:
+        out: list[float] = a.tolist()
+    except AttributeError:
+        out = np.asarray(a, dtype=float).reshape(3).tolist()
+    if len(out) != 3:
+        out = np.asarray(a, dtype=float).reshape(3).tolist()
+    return out
 
 
 class FlatnessController:
@@ -282,6 +259,39 @@ class FlatnessController:
         self._sd_cap = math.inf
         self._v_hat = (0.0, 0.0, 0.0)
         self._bias = (0.0, 0.0, 0.0)
+        self._packed_for: ControllerParams | None = None
+        self._packed = np.empty(0)
+
+    def _pack(self) -> None:
+        par = self.params
+        self._packed = pack_params(
+            k0=par.k0,
+            k1=par.k1,
+            k2=par.k2,
+            observer_rad_s=par.observer_rad_s,
+            accel_bias_max_m_s2=par.accel_bias_max_m_s2,
+            speed_gain_per_s=par.speed_gain_per_s,
+            flight_path_gain_rad_s=par.flight_path_gain_rad_s,
+            protect_stall_ratio=par.protect_stall_ratio,
+            protect_max_airspeed_m_s=par.protect_max_airspeed_m_s,
+            a_vz_min_m_s2=par.a_vz_min_m_s2,
+            roll_rate_limit_rad_s=par.roll_rate_limit_rad_s,
+            pitch_rate_limit_rad_s=par.pitch_rate_limit_rad_s,
+            jerk_limit_m_s3=par.jerk_limit_m_s3,
+            error_limit_m=par.error_limit_m,
+            error_rate_limit_m_s=par.error_rate_limit_m_s,
+            error_accel_limit_m_s2=par.error_accel_limit_m_s2,
+            s_dddot_limit_m_s3=par.s_dddot_limit_m_s3,
+            s_decouple_min=par.s_decouple_min,
+            s_wait_gain_per_s=par.s_wait_gain_per_s,
+            s_lead_margin=par.s_lead_margin if par.s_lead_margin is not None else 0.0,
+            pitch_min_rad=par.pitch_min_rad,
+            pitch_max_rad=par.pitch_max_rad,
+            v_min_m_s=self._v_min,
+            stall_speed_m_s=self._stall,
+            aircraft=par.aircraft,
+        )
+        self._packed_for = par
 
     @property
     def diagnostics(self) -> ControllerDiagnostics | None:
@@ -393,54 +403,41 @@ class FlatnessController:
         return vr
 
     def update(self, t_s: float, state: VehicleState, reference: Reference) -> AttitudeCommand:
-        """One control step: ``u_c`` for the vehicle's inner loop (see the module docstring)."""
+        """One control step: ``u_c`` for the vehicle's inner loop (see the module docstring).
+
+        The arithmetic runs as two compiled kernels (:mod:`gcs.control.step`): step 1 and
+        the airspeed, then, after the envelope guard and the reference lookup, steps 2-7.
+        """
         if not self._ready:
             self.reset(t_s, state, reference, self._resume_t_ref_s)
         par = self.params
-        ac_par = par.aircraft
-        g = G_M_S2
         path = par.mode == "path"
-
-        # 1. Integrate the controller's states over the elapsed time (explicit Euler with
-        # the derivatives chosen last step: the commands were held over it).
-        dt = float(t_s) - self._t if math.isfinite(t_s) else 0.0
-        dt = _clip(dt, 0.0, par.dt_max_s)
-        if math.isfinite(t_s):
-            self._t = float(t_s)
-        a0, a1, a2 = self._a_c
-        j0, j1, j2 = self._j_c
-        a_prev = (a0, a1, a2)
-        a0, a1, a2 = a0 + dt * j0, a1 + dt * j1, a2 + dt * j2
+        if par is not self._packed_for:
+            self._pack()
         vr = self._ref_speed(reference)
+        t_s = float(t_s)
+        v = _floats3(state.v_enu_m_s)
+        w = _floats3(state.wind_enu_m_s)
+        a_prev = self._a_c
+        j_c = self._j_c
         s, sd, sdd = self._s
-        if path:
-            s = s + dt * sd + 0.5 * dt * dt * sdd
-            sd = sd + dt * sdd
-            sdd = _clip(sdd + dt * self._s3, -par.s_ddot_limit_m_s2, par.s_ddot_limit_m_s2)
-            sd_lo, sd_hi = par.s_dot_min_ratio * vr, par.s_dot_max_ratio * vr
-            if sd <= sd_lo:
-                sd, sdd = sd_lo, max(sdd, 0.0)
-            elif sd >= sd_hi:
-                sd, sdd = sd_hi, min(sdd, 0.0)
-            if sd > self._sd_cap:
-                # Ahead of where the aircraft's progress puts it (the cap of the last
-                # step, below): held there, as at the ceiling.
-                sd, sdd = max(self._sd_cap, sd_lo), min(sdd, 0.0)
-        else:
-            s, sd, sdd = vr * self._t, vr, 0.0
-
-        # 2. Measurements (air-relative velocity with the wind estimate).
-        p = self._vec(state.p_enu_m)
-        v = self._vec(state.v_enu_m_s)
-        w = self._vec(state.wind_enu_m_s)
-        va = (v[0] - w[0], v[1] - w[1], v[2] - w[2])
-        v_air = math.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
+        # 1. Integrate the controller's states over the elapsed time (explicit Euler with
+        # the derivatives chosen last step: the commands were held over it); 2. the
+        # air-relative velocity with the wind estimate.
+        t, dt, a0, a1, a2, s, sd, sdd, sd_lo, _, v_air = advance(
+            t_s, self._t, par.dt_max_s, path, a_prev[0], a_prev[1], a_prev[2],
+            j_c[0], j_c[1], j_c[2], s, sd, sdd, self._s3, self._sd_cap, vr,
+            par.s_dot_min_ratio, par.s_dot_max_ratio, par.s_ddot_limit_m_s2,
+            v[0], v[1], v[2], w[0], w[1], w[2],
+        )  # fmt: skip
+        self._t = t
         env = self.envelope
         mode = EnvelopeMode.NORMAL
         if par.protect_envelope:
-            mode = self.guard.update(self._t, v_air, state.roll_rad, state.pitch_rad)
+            mode = self.guard.update(t, v_air, state.roll_rad, state.pitch_rad)
             if mode is EnvelopeMode.RECOVERY:
-                return self._recover(t_s, state, reference, p, s if path else None, v_air)
+                p_now = self._vec(state.p_enu_m)
+                return self._recover(t_s, state, reference, p_now, s if path else None, v_air)
         # Bank and load factor within the lift the airspeed gives (with a margin): at low
         # speed a turn must not stall the wing, so the path gives way first.
         bank_lim = par.bank_limit_rad
@@ -449,284 +446,44 @@ class FlatnessController:
             bank_lim = min(bank_lim, env.bank_available_rad(v_air))
             n_lim = min(n_lim, env.load_factor_available(v_air))
 
-        # Velocity observer: v_hat' = a_c + b + l1 (v - v_hat), b' = l2 (v - v_hat); b is
-        # the acceleration the model misses.
-        b0, b1, b2 = self._bias
-        if par.accel_feedback == "observer":
-            wo = par.observer_rad_s
-            l1, l2 = 2.0 * wo, wo * wo
-            # Trapezoidal prediction: with a_c ramping over the step, Euler would leave a
-            # bias of dt/2 times the jerk in b (0.01 m/s^2 in a 45 m turn at 50 Hz).
-            h0 = self._v_hat[0] + dt * (0.5 * (a_prev[0] + a0) + b0)
-            h1 = self._v_hat[1] + dt * (0.5 * (a_prev[1] + a1) + b1)
-            h2 = self._v_hat[2] + dt * (0.5 * (a_prev[2] + a2) + b2)
-            i0, i1, i2 = v[0] - h0, v[1] - h1, v[2] - h2
-            self._v_hat = (h0 + l1 * dt * i0, h1 + l1 * dt * i1, h2 + l1 * dt * i2)
-            b0, b1, b2 = _clip_norm(
-                b0 + l2 * dt * i0, b1 + l2 * dt * i1, b2 + l2 * dt * i2, par.accel_bias_max_m_s2
-            )
-            self._bias = (b0, b1, b2)
-        else:
-            b0 = b1 = b2 = 0.0
-
-        # 3. Reference: x_r(t) or x_r(s(t)) with the chain rule.
-        t_ref = self._t if not path else s / vr
+        # 3. Reference: x_r(t) or x_r(s(t)) (the chain rule is in the kernel).
+        t_ref = t if not path else s / vr
         smp = reference.sample(t_ref)
-        pr = self._vec(smp.p_enu_m)
-        vrv = self._vec(smp.v_enu_m_s)
-        arv = self._vec(smp.a_enu_m_s2)
-        jrv = self._vec(smp.j_enu_m_s3)
-        if path:
-            iv = 1.0 / vr
-            iv3 = iv**3
-            xs = (vrv[0] * iv, vrv[1] * iv, vrv[2] * iv)
-            xss = (arv[0] * iv * iv, arv[1] * iv * iv, arv[2] * iv * iv)
-            xsss = (jrv[0] * iv3, jrv[1] * iv3, jrv[2] * iv3)
-            sd2, sd3 = sd * sd, sd * sd * sd
-            # The aircraft's ground speed along the tangent and its along-track position
-            # from the point: the lead cap here and the wait law (step 6) use both.
-            d0, d1, d2 = p[0] - pr[0], p[1] - pr[1], p[2] - pr[2]
-            along_m = d0 * xs[0] + d1 * xs[1] + d2 * xs[2]
-            v_along = v[0] * xs[0] + v[1] * xs[1] + v[2] * xs[2]
-            if par.s_lead_margin is not None:
-                # The paper's decoupling puts the point abeam of the aircraft's heading.
-                # Carried wide of a loiter by a gust, heading behind the tangent, that
-                # is far ahead along the circle: the point ran 20-37 m ahead of the
-                # aircraft's closest point (seeds 3, 7, 16 of the robustness grid's
-                # paper mission). x_s is a unit tangent, so x_ss = kappa n and
-                # (p - x_r) . x_ss = kappa y, y the offset towards the centre.
-                kappa_y = d0 * xss[0] + d1 * xss[1] + d2 * xss[2]
-                v_closest = max(v_along, 0.0) / max(1.0 - kappa_y, 0.5)
-                self._sd_cap = (
-                    1.0 + par.s_lead_margin
-                ) * v_closest + par.s_wait_gain_per_s * along_m
-            v_r = (xs[0] * sd, xs[1] * sd, xs[2] * sd)
-            a_r = (
-                xss[0] * sd2 + xs[0] * sdd,
-                xss[1] * sd2 + xs[1] * sdd,
-                xss[2] * sd2 + xs[2] * sdd,
-            )
-            j_rest = (
-                xsss[0] * sd3 + 3.0 * xss[0] * sd * sdd,
-                xsss[1] * sd3 + 3.0 * xss[1] * sd * sdd,
-                xsss[2] * sd3 + 3.0 * xss[2] * sd * sdd,
-            )
-        else:
-            xs = (0.0, 0.0, 0.0)
-            v_r, a_r, j_rest = vrv, arv, jrv
-
-        # 4. Jerk feedback x_c''' = x_r''' + k2 e'' + k1 e' + k0 e (errors clipped).
-        e_raw = (pr[0] - p[0], pr[1] - p[1], pr[2] - p[2])
-        e = _clip_hv(e_raw[0], e_raw[1], e_raw[2], par.error_limit_m)
-        ed = _clip_hv(v_r[0] - v[0], v_r[1] - v[1], v_r[2] - v[2], par.error_rate_limit_m_s)
-        edd = _clip_hv(
-            a_r[0] - a0 - b0, a_r[1] - a1 - b1, a_r[2] - a2 - b2, par.error_accel_limit_m_s2
-        )
-        k0, k1, k2 = par.k0, par.k1, par.k2
-        jf = _clip_norm(
-            j_rest[0] + k2 * edd[0] + k1 * ed[0] + k0 * e[0],
-            j_rest[1] + k2 * edd[1] + k1 * ed[1] + k0 * e[1],
-            j_rest[2] + k2 * edd[2] + k1 * ed[2] + k0 * e[2],
-            par.jerk_limit_m_s3,
-        )
-
-        # 5. Commanded flat state from a_c (DESIGN 5 flat map, air-relative r_x).
-        r_x, r_y, r_z, a_vx, a_vz, V = flat_state_f(
-            va[0], va[1], va[2], a0, a1, a2 + g, self._r_z, par.a_vz_min_m_s2, self._v_min
-        )
-        saturated = False
-        # The normal acceleration was changed by a limit: the jerk no longer describes the
-        # commanded attitude's motion, so neither does the roll rate it implies.
-        shaped = False
+        p = _floats3(state.p_enu_m)
+        pr = _floats3(smp.p_enu_m)
+        vrv = _floats3(smp.v_enu_m_s)
+        arv = _floats3(smp.a_enu_m_s2)
+        jrv = _floats3(smp.j_enu_m_s3)
+        h, b, rz = self._v_hat, self._bias, self._r_z
         v_c = par.cruise_airspeed_m_s if par.cruise_airspeed_m_s is not None else vr
-        if path:
-            a_vx = g * r_x[2] + par.speed_gain_per_s * (v_c - v_air)
-            deficit = v_c - v_air
-        else:
-            # Time mode lets the airspeed vary, within a band: V_dot is held within
-            # k_V (V_lo - V) .. k_V (V_hi - V), and only leaving the band is a deficit.
-            v_lo = par.protect_stall_ratio * self._stall
-            v_hi = par.protect_max_airspeed_m_s
-            a_eq = g * r_x[2]
-            a_vx = _clip(
-                a_vx,
-                a_eq + par.speed_gain_per_s * (v_lo - v_air),
-                a_eq + par.speed_gain_per_s * (v_hi - v_air),
-            )
-            deficit = max(v_lo - v_air, 0.0) - max(v_air - v_hi, 0.0)
-
-        # Flight-path limit (energy first, as TECS does): with thrust at its limit the
-        # airspeed holds only if gravity along the path makes up the rest, so
-        # sin(gamma) <= (a_vx_max - k_V deficit) / g (and >= the same with zero thrust).
-        # The upward specific force normal to the path is bounded so that gamma tends to
-        # that range at k_gamma; without this a climb the motor cannot power (or a dive
-        # it cannot brake) trades airspeed for height down to the stall.
-        cg2 = 1.0 - r_x[2] * r_x[2]
-        if cg2 > 1e-6:
-            cg = math.sqrt(cg2)
-            gamma = math.asin(_clip(r_x[2], -1.0, 1.0))
-            a_lo, a_hi = axial_acceleration_range(ac_par, v_air, self._alpha)
-            kd = par.speed_gain_per_s * deficit
-            if mode is EnvelopeMode.AIRSPEED and deficit > 0.0:
-                # Airspeed priority (TECS): the flight path gives twice as much for speed.
-                kd *= 2.0
-            g_hi = math.asin(_clip((a_hi - kd) / g, -1.0, 1.0))
-            g_lo = math.asin(_clip((a_lo - kd) / g, -1.0, 1.0))
-            # n_up: unit normal to r_x in the vertical plane, upwards; n_lat = r_x x n_up.
-            n_up = (-r_x[2] * r_x[0] / cg, -r_x[2] * r_x[1] / cg, cg)
-            n_lat = (
-                r_x[1] * n_up[2] - r_x[2] * n_up[1],
-                r_x[2] * n_up[0] - r_x[0] * n_up[2],
-                r_x[0] * n_up[1] - r_x[1] * n_up[0],
-            )
-            f_up = a_vz * (r_z[0] * n_up[0] + r_z[1] * n_up[1] + r_z[2] * n_up[2])
-            f_lat = a_vz * (r_z[0] * n_lat[0] + r_z[1] * n_lat[1] + r_z[2] * n_lat[2])
-            vg = max(v_air, self._v_min) * par.flight_path_gain_rad_s
-            f_up_hi = g * cg + vg * (g_hi - gamma)
-            f_up_lo = g * cg + vg * (g_lo - gamma)
-            f_up_new = _clip(f_up, min(f_up_lo, f_up_hi), f_up_hi)
-            if f_up_new != f_up:
-                saturated = shaped = True
-                fn0 = f_up_new * n_up[0] + f_lat * n_lat[0]
-                fn1 = f_up_new * n_up[1] + f_lat * n_lat[1]
-                fn2 = f_up_new * n_up[2] + f_lat * n_lat[2]
-                fn = math.sqrt(fn0 * fn0 + fn1 * fn1 + fn2 * fn2)
-                if fn >= par.a_vz_min_m_s2:
-                    r_z = (-fn0 / fn, -fn1 / fn, -fn2 / fn)
-                    a_vz = -fn
-                else:
-                    a_vz = -par.a_vz_min_m_s2
-                r_y = (
-                    r_z[1] * r_x[2] - r_z[2] * r_x[1],
-                    r_z[2] * r_x[0] - r_z[0] * r_x[2],
-                    r_z[0] * r_x[1] - r_z[1] * r_x[0],
-                )
-
-        # Bank limit: rotate r_z about r_x to the limit, keeping the lift's vertical part.
-        roll, _, _ = euler_from_axes(r_x, r_y, r_z)
-        if abs(roll) > bank_lim:
-            hx, hy = r_x[0], r_x[1]
-            hn = math.sqrt(hx * hx + hy * hy)
-            # A vertical velocity has no bank; only the command is clipped then (below).
-            if hn > 1e-6:
-                # Level frame: r_y0 = down x r_x (normalised), r_z0 = r_x x r_y0.
-                y0 = (hy / hn, -hx / hn, 0.0)
-                z0 = (
-                    r_x[1] * y0[2] - r_x[2] * y0[1],
-                    r_x[2] * y0[0] - r_x[0] * y0[2],
-                    r_x[0] * y0[1] - r_x[1] * y0[0],
-                )
-                mu = math.copysign(bank_lim, roll)
-                cm, sm = math.cos(mu), math.sin(mu)
-                r_y = (cm * y0[0] + sm * z0[0], cm * y0[1] + sm * z0[1], cm * y0[2] + sm * z0[2])
-                r_z = (-sm * y0[0] + cm * z0[0], -sm * y0[1] + cm * z0[1], -sm * y0[2] + cm * z0[2])
-                a_vz = min(a_vz * math.cos(roll) / cm, -par.a_vz_min_m_s2)
-                roll = mu
-                saturated = shaped = True
-        a_vz_lo = -n_lim * g
-        if a_vz < a_vz_lo:
-            a_vz, saturated, shaped = a_vz_lo, True, True
-
-        # Thrust and angle of attack (Sec. II-A), saturated. At a limit, what they achieve
-        # goes back into a_c so the integrator never winds up against it (and the bank
-        # and load-factor limits above did the same).
-        thrust_n, alpha, sol_a_vx, sol_a_vz, thrust_sat, alpha_sat = thrust_and_alpha_f(
-            ac_par, a_vx, a_vz, v_air, min_airspeed_m_s=self._v_min
-        )
-        if thrust_sat or alpha_sat:
-            saturated = True
-            shaped = shaped or alpha_sat
-            a_vx, a_vz = sol_a_vx, min(sol_a_vz, -par.a_vz_min_m_s2)
-        a0 = a_vx * r_x[0] + a_vz * r_z[0]
-        a1 = a_vx * r_x[1] + a_vz * r_z[1]
-        a2 = a_vx * r_x[2] + a_vz * r_z[2] - g
-
-        # 6. Inversion (Eq. differential_flatness / time_param_differential_flatness).
-        g_vx, g_vy, g_vz = -g * r_x[2], -g * r_y[2], -g * r_z[2]
-        w_vy = -(a_vz + g_vz) / V
-        w_vz = g_vy / V
-        if path:
-            # d/dt of the speed law: a_vx_dot = -d(g_vx)/dt - k_V V_dot with
-            # d(g_vx)/dt = g . r_x_dot = w_vz g_vy - w_vy g_vz, V_dot = a_vx + g_vx.
-            a_vx_dot = -(w_vz * g_vy - w_vy * g_vz) - par.speed_gain_per_s * (a_vx + g_vx)
-            bx = r_x[0] * xs[0] + r_x[1] * xs[1] + r_x[2] * xs[2]
-            by = r_y[0] * xs[0] + r_y[1] * xs[1] + r_y[2] * xs[2]
-            cx = r_x[0] * jf[0] + r_x[1] * jf[1] + r_x[2] * jf[2]
-            decoupled = 1.0  # the paper's decoupling's share of s'''
-            s3_wait = 0.0
-            if bx < par.s_decouple_min:
-                # The aircraft heads far off the path's tangent (a gust carried it wide of
-                # a loiter): the decoupling divides by r_x . x_s, near zero there and of
-                # the wrong sign when it heads against the path, so it drove the point on
-                # at 18 m/s, 50 m ahead of an aircraft making 6. Blend into a law that
-                # waits for the aircraft instead: s_dot tends to its ground speed along
-                # the tangent plus a share of the along-track error.
-                decoupled = _clip(
-                    (bx - S_DECOUPLE_FLOOR) / (par.s_decouple_min - S_DECOUPLE_FLOOR), 0.0, 1.0
-                )
-                sd_wait = v_along + par.s_wait_gain_per_s * along_m
-                s3_wait = S_WAIT_JERK_GAIN_PER_S * (S_WAIT_ACCEL_GAIN_PER_S * (sd_wait - sd) - sdd)
-                hn = math.hypot(r_x[0], r_x[1])
-                if cx < 0.0 and hn > 1e-6:
-                    # The feedback asks to slow down along the heading: the reference is
-                    # behind. At a held airspeed only a turn gives that, so it becomes a
-                    # horizontal jerk across the heading, towards the reference's side
-                    # (level: along r_y, tilted by the bank, it would also ask to sink).
-                    lat = (-r_x[1] / hn, r_x[0] / hn)
-                    side = 1.0 if e_raw[0] * lat[0] + e_raw[1] * lat[1] >= 0.0 else -1.0
-                    k = (1.0 - decoupled) * -cx * side
-                    jf = (jf[0] + k * lat[0], jf[1] + k * lat[1], jf[2])
-            cy = r_y[0] * jf[0] + r_y[1] * jf[1] + r_y[2] * jf[2]
-            # M = [b | (0, a_vz, 0) | (0, 0, -1)] is lower triangular: forward substitution
-            # (its third row, a_vz_dot, is implied by integrating a_c with the jerk).
-            s3 = (a_vz * w_vy + a_vx_dot - cx) / max(bx, 0.2)
-            if decoupled < 1.0:
-                s3 = decoupled * s3 + (1.0 - decoupled) * s3_wait
-            s3 = _clip(s3, -par.s_dddot_limit_m_s3, par.s_dddot_limit_m_s3)
-            # With s_dot at its floor the integration above holds the point back: a
-            # s''' < 0 there is a jerk x_s s''' the aircraft would fly alone, and across
-            # its heading that is a turn nobody asked for. A gust that carried the
-            # aircraft wide slowed the point to its floor with s''' at -30 m/s^3, which
-            # held the bank away from the reference for a second (docs/controller.md
-            # section 18). At the ceiling the paper's s''' stays: dropping it there too
-            # made the same flights worse.
-            if s3 < 0.0 and sd <= sd_lo and sdd <= 0.0:
-                s3 = 0.0
-            w_vx = (a_vx * w_vz - cy - by * s3) / a_vz
-            jc = (jf[0] + xs[0] * s3, jf[1] + xs[1] * s3, jf[2] + xs[2] * s3)
-        else:
-            s3 = 0.0
-            jc = jf
-            u2 = r_y[0] * jc[0] + r_y[1] * jc[1] + r_y[2] * jc[2]
-            w_vx = (w_vz * a_vx - u2) / a_vz
-
-        # 7. Commands (velocity frame ~ body frame; pitch adds the angle of attack).
-        _, pitch_v, yaw = euler_from_axes(r_x, r_y, r_z)
-        pitch = _clip(pitch_v + alpha, par.pitch_min_rad, par.pitch_max_rad)
-        if shaped:
-            # Feed forward the rate of the roll command itself (zero at the bank limit).
-            w_vx = wrap_pi(roll - self._roll) / dt if dt > 1e-6 else 0.0
-        w_vx_c = _clip(w_vx, -par.roll_rate_limit_rad_s, par.roll_rate_limit_rad_s)
-        w_vy_c = _clip(w_vy, -par.pitch_rate_limit_rad_s, par.pitch_rate_limit_rad_s)
-
-        state_ok = (
-            _finite3((a0, a1, a2))
-            and _finite3(jc)
-            and math.isfinite(s3)
-            and math.isfinite(roll + pitch + yaw + w_vx_c + w_vy_c + thrust_n)
-        )
-        if not state_ok:
+        (
+            ok, a_c, j_c, r_z, s_state, s3, alpha, roll, sd_cap, v_hat, bias, b_used,
+            pitch, yaw, w_vx_c, w_vy_c, thrust_n, e_raw, ed, edd, a_vx, a_vz, _, saturated,
+        ) = track(
+            self._packed, path, par.accel_feedback == "observer", par.s_lead_margin is not None,
+            mode is EnvelopeMode.AIRSPEED, dt, vr, v_c, a_prev[0], a_prev[1], a_prev[2],
+            a0, a1, a2, s, sd, sdd, sd_lo, bank_lim, n_lim, p[0], p[1], p[2],
+            v[0], v[1], v[2], w[0], w[1], w[2], h[0], h[1], h[2], b[0], b[1], b[2],
+            pr[0], pr[1], pr[2], vrv[0], vrv[1], vrv[2], arv[0], arv[1], arv[2],
+            jrv[0], jrv[1], jrv[2], rz[0], rz[1], rz[2], self._alpha, self._roll,
+        )  # fmt: skip
+        # The observer and the lead cap keep what they saw even if the step is dropped.
+        self._v_hat, self._bias = v_hat, bias
+        if path and par.s_lead_margin is not None:
+            self._sd_cap = sd_cap
+        if not ok:
             # Unreachable with finite inputs; kept so a NaN can never reach the vehicle.
             return self._fallback(t_s)
-        self._a_c = (a0, a1, a2)
-        self._j_c = jc
+        self._a_c = a_c
+        self._j_c = j_c
         self._r_z = r_z
-        self._s = (s, sd, sdd)
+        self._s = s_state
         self._s3 = s3
         self._alpha = alpha
         self._roll = roll
+        t_cmd = t_s if math.isfinite(t_s) else self._t
         cmd = AttitudeCommand(
-            t_s=float(t_s) if math.isfinite(t_s) else self._t,
+            t_s=t_cmd,
             roll_rad=_clip(roll, -bank_lim, bank_lim),
             pitch_rad=pitch,
             roll_rate_rad_s=w_vx_c,
@@ -738,7 +495,7 @@ class FlatnessController:
         # `last_step`); a 19-field value every step cost more than a tenth of the step.
         self._diag = None
         self._diag_args = (
-            cmd.t_s, par.mode, t_ref, s, sd, sdd, e_raw, ed, edd, (b0, b1, b2), a_vx, a_vz,
+            t_cmd, par.mode, t_ref, s, sd, sdd, e_raw, ed, edd, b_used, a_vx, a_vz,
             v_air, alpha, thrust_n, roll, saturated, mode,
         )  # fmt: skip
         self._last_step = LastStep(t_ref, sd, mode)
