@@ -29,4 +29,9 @@ def kernel(fn: F) -> F:
     Division by zero raises ``ZeroDivisionError`` as in Python (numba's ``python`` error
     model), so a kernel fails where its interpreted form would.
     """
-    return cast(F, numba.njit(cache=True, nogil=True, error_model="python")(fn))
+    try:
+        return cast(F, numba.njit(cache=True, nogil=True, error_model="python")(fn))
+    except RuntimeError:
+        # No writable place for the cache (a read-only install without a writable home):
+        # compiled in each process instead, which costs seconds at the first step only.
+        return cast(F, numba.njit(cache=False, nogil=True, error_model="python")(fn))
