@@ -2,8 +2,8 @@
 real-time factor of a headless JSBSim flight.
 
 The same grid twice, into fresh folders: the paper mission on the JSBSim aircraft, one lap
-per flight (``--quick``: 30 s), in 1, 2, 3 and 4 m/s of wind from the north and the east
-(8 flights), as fast as possible with 10 Hz replanning, first on one worker process, then
+per flight (``--quick``: 30 s), in 1, 2, 3 and 4 m/s of wind from the north, east, south
+and west (16 flights), as fast as possible with 10 Hz replanning, first on one worker process, then
 on two. ``flights_per_s`` is flights over the campaign's wall time (worker start-up
 included, as a user waits for it); ``realtime_factor_per_core`` is simulated seconds over
 the flights' own wall time on one worker. Both runs must give the same rows, figure for
@@ -32,7 +32,9 @@ def _grid(quick: bool) -> CampaignGrid:
     path = resolve_mission("paper_mission")
     return CampaignGrid(
         missions=(MissionSource.of(load_mission(path), "paper_mission"),),
-        winds=parse_winds(None, "1:4:1", "0,90"),
+        # 16 flights: each worker's start (about 1.5 s of imports) is then a tenth of
+        # its share, as it is in a campaign of hundreds, not a quarter as with 8.
+        winds=parse_winds(None, "1:4:1", "0:360:90"),
         laps=None if quick else 1,
         duration_s=30.0 if quick else None,
     )
