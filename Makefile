@@ -11,12 +11,19 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
+# The compiled kernels of a flight's tick are built once, here, and kept on disk: a
+# minute of simulated flight calls each of them (about 30 s the first time), so that
+# neither the first flight nor the first test waits for the compiler.
+WARM_KERNELS := $(VENV)/bin/gcs fly paper_mission --duration 60 > /dev/null
+
 $(RUN_STAMP): pyproject.toml constraints.txt | $(PY)
 	$(PY) -m pip install --quiet -c constraints.txt -e .
+	$(WARM_KERNELS)
 	touch $@
 
 $(TEST_STAMP): pyproject.toml constraints.txt | $(PY)
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[test]'
+	$(WARM_KERNELS)
 	touch $@ $(RUN_STAMP)
 
 run: $(RUN_STAMP)
