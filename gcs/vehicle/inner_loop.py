@@ -31,18 +31,22 @@ Outputs are normalised moment demands in [-1, 1] in the body FRD frame, as PX4's
 ``actuator_controls``: ``aileron > 0`` rolls right, ``elevator > 0`` pitches nose up,
 ``rudder > 0`` yaws nose right. The vehicle maps them to its surface sign conventions.
 
-The update runs at 120 Hz or more inside a Python loop, so it works on plain floats.
+The update runs at 120 Hz or more, once per physics step between JSBSim's steps: its
+arithmetic is one compiled kernel (:func:`update_step`, :mod:`gcs.core.jit`) on floats and
+the gain and throttle-table arrays, to the last bit what the interpreter computed.
 """
 
 from __future__ import annotations
 
-import bisect
 import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numpy as np
+
 from gcs.aircraft.airframe import InnerLoopGains
+from gcs.core.jit import kernel
 from gcs.core.units import G_M_S2
 
 
@@ -102,8 +106,85 @@ class SurfaceCommand(NamedTuple):
 _new_surface_command = functools.partial(tuple.__new__, SurfaceCommand)
 
 
+# Layout of the gain vector the kernels read (:func:`_gain_vector`): the attitude loop's
+# time constants and limits, the airspeed scaling range, then per rate axis (P, I, FF,
+# I limit, trim).
+_ROLL_TC = 0
+_PITCH_TC = 1
+_ROLL_RATE_MAX = 2
+_PITCH_RATE_MAX_UP = 3
+_PITCH_RATE_MAX_DOWN = 4
+_YAW_RATE_MAX = 5
+_COORDINATION_ROLL_MAX = 6
+_AIRSPEED_TRIM = 7
+_AIRSPEED_MIN = 8
+_AIRSPEED_MAX = 9
+_ROLL_AXIS = 10
+_PITCH_AXIS = 15
+_YAW_AXIS = 20
+
+
+def _gain_vector(params: InnerLoopParams) -> np.ndarray:
+    """The parameters as the float64 vector the kernels index (layout above)."""
+    p = params
+    return np.array(
+        (
+            p.roll_time_constant_s,
+            p.pitch_time_constant_s,
+            p.roll_rate_max_rad_s,
+            p.pitch_rate_max_up_rad_s,
+            p.pitch_rate_max_down_rad_s,
+            p.yaw_rate_max_rad_s,
+            p.coordination_roll_max_rad,
+            p.airspeed_trim_m_s,
+            p.airspeed_min_m_s,
+            p.airspeed_max_m_s,
+            p.roll_rate_p,
+            p.roll_rate_i,
+            p.roll_rate_ff,
+            p.roll_rate_i_max,
+            p.trim_aileron,
+            p.pitch_rate_p,
+            p.pitch_rate_i,
+            p.pitch_rate_ff,
+            p.pitch_rate_i_max,
+            p.trim_elevator,
+            p.yaw_rate_p,
+            p.yaw_rate_i,
+            p.yaw_rate_ff,
+            p.yaw_rate_i_max,
+            p.trim_rudder,
+        ),
+        dtype=np.float64,
+    )
+
+
+@kernel
 def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
+
+
+# Python's math.sin, cos and tan raise on an infinite argument where numba's return NaN:
+# the kernels raise as the interpreter did.
+@kernel
+def _sin(x: float) -> float:
+    if math.isinf(x):
+        raise ValueError("math domain error")
+    return math.sin(x)
+
+
+@kernel
+def _cos(x: float) -> float:
+    if math.isinf(x):
+        raise ValueError("math domain error")
+    return math.cos(x)
+
+
+@kernel
+def _tan(x: float) -> float:
+    if math.isinf(x):
+        raise ValueError("math domain error")
+    return math.tan(x)
 
 
 def coordinated_turn_body_rates(
@@ -117,24 +198,27 @@ def coordinated_turn_body_rates(
     """
     return BodyRateSetpoint(
         *_turn_rates(
-            roll_rad,
-            pitch_rad,
-            _clip(airspeed_m_s, params.airspeed_min_m_s, params.airspeed_max_m_s),
-            params.coordination_roll_max_rad,
+            float(roll_rad),
+            float(pitch_rad),
+            _clip(
+                float(airspeed_m_s), float(params.airspeed_min_m_s), float(params.airspeed_max_m_s)
+            ),
+            float(params.coordination_roll_max_rad),
         )
     )
 
 
+@kernel
 def _turn_rates(
     roll_rad: float, pitch_rad: float, v_m_s: float, roll_max_rad: float
 ) -> tuple[float, float, float]:
     phi = _clip(roll_rad, -roll_max_rad, roll_max_rad)
-    cos_theta = math.cos(pitch_rad)
-    psi_dot = G_M_S2 * math.tan(phi) * cos_theta / v_m_s
+    cos_theta = _cos(pitch_rad)
+    psi_dot = G_M_S2 * _tan(phi) * cos_theta / v_m_s
     return (
-        -math.sin(pitch_rad) * psi_dot,
-        math.sin(phi) * cos_theta * psi_dot,
-        math.cos(phi) * cos_theta * psi_dot,
+        -_sin(pitch_rad) * psi_dot,
+        _sin(phi) * cos_theta * psi_dot,
+        _cos(phi) * cos_theta * psi_dot,
     )
 
 
@@ -154,20 +238,22 @@ def body_rate_setpoint(
     ``FW_Y_RMAX``) after the feed-forward is added, so a large feed-forward cannot ask for
     more than the airframe is allowed to do.
     """
+    gains = _gain_vector(params)
     return BodyRateSetpoint(
         *_rate_setpoint(
-            roll_cmd_rad,
-            pitch_cmd_rad,
-            roll_rate_ff_rad_s,
-            pitch_rate_ff_rad_s,
-            roll_rad,
-            pitch_rad,
-            _clip(airspeed_m_s, params.airspeed_min_m_s, params.airspeed_max_m_s),
-            params,
+            float(roll_cmd_rad),
+            float(pitch_cmd_rad),
+            float(roll_rate_ff_rad_s),
+            float(pitch_rate_ff_rad_s),
+            float(roll_rad),
+            float(pitch_rad),
+            _clip(float(airspeed_m_s), gains[_AIRSPEED_MIN], gains[_AIRSPEED_MAX]),
+            gains,
         )
     )
 
 
+@kernel
 def _rate_setpoint(
     roll_cmd_rad: float,
     pitch_cmd_rad: float,
@@ -176,16 +262,16 @@ def _rate_setpoint(
     roll_rad: float,
     pitch_rad: float,
     v_m_s: float,
-    params: InnerLoopParams,
+    gains: np.ndarray,
 ) -> tuple[float, float, float]:
-    """:func:`body_rate_setpoint` on plain floats, airspeed already clamped (hot path)."""
-    roll_max = params.coordination_roll_max_rad
-    phi_dot = (roll_cmd_rad - roll_rad) / params.roll_time_constant_s
-    theta_dot = (pitch_cmd_rad - pitch_rad) / params.pitch_time_constant_s
+    """:func:`body_rate_setpoint` with the airspeed already clamped (hot path)."""
+    roll_max = gains[_COORDINATION_ROLL_MAX]
+    phi_dot = (roll_cmd_rad - roll_rad) / gains[_ROLL_TC]
+    theta_dot = (pitch_cmd_rad - pitch_rad) / gains[_PITCH_TC]
     tp, tq, tr = _turn_rates(roll_rad, pitch_rad, v_m_s, roll_max)
     p = phi_dot + tp
-    q = math.cos(roll_rad) * theta_dot + tq
-    r = -math.sin(roll_rad) * theta_dot + tr
+    q = _cos(roll_rad) * theta_dot + tq
+    r = -_sin(roll_rad) * theta_dot + tr
     if roll_rate_ff_rad_s != 0.0 or pitch_rate_ff_rad_s != 0.0:
         # Only the part of the commanded rates beyond the steady turn at the commanded
         # attitude: the turn itself is already in (tp, tq, tr).
@@ -194,11 +280,11 @@ def _rate_setpoint(
             p += roll_rate_ff_rad_s - cp
         if pitch_rate_ff_rad_s != 0.0:
             q += pitch_rate_ff_rad_s - cq
-    rr = params.roll_rate_max_rad_s
-    yr = params.yaw_rate_max_rad_s
+    rr = gains[_ROLL_RATE_MAX]
+    yr = gains[_YAW_RATE_MAX]
     return (
         _clip(p, -rr, rr),
-        _clip(q, -params.pitch_rate_max_down_rad_s, params.pitch_rate_max_up_rad_s),
+        _clip(q, -gains[_PITCH_RATE_MAX_DOWN], gains[_PITCH_RATE_MAX_UP]),
         _clip(r, -yr, yr),
     )
 
@@ -221,10 +307,15 @@ class ThrottleMap:
     airspeeds_m_s: tuple[float, ...]
     throttles: tuple[float, ...]
     thrust_n: tuple[tuple[float, ...], ...]
-    # Per-row inverse tables (thrust ascending, throttle), built in __post_init__.
-    _inverse: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = field(
-        init=False, repr=False, compare=False
-    )
+    # The table as float64 arrays for the kernels, and the per-row inverse tables (thrust
+    # ascending, throttle), built in __post_init__. The inverse rows are as long as the
+    # forward ones, padded with their last entry: the lookup (:func:`_interp`) finds the
+    # same cell in the padded row as in the unpadded one.
+    _airspeeds: np.ndarray = field(init=False, repr=False, compare=False)
+    _throttles: np.ndarray = field(init=False, repr=False, compare=False)
+    _thrust: np.ndarray = field(init=False, repr=False, compare=False)
+    _inverse_thrust: np.ndarray = field(init=False, repr=False, compare=False)
+    _inverse_throttle: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if len(self.airspeeds_m_s) < 2 or len(self.throttles) < 2:
@@ -239,8 +330,10 @@ class ThrottleMap:
             raise ValueError("thrust_n must have one row per airspeed, one column per throttle")
         if not all(math.isfinite(t) for row in self.thrust_n for t in row):
             raise ValueError("thrust_n must be finite")
-        inverse: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
-        for row in self.thrust_n:
+        n = len(self.throttles)
+        inverse_thrust = np.empty((len(self.thrust_n), n))
+        inverse_throttle = np.empty((len(self.thrust_n), n))
+        for i, row in enumerate(self.thrust_n):
             k = min(range(len(row)), key=row.__getitem__)
             thrust: list[float] = []
             throttle: tuple[float, ...]
@@ -252,16 +345,32 @@ class ThrottleMap:
                 throttle = (self.throttles[-1], self.throttles[-1])
             else:
                 throttle = self.throttles[k:]
-            inverse.append((tuple(thrust), tuple(throttle)))
-        # The dataclass is frozen for callers; the cache is derived from the fields.
-        object.__setattr__(self, "_inverse", tuple(inverse))
+            pad = n - len(thrust)
+            inverse_thrust[i] = thrust + [thrust[-1]] * pad
+            inverse_throttle[i] = list(throttle) + [throttle[-1]] * pad
+        # The dataclass is frozen for callers; the arrays are derived from the fields.
+        arrays = {
+            "_airspeeds": np.array(self.airspeeds_m_s, dtype=np.float64),
+            "_throttles": np.array(self.throttles, dtype=np.float64),
+            "_thrust": np.array(self.thrust_n, dtype=np.float64),
+            "_inverse_thrust": inverse_thrust,
+            "_inverse_throttle": inverse_throttle,
+        }
+        for name, array in arrays.items():
+            array.flags.writeable = False
+            object.__setattr__(self, name, array)
+
+    @property
+    def inverse_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(airspeeds, thrust, throttle)``: the inverse as :func:`_inverse_lookup` takes it
+        (read-only arrays, one row of thrust and of throttle per airspeed)."""
+        return (self._airspeeds, self._inverse_thrust, self._inverse_throttle)
 
     def thrust_for(self, throttle: float, airspeed_m_s: float) -> float:
         """Forward map: steady thrust (N) at this throttle and airspeed (clamped to the table)."""
-        i, w = self._speed_cell(airspeed_m_s)
-        a = _interp(throttle, self.throttles, self.thrust_n[i])
-        b = _interp(throttle, self.throttles, self.thrust_n[i + 1])
-        return a + w * (b - a)
+        return _forward_lookup(
+            float(throttle), float(airspeed_m_s), self._airspeeds, self._throttles, self._thrust
+        )
 
     def throttle_for(self, thrust_n: float, airspeed_m_s: float) -> float:
         """Throttle (within the table's range) that gives ``thrust_n`` at ``airspeed_m_s``.
@@ -269,30 +378,96 @@ class ThrottleMap:
         Inverts each neighbouring airspeed row, then interpolates across airspeed; a thrust
         outside a row's range gives that row's end throttle.
         """
-        i, w = self._speed_cell(airspeed_m_s)
-        t0, u0 = self._inverse[i]
-        t1, u1 = self._inverse[i + 1]
-        a = _interp(thrust_n, t0, u0)
-        b = _interp(thrust_n, t1, u1)
-        return a + w * (b - a)
-
-    def _speed_cell(self, airspeed_m_s: float) -> tuple[int, float]:
-        v = self.airspeeds_m_s
-        x = _clip(airspeed_m_s, v[0], v[-1]) if math.isfinite(airspeed_m_s) else v[0]
-        i = min(max(bisect.bisect_right(v, x) - 1, 0), len(v) - 2)
-        return i, (x - v[i]) / (v[i + 1] - v[i])
+        return _inverse_lookup(
+            float(thrust_n),
+            float(airspeed_m_s),
+            self._airspeeds,
+            self._inverse_thrust,
+            self._inverse_throttle,
+        )
 
 
-def _interp(x: float, xs: tuple[float, ...], ys: tuple[float, ...]) -> float:
+@kernel
+def _speed_cell(airspeed_m_s: float, airspeeds_m_s: np.ndarray) -> tuple[int, float]:
+    """The table's airspeed cell ``i`` and the weight of row ``i + 1`` (clamped to the table;
+    a NaN airspeed is the first row's)."""
+    v = airspeeds_m_s
+    n = v.shape[0]
+    x = _clip(airspeed_m_s, v[0], v[n - 1]) if math.isfinite(airspeed_m_s) else v[0]
+    i = min(max(_bisect_right(v, x) - 1, 0), n - 2)
+    return i, (x - v[i]) / (v[i + 1] - v[i])
+
+
+@kernel
+def _forward_lookup(
+    throttle: float,
+    airspeed_m_s: float,
+    airspeeds_m_s: np.ndarray,
+    throttles: np.ndarray,
+    thrust_n: np.ndarray,
+) -> float:
+    """:meth:`ThrottleMap.thrust_for` on the table's arrays."""
+    i, w = _speed_cell(airspeed_m_s, airspeeds_m_s)
+    a = _interp(throttle, throttles, thrust_n[i])
+    b = _interp(throttle, throttles, thrust_n[i + 1])
+    return a + w * (b - a)
+
+
+@kernel
+def _inverse_lookup(
+    thrust_n: float,
+    airspeed_m_s: float,
+    airspeeds_m_s: np.ndarray,
+    inverse_thrust_n: np.ndarray,
+    inverse_throttle: np.ndarray,
+) -> float:
+    """:meth:`ThrottleMap.throttle_for` on the arrays of :attr:`ThrottleMap.inverse_tables`."""
+    i, w = _speed_cell(airspeed_m_s, airspeeds_m_s)
+    a = _interp(thrust_n, inverse_thrust_n[i], inverse_throttle[i])
+    b = _interp(thrust_n, inverse_thrust_n[i + 1], inverse_throttle[i + 1])
+    return a + w * (b - a)
+
+
+@kernel
+def _bisect_right(a: np.ndarray, x: float) -> int:
+    """Python's ``bisect.bisect_right`` (its algorithm, so the same index for any input)."""
+    lo = 0
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@kernel
+def _bisect_left(a: np.ndarray, x: float) -> int:
+    """Python's ``bisect.bisect_left`` (its algorithm)."""
+    lo = 0
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@kernel
+def _interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     """Piecewise-linear ``y(x)`` on non-decreasing ``xs``, clamped at the ends.
 
     On a flat stretch of ``xs`` (equal neighbours) it returns the stretch's first ``y``.
     """
+    last = xs.shape[0] - 1
     if not x > xs[0]:  # also catches NaN
         return ys[0]
-    if x >= xs[-1]:
-        return ys[bisect.bisect_left(xs, xs[-1])]
-    j = bisect.bisect_right(xs, x)
+    if x >= xs[last]:
+        return ys[_bisect_left(xs, xs[last])]
+    j = _bisect_right(xs, x)
     x0 = xs[j - 1]
     x1 = xs[j]
     return ys[j - 1] + (x - x0) / (x1 - x0) * (ys[j] - ys[j - 1])
@@ -302,55 +477,69 @@ class InnerLoop:
     """Attitude and rate controller with integrator state (one per vehicle).
 
     ``update`` takes the command (paper ``u_c``) and the measured attitude, body rates and
-    airspeed, and returns normalised surface and throttle demands.
+    airspeed, and returns normalised surface and throttle demands. A caller that runs it
+    in its own loop (the JSBSim vehicle) calls :func:`update_step` with :attr:`gains`,
+    the throttle map's :attr:`~ThrottleMap.inverse_tables` and :attr:`memory`, and puts
+    the new memory back.
     """
 
     def __init__(self, params: InnerLoopParams, throttle_map: ThrottleMap) -> None:
         self.params = params
         self.throttle_map = throttle_map
+        self._gains = _gain_vector(params)
+        self._gains.flags.writeable = False
         self._i_roll = 0.0
         self._i_pitch = 0.0
         self._i_yaw = 0.0
-        self._thr_key = (math.nan, math.nan)
+        # The thrust demand and airspeed the throttle was last looked up for, and it.
+        self._thr_thrust_n = math.nan
+        self._thr_airspeed_m_s = math.nan
         self._throttle = 0.0
-        # Per-axis (P, I, FF, I limit, trim), unpacked once per update on the hot path.
-        p = params
-        self._roll_gains = (
-            p.roll_rate_p,
-            p.roll_rate_i,
-            p.roll_rate_ff,
-            p.roll_rate_i_max,
-            p.trim_aileron,
-        )
-        self._pitch_gains = (
-            p.pitch_rate_p,
-            p.pitch_rate_i,
-            p.pitch_rate_ff,
-            p.pitch_rate_i_max,
-            p.trim_elevator,
-        )
-        self._yaw_gains = (
-            p.yaw_rate_p,
-            p.yaw_rate_i,
-            p.yaw_rate_ff,
-            p.yaw_rate_i_max,
-            p.trim_rudder,
-        )
 
     def reset(self) -> None:
         """Clear the rate integrators (on vehicle reset)."""
         self._i_roll = self._i_pitch = self._i_yaw = 0.0
-        self._thr_key = (math.nan, math.nan)
+        self._thr_thrust_n = self._thr_airspeed_m_s = math.nan
 
     @property
     def integrators(self) -> tuple[float, float, float]:
         """Roll, pitch and yaw rate integrators (normalised output units, before scaling)."""
         return (self._i_roll, self._i_pitch, self._i_yaw)
 
+    @property
+    def gains(self) -> np.ndarray:
+        """The parameters as the read-only vector :func:`update_step` takes."""
+        return self._gains
+
+    @property
+    def memory(self) -> tuple[float, float, float, float, float, float]:
+        """What :func:`update_step` carries from one step to the next: the roll, pitch and
+        yaw integrators, and the thrust demand and airspeed of the last throttle lookup
+        with its throttle."""
+        return (
+            self._i_roll,
+            self._i_pitch,
+            self._i_yaw,
+            self._thr_thrust_n,
+            self._thr_airspeed_m_s,
+            self._throttle,
+        )
+
+    @memory.setter
+    def memory(self, memory: tuple[float, float, float, float, float, float]) -> None:
+        (
+            self._i_roll,
+            self._i_pitch,
+            self._i_yaw,
+            self._thr_thrust_n,
+            self._thr_airspeed_m_s,
+            self._throttle,
+        ) = memory
+
     def airspeed_scaling(self, airspeed_m_s: float) -> float:
         """PX4's ``V_trim / V`` with ``V`` clamped to the scaling range."""
         p = self.params
-        v = _clip(airspeed_m_s, p.airspeed_min_m_s, p.airspeed_max_m_s)
+        v = _clip(float(airspeed_m_s), float(p.airspeed_min_m_s), float(p.airspeed_max_m_s))
         if not math.isfinite(v):
             v = p.airspeed_trim_m_s
         return p.airspeed_trim_m_s / v
@@ -371,75 +560,143 @@ class InnerLoop:
         dt_s: float,
     ) -> SurfaceCommand:
         """One control step of ``dt_s`` seconds; see the module docstring for the law."""
-        par = self.params
-        v = _clip(airspeed_m_s, par.airspeed_min_m_s, par.airspeed_max_m_s)
-        if not math.isfinite(v):
-            v = par.airspeed_trim_m_s
-        p_sp, q_sp, r_sp = _rate_setpoint(
-            roll_cmd_rad,
-            pitch_cmd_rad,
-            roll_rate_ff_rad_s,
-            pitch_rate_ff_rad_s,
-            roll_rad,
-            pitch_rad,
-            v,
-            par,
-        )
-        s = par.airspeed_trim_m_s / v
-        s2 = s * s
-        aileron, self._i_roll = _rate_axis(
-            p_sp,
-            p_rad_s,
+        airspeeds, inverse_thrust, inverse_throttle = self.throttle_map.inverse_tables
+        (
+            aileron,
+            elevator,
+            rudder,
+            throttle,
             self._i_roll,
-            self._roll_gains,
-            s,
-            s2,
-            dt_s,
-        )
-        elevator, self._i_pitch = _rate_axis(
-            q_sp,
-            q_rad_s,
             self._i_pitch,
-            self._pitch_gains,
-            s,
-            s2,
-            dt_s,
-        )
-        rudder, self._i_yaw = _rate_axis(
-            r_sp,
-            r_rad_s,
             self._i_yaw,
-            self._yaw_gains,
-            s,
-            s2,
-            dt_s,
+            self._thr_thrust_n,
+            self._thr_airspeed_m_s,
+        ) = update_step(
+            float(roll_cmd_rad),
+            float(pitch_cmd_rad),
+            float(roll_rate_ff_rad_s),
+            float(pitch_rate_ff_rad_s),
+            float(thrust_cmd_n),
+            float(roll_rad),
+            float(pitch_rad),
+            float(p_rad_s),
+            float(q_rad_s),
+            float(r_rad_s),
+            float(airspeed_m_s),
+            float(dt_s),
+            self._i_roll,
+            self._i_pitch,
+            self._i_yaw,
+            self._thr_thrust_n,
+            self._thr_airspeed_m_s,
+            self._throttle,
+            self._gains,
+            airspeeds,
+            inverse_thrust,
+            inverse_throttle,
         )
-        # The inverse table costs about 2 us; thrust demands change at the controller's rate
-        # and airspeed slowly, so reuse the last throttle while neither has moved.
-        if thrust_cmd_n != self._thr_key[0] or abs(airspeed_m_s - self._thr_key[1]) > 0.02:
-            self._thr_key = (thrust_cmd_n, airspeed_m_s)
-            self._throttle = _clip(
-                self.throttle_map.throttle_for(thrust_cmd_n, airspeed_m_s), 0.0, 1.0
-            )
-        return _new_surface_command((aileron, elevator, rudder, self._throttle))
+        self._throttle = throttle
+        return _new_surface_command((aileron, elevator, rudder, throttle))
 
 
+@kernel
+def update_step(
+    roll_cmd_rad: float,
+    pitch_cmd_rad: float,
+    roll_rate_ff_rad_s: float,
+    pitch_rate_ff_rad_s: float,
+    thrust_cmd_n: float,
+    roll_rad: float,
+    pitch_rad: float,
+    p_rad_s: float,
+    q_rad_s: float,
+    r_rad_s: float,
+    airspeed_m_s: float,
+    dt_s: float,
+    i_roll: float,
+    i_pitch: float,
+    i_yaw: float,
+    thr_thrust_n: float,
+    thr_airspeed_m_s: float,
+    throttle: float,
+    gains: np.ndarray,
+    airspeeds_m_s: np.ndarray,
+    inverse_thrust_n: np.ndarray,
+    inverse_throttle: np.ndarray,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """One step of :meth:`InnerLoop.update` on floats: the command, the measurement and
+    the step, the loop's :attr:`~InnerLoop.memory`, its :attr:`~InnerLoop.gains` and the
+    throttle map's :attr:`~ThrottleMap.inverse_tables`.
+
+    Returns ``(aileron, elevator, rudder, throttle, i_roll, i_pitch, i_yaw, thrust,
+    airspeed)``: the outputs, then the new memory (its throttle is the output's).
+    """
+    v = _clip(airspeed_m_s, gains[_AIRSPEED_MIN], gains[_AIRSPEED_MAX])
+    if not math.isfinite(v):
+        v = gains[_AIRSPEED_TRIM]
+    p_sp, q_sp, r_sp = _rate_setpoint(
+        roll_cmd_rad,
+        pitch_cmd_rad,
+        roll_rate_ff_rad_s,
+        pitch_rate_ff_rad_s,
+        roll_rad,
+        pitch_rad,
+        v,
+        gains,
+    )
+    s = gains[_AIRSPEED_TRIM] / v
+    s2 = s * s
+    aileron, i_roll = _rate_axis(p_sp, p_rad_s, i_roll, gains, _ROLL_AXIS, s, s2, dt_s)
+    elevator, i_pitch = _rate_axis(q_sp, q_rad_s, i_pitch, gains, _PITCH_AXIS, s, s2, dt_s)
+    rudder, i_yaw = _rate_axis(r_sp, r_rad_s, i_yaw, gains, _YAW_AXIS, s, s2, dt_s)
+    # Thrust demands change at the controller's rate and airspeed slowly: the last
+    # throttle holds while neither has moved (the table's inverse is the costly part).
+    if thrust_cmd_n != thr_thrust_n or abs(airspeed_m_s - thr_airspeed_m_s) > 0.02:
+        thr_thrust_n = thrust_cmd_n
+        thr_airspeed_m_s = airspeed_m_s
+        throttle = _clip(
+            _inverse_lookup(
+                thrust_cmd_n, airspeed_m_s, airspeeds_m_s, inverse_thrust_n, inverse_throttle
+            ),
+            0.0,
+            1.0,
+        )
+    return (
+        aileron,
+        elevator,
+        rudder,
+        throttle,
+        i_roll,
+        i_pitch,
+        i_yaw,
+        thr_thrust_n,
+        thr_airspeed_m_s,
+    )
+
+
+@kernel
 def _rate_axis(
     rate_sp: float,
     rate: float,
     integ: float,
-    gains: tuple[float, float, float, float, float],
+    gains: np.ndarray,
+    axis: int,
     s: float,
     s2: float,
     dt_s: float,
 ) -> tuple[float, float]:
-    """One rate-loop axis; returns (output in [-1, 1], new integrator).
+    """One rate-loop axis (its gains at ``gains[axis:axis + 5]``: P, I, FF, I limit, trim);
+    returns (output in [-1, 1], new integrator).
 
     The integrator is frozen while the unclamped output is beyond +/-1 in the direction
     the error would push it (PX4 stops integrating on actuator saturation), then clamped
     to +/-``i_max``.
     """
-    k_p, k_i, k_ff, i_max, trim = gains
+    k_p = gains[axis]
+    k_i = gains[axis + 1]
+    k_ff = gains[axis + 2]
+    i_max = gains[axis + 3]
+    trim = gains[axis + 4]
     err = rate_sp - rate
     ff = k_ff * rate_sp * s + trim
     u = s2 * (k_p * err + integ) + ff

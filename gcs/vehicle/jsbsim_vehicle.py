@@ -65,6 +65,7 @@ from gcs.core.frames import (
     rotation_from_euler,
 )
 from gcs.core.geodesy import R_enu_ecef
+from gcs.core.jit import kernel
 from gcs.core.vehicle import (
     AttitudeCommand,
     InitialCondition,
@@ -74,7 +75,7 @@ from gcs.core.vehicle import (
 )
 from gcs.core.wind import Wind
 
-from .inner_loop import InnerLoop, InnerLoopParams, ThrottleMap
+from .inner_loop import InnerLoop, InnerLoopParams, ThrottleMap, update_step
 
 FT_M = 0.3048
 """Metres per foot (exact)."""
@@ -494,6 +495,192 @@ def inner_loop_params_of(airframe: Airframe) -> InnerLoopParams:
     return InnerLoopParams(**dataclasses.asdict(airframe.inner_loop))
 
 
+_TWO_PI = 2.0 * math.pi
+_new_object = object.__new__
+
+
+def _no_force() -> float:
+    """The force of a ground contact the model does not have."""
+    return 0.0
+
+
+@kernel
+def _physics_step(
+    roll_cmd_rad: float,
+    pitch_cmd_rad: float,
+    roll_rate_ff_rad_s: float,
+    pitch_rate_ff_rad_s: float,
+    thrust_cmd_n: float,
+    roll_rad: float,
+    pitch_rad: float,
+    p_rad_s: float,
+    q_rad_s: float,
+    r_rad_s: float,
+    vt_fps: float,
+    dt_s: float,
+    i_roll: float,
+    i_pitch: float,
+    i_yaw: float,
+    thr_thrust_n: float,
+    thr_airspeed_m_s: float,
+    throttle: float,
+    gains: np.ndarray,
+    airspeeds_m_s: np.ndarray,
+    inverse_thrust_n: np.ndarray,
+    inverse_throttle: np.ndarray,
+) -> tuple[bool, float, float, float, float, float, float, float, float, float]:
+    """One physics step's control: the divergence check on JSBSim's state, then the inner
+    loop (:func:`~gcs.vehicle.inner_loop.update_step`, its memory in and out).
+
+    Returns ``(diverged, aileron, elevator, rudder, throttle, memory...)`` with the
+    surfaces in the model's signs (the aircraft's surfaces follow Beard & McLain's,
+    elevator > 0 trailing edge down, rudder > 0 trailing edge left; the inner loop's
+    are PX4's moment signs: elevator and rudder flip). Diverged: no outputs, the memory
+    as it came.
+    """
+    v = vt_fps * FT_M
+    if not math.isfinite(roll_rad + pitch_rad + p_rad_s + q_rad_s + r_rad_s + v) or (
+        abs(p_rad_s) > _RATE_LIMIT_RAD_S
+        or abs(q_rad_s) > _RATE_LIMIT_RAD_S
+        or abs(r_rad_s) > _RATE_LIMIT_RAD_S
+        or v > _AIRSPEED_LIMIT_M_S
+    ):
+        return (
+            True,
+            0.0,
+            0.0,
+            0.0,
+            throttle,
+            i_roll,
+            i_pitch,
+            i_yaw,
+            thr_thrust_n,
+            thr_airspeed_m_s,
+        )
+    (
+        aileron,
+        elevator,
+        rudder,
+        throttle,
+        i_roll,
+        i_pitch,
+        i_yaw,
+        thr_thrust_n,
+        thr_airspeed_m_s,
+    ) = update_step(
+        roll_cmd_rad,
+        pitch_cmd_rad,
+        roll_rate_ff_rad_s,
+        pitch_rate_ff_rad_s,
+        thrust_cmd_n,
+        roll_rad,
+        pitch_rad,
+        p_rad_s,
+        q_rad_s,
+        r_rad_s,
+        v,
+        dt_s,
+        i_roll,
+        i_pitch,
+        i_yaw,
+        thr_thrust_n,
+        thr_airspeed_m_s,
+        throttle,
+        gains,
+        airspeeds_m_s,
+        inverse_thrust_n,
+        inverse_throttle,
+    )
+    return (
+        False,
+        aileron,
+        -elevator,
+        -rudder,
+        throttle,
+        i_roll,
+        i_pitch,
+        i_yaw,
+        thr_thrust_n,
+        thr_airspeed_m_s,
+    )
+
+
+@kernel
+def _world_state(
+    x_ecef_ft: float,
+    y_ecef_ft: float,
+    z_ecef_ft: float,
+    v_north_fps: float,
+    v_east_fps: float,
+    v_down_fps: float,
+    wind_north_fps: float,
+    wind_east_fps: float,
+    wind_down_fps: float,
+    p_rad_s: float,
+    q_rad_s: float,
+    r_rad_s: float,
+    roll_rad: float,
+    pitch_rad: float,
+    yaw_rad: float,
+    vt_fps: float,
+    agl_ft: float,
+    fx_gear_lbs: float,
+    fy_gear_lbs: float,
+    fz_gear_lbs: float,
+    home_ecef_m: np.ndarray,
+    R_enu_ecef: np.ndarray,
+) -> tuple[bool, np.ndarray, float, float, bool]:
+    """JSBSim's state in the world frame: ``(finite, vectors, airspeed, height_agl,
+    ground_contact)``, the vectors one (4, 3) array of rows ``p_enu_m``, ``v_enu_m_s``,
+    ``wind_enu_m_s`` and ``omega_frd_rad_s`` (ENU from NED: east, north, up = e, n, -d).
+
+    ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
+    geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
+    per-call cost (~30 us) would be most of a 50 Hz control step. ``finite``: every
+    number the state is made of is (their sum is).
+    """
+    dx = x_ecef_ft * FT_M - home_ecef_m[0]
+    dy = y_ecef_ft * FT_M - home_ecef_m[1]
+    dz = z_ecef_ft * FT_M - home_ecef_m[2]
+    R = R_enu_ecef
+    e = R[0, 0] * dx + R[0, 1] * dy + R[0, 2] * dz
+    n = R[1, 0] * dx + R[1, 1] * dy + R[1, 2] * dz
+    u = R[2, 0] * dx + R[2, 1] * dy + R[2, 2] * dz
+    finite = math.isfinite(
+        e
+        + n
+        + u
+        + v_north_fps
+        + v_east_fps
+        + v_down_fps
+        + wind_north_fps
+        + wind_east_fps
+        + wind_down_fps
+        + p_rad_s
+        + q_rad_s
+        + r_rad_s
+        + roll_rad
+        + pitch_rad
+        + yaw_rad
+        + vt_fps
+    )
+    vectors = np.empty((4, 3))
+    vectors[0, 0] = e
+    vectors[0, 1] = n
+    vectors[0, 2] = u
+    vectors[1, 0] = v_east_fps * FT_M
+    vectors[1, 1] = v_north_fps * FT_M
+    vectors[1, 2] = -v_down_fps * FT_M
+    vectors[2, 0] = wind_east_fps * FT_M
+    vectors[2, 1] = wind_north_fps * FT_M
+    vectors[2, 2] = -wind_down_fps * FT_M
+    vectors[3, 0] = p_rad_s
+    vectors[3, 1] = q_rad_s
+    vectors[3, 2] = r_rad_s
+    on_ground = fx_gear_lbs != 0.0 or fy_gear_lbs != 0.0 or fz_gear_lbs != 0.0
+    return finite, vectors, vt_fps * FT_M, agl_ft * FT_M, on_ground
+
+
 class JsbsimVehicle:
     """JSBSim Bixler-3 with a PX4-like inner loop, implementing the Vehicle Protocol.
 
@@ -553,6 +740,9 @@ class JsbsimVehicle:
         self._sim_home = (lat, lon, 0.0)
         self._home_ecef_m = tuple(float(c) for c in pymap3d.geodetic2ecef(lat, lon, 0.0))
         self._R_enu_ecef = R_enu_ecef(lat, lon)
+        # The same numbers as the kernel of state() takes them.
+        self._home_ecef_m_a = np.array(self._home_ecef_m, dtype=np.float64)
+        self._R_enu_ecef_a = np.array(self._R_enu_ecef, dtype=np.float64)
         self._dt_s = float(dt_s)
         self._turbulence: TurbulenceLevel = turbulence
         self._noise = sensor_noise
@@ -764,7 +954,8 @@ class JsbsimVehicle:
 
     def state(self) -> VehicleState:
         """Current state in the world frame (ENU at home), with sensor noise if configured."""
-        self._require_fdm()
+        if self._fdm is None:
+            raise RuntimeError("vehicle is closed")
         (
             x_ft,
             y_ft,
@@ -785,28 +976,38 @@ class JsbsimVehicle:
             throttle,
             t_s,
             agl_ft,
+            fx_gear_lbs,
+            fy_gear_lbs,
+            fz_gear_lbs,
         ) = [get() for get in self._state_getters]
-        on_ground = any(get() != 0.0 for get in self._ground_force_getters)
-        # ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
-        # geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
-        # per-call cost (~30 us) would be most of a 50 Hz control step.
-        dx = x_ft * FT_M - self._home_ecef_m[0]
-        dy = y_ft * FT_M - self._home_ecef_m[1]
-        dz = z_ft * FT_M - self._home_ecef_m[2]
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R_enu_ecef
-        e = r00 * dx + r01 * dy + r02 * dz
-        n = r10 * dx + r11 * dy + r12 * dz
-        u = r20 * dx + r21 * dy + r22 * dz
-        if not math.isfinite(
-            e + n + u + vn + ve + vd + wn + we + wd + p + q + r + roll + pitch + psi + vt_fps
-        ):
+        finite, vectors, airspeed, height_agl_m, on_ground = _world_state(
+            x_ft,
+            y_ft,
+            z_ft,
+            vn,
+            ve,
+            vd,
+            wn,
+            we,
+            wd,
+            p,
+            q,
+            r,
+            roll,
+            pitch,
+            psi,
+            vt_fps,
+            agl_ft,
+            fx_gear_lbs,
+            fy_gear_lbs,
+            fz_gear_lbs,
+            self._home_ecef_m_a,
+            self._R_enu_ecef_a,
+        )
+        if not finite:
             raise VehicleDiverged(f"JSBSim state is not finite at t = {t_s:.3f} s")
-        # One array for the four vectors (ENU from NED: east, north, up = e, n, -d).
-        p_enu, v_enu, wind_enu, omega = np.array(
-            (e, n, u, ve * FT_M, vn * FT_M, -vd * FT_M, we * FT_M, wn * FT_M, -wd * FT_M, p, q, r)
-        ).reshape(4, 3)
-        yaw = math.remainder(psi, 2.0 * math.pi)
-        airspeed = vt_fps * FT_M
+        p_enu, v_enu, wind_enu, omega = vectors
+        yaw = math.remainder(psi, _TWO_PI)
         if self._noise is not None:
             nz = self._noise
             rng = self._rng
@@ -815,8 +1016,11 @@ class JsbsimVehicle:
             d_att = rng.normal(0.0, nz.attitude_rad, 3)
             roll += d_att[0]
             pitch += d_att[1]
-            yaw = math.remainder(yaw + d_att[2], 2.0 * math.pi)
-        return VehicleState(
+            yaw = math.remainder(yaw + d_att[2], _TWO_PI)
+        # Built field by field (every field of VehicleState, checked by the tests): the
+        # frozen dataclass's __init__ sets each through object.__setattr__, 3 us a state.
+        state = _new_object(VehicleState)
+        state.__dict__.update(
             t_s=t_s,
             p_enu_m=p_enu,
             v_enu_m_s=v_enu,
@@ -829,11 +1033,13 @@ class JsbsimVehicle:
             throttle=throttle,
             mode=self._mode,
             armed=True,
+            battery_fraction=None,
             link=_PERFECT_LINK,
             # JSBSim's terrain is flat at home's altitude (ic/terrain-elevation-ft).
-            height_agl_m=agl_ft * FT_M,
+            height_agl_m=height_agl_m,
             ground_contact=on_ground,
         )
+        return state
 
     # -- extras --------------------------------------------------------------------------
 
@@ -956,35 +1162,54 @@ class JsbsimVehicle:
                     set_one(throttle)
 
             self._set_throttle = set_all
-        # A gear leg or a structure point touching the ground pushes on the airframe.
-        self._ground_force_getters = tuple(
-            nodes_ground.get_double_value
+        # A gear leg or a structure point touching the ground pushes on the airframe (a
+        # model without one of the properties has no force there).
+        ground_force_getters = tuple(
+            node.get_double_value if (node := pm.get_node(name)) is not None else _no_force
             for name in ("forces/fbx-gear-lbs", "forces/fby-gear-lbs", "forces/fbz-gear-lbs")
-            if (nodes_ground := pm.get_node(name)) is not None
         )
-        self._state_getters = tuple(
+        self._state_getters = (
+            *(
+                nodes[name].get_double_value
+                for name in (
+                    "position/ecef-x-ft",
+                    "position/ecef-y-ft",
+                    "position/ecef-z-ft",
+                    "velocities/v-north-fps",
+                    "velocities/v-east-fps",
+                    "velocities/v-down-fps",
+                    "atmosphere/total-wind-north-fps",
+                    "atmosphere/total-wind-east-fps",
+                    "atmosphere/total-wind-down-fps",
+                    "velocities/p-rad_sec",
+                    "velocities/q-rad_sec",
+                    "velocities/r-rad_sec",
+                    "attitude/phi-rad",
+                    "attitude/theta-rad",
+                    "attitude/psi-rad",
+                    "velocities/vt-fps",
+                    "fcs/throttle-pos-norm",
+                    "simulation/sim-time-sec",
+                    "position/h-agl-ft",
+                )
+            ),
+            *ground_force_getters,
+        )
+        # What a physics step reads (the inner loop's inputs) and writes (its outputs).
+        self._step_getters = tuple(
             nodes[name].get_double_value
             for name in (
-                "position/ecef-x-ft",
-                "position/ecef-y-ft",
-                "position/ecef-z-ft",
-                "velocities/v-north-fps",
-                "velocities/v-east-fps",
-                "velocities/v-down-fps",
-                "atmosphere/total-wind-north-fps",
-                "atmosphere/total-wind-east-fps",
-                "atmosphere/total-wind-down-fps",
+                "attitude/phi-rad",
+                "attitude/theta-rad",
                 "velocities/p-rad_sec",
                 "velocities/q-rad_sec",
                 "velocities/r-rad_sec",
-                "attitude/phi-rad",
-                "attitude/theta-rad",
-                "attitude/psi-rad",
                 "velocities/vt-fps",
-                "fcs/throttle-pos-norm",
-                "simulation/sim-time-sec",
-                "position/h-agl-ft",
             )
+        )
+        self._step_setters = tuple(
+            nodes[name].set_double_value
+            for name in ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm")
         )
 
     def _get(self, name: str) -> float:
@@ -1006,49 +1231,82 @@ class JsbsimVehicle:
         self._set_throttle(throttle)
 
     def _run(self, fdm: jsbsim.FGFDMExec, n_steps: int) -> None:
-        """The hot loop: inner loop plus one JSBSim step, ``n_steps`` times."""
-        nodes = self._nodes
-        get_phi = nodes["attitude/phi-rad"].get_double_value
-        get_theta = nodes["attitude/theta-rad"].get_double_value
-        get_p = nodes["velocities/p-rad_sec"].get_double_value
-        get_q = nodes["velocities/q-rad_sec"].get_double_value
-        get_r = nodes["velocities/r-rad_sec"].get_double_value
-        get_vt = nodes["velocities/vt-fps"].get_double_value
-        set_ail = nodes["fcs/aileron-cmd-norm"].set_double_value
-        set_ele = nodes["fcs/elevator-cmd-norm"].set_double_value
-        set_rud = nodes["fcs/rudder-cmd-norm"].set_double_value
+        """The hot loop: inner loop plus one JSBSim step, ``n_steps`` times.
+
+        A step's arithmetic is one kernel (:func:`_physics_step`); the loop's memory
+        (integrators, last throttle lookup) rides in locals and goes back to the inner
+        loop at the end, or when a step raises.
+        """
+        get_phi, get_theta, get_p, get_q, get_r, get_vt = self._step_getters
+        set_ail, set_ele, set_rud = self._step_setters
         set_thr = self._set_throttle
-        update = self._inner.update
+        inner = self._inner
+        gains = inner.gains
+        airspeeds, inverse_thrust, inverse_throttle = inner.throttle_map.inverse_tables
+        i_roll, i_pitch, i_yaw, thr_thrust, thr_airspeed, throttle = inner.memory
         roll_c, pitch_c, p_ff, q_ff, thrust_c = self._cmd
         dt = self._dt_s
         run = fdm.run
-        isfinite = math.isfinite
-        for _ in range(n_steps):
-            phi = get_phi()
-            theta = get_theta()
-            p = get_p()
-            q = get_q()
-            r = get_r()
-            v = get_vt() * FT_M
-            if not isfinite(phi + theta + p + q + r + v) or (
-                abs(p) > _RATE_LIMIT_RAD_S
-                or abs(q) > _RATE_LIMIT_RAD_S
-                or abs(r) > _RATE_LIMIT_RAD_S
-                or v > _AIRSPEED_LIMIT_M_S
-            ):
-                self._trim = None  # must reset before flying again
-                agl_m = fdm["position/h-agl-ft"] * FT_M
-                where = "on hitting the ground" if agl_m < 1.0 else f"at {agl_m:.0f} m above ground"
-                raise VehicleDiverged(
-                    f"JSBSim diverged {where}: p, q, r = {p:.3g}, {q:.3g}, {r:.3g} rad/s, "
-                    f"airspeed {v:.3g} m/s"
+        step = _physics_step
+        try:
+            for _ in range(n_steps):
+                (
+                    diverged,
+                    aileron,
+                    elevator,
+                    rudder,
+                    throttle,
+                    i_roll,
+                    i_pitch,
+                    i_yaw,
+                    thr_thrust,
+                    thr_airspeed,
+                ) = step(
+                    roll_c,
+                    pitch_c,
+                    p_ff,
+                    q_ff,
+                    thrust_c,
+                    get_phi(),
+                    get_theta(),
+                    get_p(),
+                    get_q(),
+                    get_r(),
+                    get_vt(),
+                    dt,
+                    i_roll,
+                    i_pitch,
+                    i_yaw,
+                    thr_thrust,
+                    thr_airspeed,
+                    throttle,
+                    gains,
+                    airspeeds,
+                    inverse_thrust,
+                    inverse_throttle,
                 )
-            out = update(roll_c, pitch_c, p_ff, q_ff, thrust_c, phi, theta, p, q, r, v, dt)
-            set_ail(out[0])
-            set_ele(-out[1])
-            set_rud(-out[2])
-            set_thr(out[3])
-            run()
+                if diverged:
+                    self._trim = None  # must reset before flying again
+                    # The step's inputs again: nothing has run since they were read.
+                    raise self._diverged(fdm, get_p(), get_q(), get_r(), get_vt() * FT_M)
+                set_ail(aileron)
+                set_ele(elevator)
+                set_rud(rudder)
+                set_thr(throttle)
+                run()
+        finally:
+            inner.memory = (i_roll, i_pitch, i_yaw, thr_thrust, thr_airspeed, throttle)
+
+    @staticmethod
+    def _diverged(
+        fdm: jsbsim.FGFDMExec, p: float, q: float, r: float, airspeed_m_s: float
+    ) -> VehicleDiverged:
+        agl_m = fdm["position/h-agl-ft"] * FT_M
+        where = "on hitting the ground" if agl_m < 1.0 else f"at {agl_m:.0f} m above ground"
+        return VehicleDiverged(
+            f"JSBSim diverged {where}: p, q, r = {p:.3g}, {q:.3g}, {r:.3g} rad/s, "
+            f"airspeed {airspeed_m_s:.3g} m/s"
+        )
 
     def _trim_at(
         self,
