@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import bisect
 import math
+import random
 from dataclasses import replace
 
 import pytest
@@ -279,6 +281,61 @@ def test_throttle_map_exact_on_grid() -> None:
 )
 def test_throttle_map_clamps(thrust: float, v: float, expected: float) -> None:
     assert SYNTHETIC_MAP.throttle_for(thrust, v) == pytest.approx(expected)
+
+
+def _reference_throttle_for(table: ThrottleMap, thrust_n: float, airspeed_m_s: float) -> float:
+    """The inverse as the interpreter computed it before the lookup was compiled: each
+    row's inverse unpadded, cells found with Python's bisect."""
+
+    def interp(x: float, xs: list[float], ys: list[float]) -> float:
+        if not x > xs[0]:
+            return ys[0]
+        if x >= xs[-1]:
+            return ys[bisect.bisect_left(xs, xs[-1])]
+        j = bisect.bisect_right(xs, x)
+        return ys[j - 1] + (x - xs[j - 1]) / (xs[j] - xs[j - 1]) * (ys[j] - ys[j - 1])
+
+    def row_inverse(row: tuple[float, ...]) -> tuple[list[float], list[float]]:
+        k = min(range(len(row)), key=row.__getitem__)
+        thrust: list[float] = []
+        for t in row[k:]:
+            thrust.append(t if not thrust or t > thrust[-1] else thrust[-1])
+        if len(thrust) < 2:
+            return [thrust[0], thrust[0]], [table.throttles[-1], table.throttles[-1]]
+        return thrust, list(table.throttles[k:])
+
+    v = table.airspeeds_m_s
+    x = min(max(airspeed_m_s, v[0]), v[-1]) if math.isfinite(airspeed_m_s) else v[0]
+    i = min(max(bisect.bisect_right(v, x) - 1, 0), len(v) - 2)
+    w = (x - v[i]) / (v[i + 1] - v[i])
+    a = interp(thrust_n, *row_inverse(table.thrust_n[i]))
+    b = interp(thrust_n, *row_inverse(table.thrust_n[i + 1]))
+    return a + w * (b - a)
+
+
+def test_throttle_map_inverse_is_the_bisect_lookup_to_the_bit() -> None:
+    """The compiled lookup on padded rows finds the cells Python's bisect found: flat
+    stretches, a row that never rises, grid points, ends and NaN included."""
+    tables = [
+        SYNTHETIC_MAP,
+        ThrottleMap(
+            airspeeds_m_s=(5.0, 10.0, 30.0),
+            throttles=(0.0, 0.5, 1.0),
+            thrust_n=((3.0, 2.0, 1.0), (0.0, 1.0, 1.0), (-1.0, -1.0, -1.0)),
+        ),
+    ]
+    rng = random.Random(3)
+    for table in tables:
+        on_grid = [t for row in table.thrust_n for t in row]
+        for _ in range(3000):
+            thrust = rng.choice(on_grid) if rng.random() < 0.3 else rng.uniform(-3.0, 7.0)
+            v = rng.choice(table.airspeeds_m_s) if rng.random() < 0.3 else rng.uniform(0.0, 35.0)
+            want = _reference_throttle_for(table, thrust, v)
+            assert table.throttle_for(thrust, v) == want, (thrust, v)
+        for thrust, v in ((math.nan, 10.0), (1.0, math.nan), (math.inf, 12.0), (-math.inf, 12.0)):
+            assert math.isclose(
+                table.throttle_for(thrust, v), _reference_throttle_for(table, thrust, v)
+            )
 
 
 @pytest.mark.parametrize(

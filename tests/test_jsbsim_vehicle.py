@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -338,6 +339,24 @@ def test_rejects_bad_inputs(vehicle: JsbsimVehicle) -> None:
         vehicle.send(_bank(vehicle, float("nan")))
     with pytest.raises(ValueError):
         vehicle.step(-1.0)
+
+
+def test_state_is_a_whole_vehicle_state(vehicle: JsbsimVehicle) -> None:
+    """state() fills the frozen dataclass field by field, past its __init__: every field
+    is there, and the state behaves as one built by the constructor."""
+    state = vehicle.reset(START)
+    assert type(state) is VehicleState
+    assert set(vars(state)) == {f.name for f in dataclasses.fields(VehicleState)}
+    again = dataclasses.replace(state)
+    assert all(
+        np.array_equal(getattr(again, f.name), getattr(state, f.name))
+        for f in dataclasses.fields(VehicleState)
+    )
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        state.roll_rad = 0.0  # type: ignore[misc]
+    # Each vector its own row of the state's arrays, not shared with the next state.
+    later = vehicle.step(CONTROL_DT)
+    assert not np.shares_memory(later.p_enu_m, state.p_enu_m)
 
 
 def test_divergence_raises_instead_of_returning_nan(vehicle: JsbsimVehicle) -> None:

@@ -473,14 +473,23 @@ def _interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     return ys[j - 1] + (x - x0) / (x1 - x0) * (ys[j] - ys[j - 1])
 
 
+# Layout of an inner loop's memory (:attr:`InnerLoop.memory`): the rate integrators, and
+# the thrust demand and airspeed of the last throttle lookup with its throttle.
+_I_ROLL = 0
+_I_PITCH = 1
+_I_YAW = 2
+_THR_THRUST = 3
+_THR_AIRSPEED = 4
+_THROTTLE = 5
+
+
 class InnerLoop:
     """Attitude and rate controller with integrator state (one per vehicle).
 
     ``update`` takes the command (paper ``u_c``) and the measured attitude, body rates and
     airspeed, and returns normalised surface and throttle demands. A caller that runs it
-    in its own loop (the JSBSim vehicle) calls :func:`update_step` with :attr:`gains`,
-    the throttle map's :attr:`~ThrottleMap.inverse_tables` and :attr:`memory`, and puts
-    the new memory back.
+    in its own loop (the JSBSim vehicle) calls :func:`update_step` with :attr:`memory`,
+    :attr:`gains` and the throttle map's :attr:`~ThrottleMap.inverse_tables`.
     """
 
     def __init__(self, params: InnerLoopParams, throttle_map: ThrottleMap) -> None:
@@ -488,23 +497,20 @@ class InnerLoop:
         self.throttle_map = throttle_map
         self._gains = _gain_vector(params)
         self._gains.flags.writeable = False
-        self._i_roll = 0.0
-        self._i_pitch = 0.0
-        self._i_yaw = 0.0
-        # The thrust demand and airspeed the throttle was last looked up for, and it.
-        self._thr_thrust_n = math.nan
-        self._thr_airspeed_m_s = math.nan
-        self._throttle = 0.0
+        # No throttle looked up yet (NaN keys never match a demand).
+        self._memory = np.array((0.0, 0.0, 0.0, math.nan, math.nan, 0.0))
 
     def reset(self) -> None:
         """Clear the rate integrators (on vehicle reset)."""
-        self._i_roll = self._i_pitch = self._i_yaw = 0.0
-        self._thr_thrust_n = self._thr_airspeed_m_s = math.nan
+        m = self._memory
+        m[_I_ROLL] = m[_I_PITCH] = m[_I_YAW] = 0.0
+        m[_THR_THRUST] = m[_THR_AIRSPEED] = math.nan
 
     @property
     def integrators(self) -> tuple[float, float, float]:
         """Roll, pitch and yaw rate integrators (normalised output units, before scaling)."""
-        return (self._i_roll, self._i_pitch, self._i_yaw)
+        m = self._memory
+        return (float(m[_I_ROLL]), float(m[_I_PITCH]), float(m[_I_YAW]))
 
     @property
     def gains(self) -> np.ndarray:
@@ -512,29 +518,11 @@ class InnerLoop:
         return self._gains
 
     @property
-    def memory(self) -> tuple[float, float, float, float, float, float]:
-        """What :func:`update_step` carries from one step to the next: the roll, pitch and
-        yaw integrators, and the thrust demand and airspeed of the last throttle lookup
-        with its throttle."""
-        return (
-            self._i_roll,
-            self._i_pitch,
-            self._i_yaw,
-            self._thr_thrust_n,
-            self._thr_airspeed_m_s,
-            self._throttle,
-        )
-
-    @memory.setter
-    def memory(self, memory: tuple[float, float, float, float, float, float]) -> None:
-        (
-            self._i_roll,
-            self._i_pitch,
-            self._i_yaw,
-            self._thr_thrust_n,
-            self._thr_airspeed_m_s,
-            self._throttle,
-        ) = memory
+    def memory(self) -> np.ndarray:
+        """What :func:`update_step` carries from one step to the next, in place: the roll,
+        pitch and yaw integrators, and the thrust demand and airspeed of the last throttle
+        lookup with its throttle."""
+        return self._memory
 
     def airspeed_scaling(self, airspeed_m_s: float) -> float:
         """PX4's ``V_trim / V`` with ``V`` clamped to the scaling range."""
@@ -561,42 +549,27 @@ class InnerLoop:
     ) -> SurfaceCommand:
         """One control step of ``dt_s`` seconds; see the module docstring for the law."""
         airspeeds, inverse_thrust, inverse_throttle = self.throttle_map.inverse_tables
-        (
-            aileron,
-            elevator,
-            rudder,
-            throttle,
-            self._i_roll,
-            self._i_pitch,
-            self._i_yaw,
-            self._thr_thrust_n,
-            self._thr_airspeed_m_s,
-        ) = update_step(
-            float(roll_cmd_rad),
-            float(pitch_cmd_rad),
-            float(roll_rate_ff_rad_s),
-            float(pitch_rate_ff_rad_s),
-            float(thrust_cmd_n),
-            float(roll_rad),
-            float(pitch_rad),
-            float(p_rad_s),
-            float(q_rad_s),
-            float(r_rad_s),
-            float(airspeed_m_s),
-            float(dt_s),
-            self._i_roll,
-            self._i_pitch,
-            self._i_yaw,
-            self._thr_thrust_n,
-            self._thr_airspeed_m_s,
-            self._throttle,
-            self._gains,
-            airspeeds,
-            inverse_thrust,
-            inverse_throttle,
+        return _new_surface_command(
+            update_step(
+                float(roll_cmd_rad),
+                float(pitch_cmd_rad),
+                float(roll_rate_ff_rad_s),
+                float(pitch_rate_ff_rad_s),
+                float(thrust_cmd_n),
+                float(roll_rad),
+                float(pitch_rad),
+                float(p_rad_s),
+                float(q_rad_s),
+                float(r_rad_s),
+                float(airspeed_m_s),
+                float(dt_s),
+                self._memory,
+                self._gains,
+                airspeeds,
+                inverse_thrust,
+                inverse_throttle,
+            )
         )
-        self._throttle = throttle
-        return _new_surface_command((aileron, elevator, rudder, throttle))
 
 
 @kernel
@@ -613,23 +586,17 @@ def update_step(
     r_rad_s: float,
     airspeed_m_s: float,
     dt_s: float,
-    i_roll: float,
-    i_pitch: float,
-    i_yaw: float,
-    thr_thrust_n: float,
-    thr_airspeed_m_s: float,
-    throttle: float,
+    memory: np.ndarray,
     gains: np.ndarray,
     airspeeds_m_s: np.ndarray,
     inverse_thrust_n: np.ndarray,
     inverse_throttle: np.ndarray,
-) -> tuple[float, float, float, float, float, float, float, float, float]:
+) -> tuple[float, float, float, float]:
     """One step of :meth:`InnerLoop.update` on floats: the command, the measurement and
-    the step, the loop's :attr:`~InnerLoop.memory`, its :attr:`~InnerLoop.gains` and the
-    throttle map's :attr:`~ThrottleMap.inverse_tables`.
+    the step, the loop's :attr:`~InnerLoop.memory` (updated in place), its
+    :attr:`~InnerLoop.gains` and the throttle map's :attr:`~ThrottleMap.inverse_tables`.
 
-    Returns ``(aileron, elevator, rudder, throttle, i_roll, i_pitch, i_yaw, thrust,
-    airspeed)``: the outputs, then the new memory (its throttle is the output's).
+    Returns ``(aileron, elevator, rudder, throttle)``.
     """
     v = _clip(airspeed_m_s, gains[_AIRSPEED_MIN], gains[_AIRSPEED_MAX])
     if not math.isfinite(v):
@@ -646,32 +613,25 @@ def update_step(
     )
     s = gains[_AIRSPEED_TRIM] / v
     s2 = s * s
-    aileron, i_roll = _rate_axis(p_sp, p_rad_s, i_roll, gains, _ROLL_AXIS, s, s2, dt_s)
-    elevator, i_pitch = _rate_axis(q_sp, q_rad_s, i_pitch, gains, _PITCH_AXIS, s, s2, dt_s)
-    rudder, i_yaw = _rate_axis(r_sp, r_rad_s, i_yaw, gains, _YAW_AXIS, s, s2, dt_s)
+    aileron, i_roll = _rate_axis(p_sp, p_rad_s, memory[_I_ROLL], gains, _ROLL_AXIS, s, s2, dt_s)
+    elevator, i_pitch = _rate_axis(q_sp, q_rad_s, memory[_I_PITCH], gains, _PITCH_AXIS, s, s2, dt_s)
+    rudder, i_yaw = _rate_axis(r_sp, r_rad_s, memory[_I_YAW], gains, _YAW_AXIS, s, s2, dt_s)
+    memory[_I_ROLL] = i_roll
+    memory[_I_PITCH] = i_pitch
+    memory[_I_YAW] = i_yaw
     # Thrust demands change at the controller's rate and airspeed slowly: the last
     # throttle holds while neither has moved (the table's inverse is the costly part).
-    if thrust_cmd_n != thr_thrust_n or abs(airspeed_m_s - thr_airspeed_m_s) > 0.02:
-        thr_thrust_n = thrust_cmd_n
-        thr_airspeed_m_s = airspeed_m_s
-        throttle = _clip(
+    if thrust_cmd_n != memory[_THR_THRUST] or abs(airspeed_m_s - memory[_THR_AIRSPEED]) > 0.02:
+        memory[_THR_THRUST] = thrust_cmd_n
+        memory[_THR_AIRSPEED] = airspeed_m_s
+        memory[_THROTTLE] = _clip(
             _inverse_lookup(
                 thrust_cmd_n, airspeed_m_s, airspeeds_m_s, inverse_thrust_n, inverse_throttle
             ),
             0.0,
             1.0,
         )
-    return (
-        aileron,
-        elevator,
-        rudder,
-        throttle,
-        i_roll,
-        i_pitch,
-        i_yaw,
-        thr_thrust_n,
-        thr_airspeed_m_s,
-    )
+    return (aileron, elevator, rudder, memory[_THROTTLE])
 
 
 @kernel

@@ -496,7 +496,37 @@ def inner_loop_params_of(airframe: Airframe) -> InnerLoopParams:
 
 
 _TWO_PI = 2.0 * math.pi
+# What the inner loop reads from JSBSim every physics step, and writes.
+_STEP_INPUTS = (
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "velocities/vt-fps",
+)
+_STEP_OUTPUTS = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm")
+#: :meth:`JsbsimVehicle._run`'s kit: the inputs' getters, the outputs' (and throttle's)
+#: setters, the inner loop's memory, gains and inverse throttle table.
+_StepKit = tuple[
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[float], object],
+    Callable[[float], object],
+    Callable[[float], object],
+    Callable[[float], object],
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+]
 _new_object = object.__new__
+_empty = np.empty
 
 
 def _no_force() -> float:
@@ -518,25 +548,19 @@ def _physics_step(
     r_rad_s: float,
     vt_fps: float,
     dt_s: float,
-    i_roll: float,
-    i_pitch: float,
-    i_yaw: float,
-    thr_thrust_n: float,
-    thr_airspeed_m_s: float,
-    throttle: float,
+    memory: np.ndarray,
     gains: np.ndarray,
     airspeeds_m_s: np.ndarray,
     inverse_thrust_n: np.ndarray,
     inverse_throttle: np.ndarray,
-) -> tuple[bool, float, float, float, float, float, float, float, float, float]:
+) -> tuple[bool, float, float, float, float]:
     """One physics step's control: the divergence check on JSBSim's state, then the inner
-    loop (:func:`~gcs.vehicle.inner_loop.update_step`, its memory in and out).
+    loop (:func:`~gcs.vehicle.inner_loop.update_step`, its memory updated in place).
 
-    Returns ``(diverged, aileron, elevator, rudder, throttle, memory...)`` with the
-    surfaces in the model's signs (the aircraft's surfaces follow Beard & McLain's,
-    elevator > 0 trailing edge down, rudder > 0 trailing edge left; the inner loop's
-    are PX4's moment signs: elevator and rudder flip). Diverged: no outputs, the memory
-    as it came.
+    Returns ``(diverged, aileron, elevator, rudder, throttle)`` with the surfaces in the
+    model's signs (the aircraft's surfaces follow Beard & McLain's, elevator > 0 trailing
+    edge down, rudder > 0 trailing edge left; the inner loop's are PX4's moment signs:
+    elevator and rudder flip). Diverged: no outputs, the memory as it was.
     """
     v = vt_fps * FT_M
     if not math.isfinite(roll_rad + pitch_rad + p_rad_s + q_rad_s + r_rad_s + v) or (
@@ -545,29 +569,8 @@ def _physics_step(
         or abs(r_rad_s) > _RATE_LIMIT_RAD_S
         or v > _AIRSPEED_LIMIT_M_S
     ):
-        return (
-            True,
-            0.0,
-            0.0,
-            0.0,
-            throttle,
-            i_roll,
-            i_pitch,
-            i_yaw,
-            thr_thrust_n,
-            thr_airspeed_m_s,
-        )
-    (
-        aileron,
-        elevator,
-        rudder,
-        throttle,
-        i_roll,
-        i_pitch,
-        i_yaw,
-        thr_thrust_n,
-        thr_airspeed_m_s,
-    ) = update_step(
+        return (True, 0.0, 0.0, 0.0, 0.0)
+    aileron, elevator, rudder, throttle = update_step(
         roll_cmd_rad,
         pitch_cmd_rad,
         roll_rate_ff_rad_s,
@@ -580,29 +583,13 @@ def _physics_step(
         r_rad_s,
         v,
         dt_s,
-        i_roll,
-        i_pitch,
-        i_yaw,
-        thr_thrust_n,
-        thr_airspeed_m_s,
-        throttle,
+        memory,
         gains,
         airspeeds_m_s,
         inverse_thrust_n,
         inverse_throttle,
     )
-    return (
-        False,
-        aileron,
-        -elevator,
-        -rudder,
-        throttle,
-        i_roll,
-        i_pitch,
-        i_yaw,
-        thr_thrust_n,
-        thr_airspeed_m_s,
-    )
+    return (False, aileron, -elevator, -rudder, throttle)
 
 
 @kernel
@@ -629,10 +616,13 @@ def _world_state(
     fz_gear_lbs: float,
     home_ecef_m: np.ndarray,
     R_enu_ecef: np.ndarray,
-) -> tuple[bool, np.ndarray, float, float, bool]:
-    """JSBSim's state in the world frame: ``(finite, vectors, airspeed, height_agl,
-    ground_contact)``, the vectors one (4, 3) array of rows ``p_enu_m``, ``v_enu_m_s``,
-    ``wind_enu_m_s`` and ``omega_frd_rad_s`` (ENU from NED: east, north, up = e, n, -d).
+    vectors: np.ndarray,
+) -> tuple[bool, float, float, bool]:
+    """JSBSim's state in the world frame: ``(finite, airspeed, height_agl,
+    ground_contact)``, and the vectors into the rows of ``vectors`` (4 by 3): ``p_enu_m``,
+    ``v_enu_m_s``, ``wind_enu_m_s`` and ``omega_frd_rad_s`` (ENU from NED: east, north,
+    up = e, n, -d). The caller allocates it: a numpy array made in Python costs less than
+    one the kernel hands back.
 
     ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
     geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
@@ -664,7 +654,6 @@ def _world_state(
         + yaw_rad
         + vt_fps
     )
-    vectors = np.empty((4, 3))
     vectors[0, 0] = e
     vectors[0, 1] = n
     vectors[0, 2] = u
@@ -678,7 +667,7 @@ def _world_state(
     vectors[3, 1] = q_rad_s
     vectors[3, 2] = r_rad_s
     on_ground = fx_gear_lbs != 0.0 or fy_gear_lbs != 0.0 or fz_gear_lbs != 0.0
-    return finite, vectors, vt_fps * FT_M, agl_ft * FT_M, on_ground
+    return finite, vt_fps * FT_M, agl_ft * FT_M, on_ground
 
 
 class JsbsimVehicle:
@@ -691,6 +680,7 @@ class JsbsimVehicle:
 
     #: The JSBSim properties read and written every step, by name (bound once).
     _nodes: dict[str, jsbsim.FGPropertyNode]
+    _step_kit: _StepKit
 
     def __init__(
         self,
@@ -738,11 +728,9 @@ class JsbsimVehicle:
         self._home = (lat, lon, alt)
         # JSBSim's world: sea level at the field (see the module docstring).
         self._sim_home = (lat, lon, 0.0)
-        self._home_ecef_m = tuple(float(c) for c in pymap3d.geodetic2ecef(lat, lon, 0.0))
-        self._R_enu_ecef = R_enu_ecef(lat, lon)
-        # The same numbers as the kernel of state() takes them.
-        self._home_ecef_m_a = np.array(self._home_ecef_m, dtype=np.float64)
-        self._R_enu_ecef_a = np.array(self._R_enu_ecef, dtype=np.float64)
+        # As the kernel of state() takes them.
+        self._home_ecef_m = np.array(pymap3d.geodetic2ecef(lat, lon, 0.0), dtype=np.float64)
+        self._R_enu_ecef = np.array(R_enu_ecef(lat, lon), dtype=np.float64)
         self._dt_s = float(dt_s)
         self._turbulence: TurbulenceLevel = turbulence
         self._noise = sensor_noise
@@ -770,13 +758,17 @@ class JsbsimVehicle:
         self._fdm: jsbsim.FGFDMExec | None = _new_fdm(self._dt_s, self._model)
         self._n_engines = _engine_count(self._fdm)
         self._bind_properties()
-        self._inner = InnerLoop(self._base_params, self._throttle_map)
+        self._use_inner_loop(InnerLoop(self._base_params, self._throttle_map))
         self._trim: TrimPoint | None = None
         self._hold_cmd = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._cmd = self._hold_cmd
         self._mode = "UNINITIALISED"
         self._debt_s = 0.0
         self._rng = np.random.default_rng(self._seed)
+        # The inner loop's inputs as state() read them last (attitude, body rates, true
+        # airspeed in ft/s): the next physics step's, unless JSBSim has run or been
+        # re-initialised since (then None).
+        self._step_inputs: tuple[float, float, float, float, float, float] | None = None
 
     # -- Vehicle Protocol ---------------------------------------------------------------
 
@@ -797,6 +789,7 @@ class JsbsimVehicle:
         """Release the JSBSim instance; the vehicle cannot fly afterwards."""
         self._fdm = None
         self._nodes = {}
+        self._step_inputs = None
 
     def reset(self, initial: InitialCondition) -> VehicleState:
         """Start airborne at ``initial``, trimmed, wind and turbulence on.
@@ -820,6 +813,7 @@ class JsbsimVehicle:
         wind = np.array(self._wind_enu_m_s)
         # Not flyable until this reset has succeeded (a failed trim leaves JSBSim mid-way).
         self._trim = None
+        self._step_inputs = None
         v_air = v_enu - wind
         airspeed = float(np.linalg.norm(v_air))
         env = self._airframe.envelope
@@ -873,14 +867,16 @@ class JsbsimVehicle:
             fdm.resume_integration()
 
         self._trim = trim
-        self._inner = InnerLoop(
-            replace(
-                self._base_params,
-                trim_aileron=trim.aileron,
-                trim_elevator=trim.elevator,
-                trim_rudder=trim.rudder,
-            ),
-            self._throttle_map,
+        self._use_inner_loop(
+            InnerLoop(
+                replace(
+                    self._base_params,
+                    trim_aileron=trim.aileron,
+                    trim_elevator=trim.elevator,
+                    trim_rudder=trim.rudder,
+                ),
+                self._throttle_map,
+            )
         )
         # No command yet: hold wings level at the trim's pitch and thrust.
         self._hold_cmd = (0.0, self._level_pitch_rad(trim), 0.0, 0.0, trim.thrust_n)
@@ -901,6 +897,7 @@ class JsbsimVehicle:
         if not (math.isfinite(airspeed_m_s) and airspeed_m_s > 0.0):
             raise ValueError(f"airspeed must be finite and > 0, got {airspeed_m_s}")
         self._trim = None
+        self._step_inputs = None
         lat, lon, alt = pymap3d.enu2geodetic(0.0, 0.0, height_m, *self._sim_home, deg=True)
         with _quiet_jsbsim():
             fdm.reset_to_initial_conditions(0)
@@ -942,13 +939,16 @@ class JsbsimVehicle:
         """Advance by ``dt_s`` seconds of simulated time (whole physics steps)."""
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
-        fdm = self._require_fdm()
+        fdm = self._fdm
+        if fdm is None:
+            raise RuntimeError("vehicle is closed")
         if self._trim is None:
             raise RuntimeError("reset() the vehicle before stepping it")
-        self._debt_s += dt_s
+        debt_s = self._debt_s + dt_s
         # A hair of tolerance so that 0.05 s is 6 steps of 1/120 s, not 5.
-        n = int(self._debt_s / self._dt_s + 1e-6)
-        self._debt_s = max(0.0, self._debt_s - n * self._dt_s)
+        n = int(debt_s / self._dt_s + 1e-6)
+        debt_s -= n * self._dt_s
+        self._debt_s = debt_s if debt_s > 0.0 else 0.0
         self._run(fdm, n)
         return self.state()
 
@@ -980,7 +980,10 @@ class JsbsimVehicle:
             fy_gear_lbs,
             fz_gear_lbs,
         ) = [get() for get in self._state_getters]
-        finite, vectors, airspeed, height_agl_m, on_ground = _world_state(
+        # The true ones (before any sensor noise), for the next physics step.
+        self._step_inputs = (roll, pitch, p, q, r, vt_fps)
+        vectors = _empty((4, 3))
+        finite, airspeed, height_agl_m, on_ground = _world_state(
             x_ft,
             y_ft,
             z_ft,
@@ -1001,8 +1004,9 @@ class JsbsimVehicle:
             fx_gear_lbs,
             fy_gear_lbs,
             fz_gear_lbs,
-            self._home_ecef_m_a,
-            self._R_enu_ecef_a,
+            self._home_ecef_m,
+            self._R_enu_ecef,
+            vectors,
         )
         if not finite:
             raise VehicleDiverged(f"JSBSim state is not finite at t = {t_s:.3f} s")
@@ -1076,6 +1080,7 @@ class JsbsimVehicle:
         if not np.all(np.isfinite(w)):
             raise ValueError(f"wind must be finite, got {wind_enu_m_s}")
         self._wind_enu_m_s = (float(w[0]), float(w[1]), float(w[2]))
+        self._step_inputs = None
         if self._fdm is not None and self._trim is not None:
             north, east, down = ned_from_enu_f(float(w[0]), float(w[1]), float(w[2]))
             self._fdm["atmosphere/wind-north-fps"] = north / FT_M
@@ -1195,21 +1200,32 @@ class JsbsimVehicle:
             ),
             *ground_force_getters,
         )
-        # What a physics step reads (the inner loop's inputs) and writes (its outputs).
-        self._step_getters = tuple(
-            nodes[name].get_double_value
-            for name in (
-                "attitude/phi-rad",
-                "attitude/theta-rad",
-                "velocities/p-rad_sec",
-                "velocities/q-rad_sec",
-                "velocities/r-rad_sec",
-                "velocities/vt-fps",
-            )
-        )
-        self._step_setters = tuple(
-            nodes[name].set_double_value
-            for name in ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm")
+
+    def _use_inner_loop(self, inner: InnerLoop) -> None:
+        """Fly with ``inner``; what a physics step needs, in the order :meth:`_run` takes it:
+        JSBSim's inner-loop inputs and outputs, and the loop's memory, gains and inverse
+        throttle table (looked up once, not every tick)."""
+        self._inner = inner
+        nodes = self._nodes
+        get = {name: nodes[name].get_double_value for name in _STEP_INPUTS}
+        put = {name: nodes[name].set_double_value for name in _STEP_OUTPUTS}
+        airspeeds, inverse_thrust, inverse_throttle = inner.throttle_map.inverse_tables
+        self._step_kit = (
+            get["attitude/phi-rad"],
+            get["attitude/theta-rad"],
+            get["velocities/p-rad_sec"],
+            get["velocities/q-rad_sec"],
+            get["velocities/r-rad_sec"],
+            get["velocities/vt-fps"],
+            put["fcs/aileron-cmd-norm"],
+            put["fcs/elevator-cmd-norm"],
+            put["fcs/rudder-cmd-norm"],
+            self._set_throttle,
+            inner.memory,
+            inner.gains,
+            airspeeds,
+            inverse_thrust,
+            inverse_throttle,
         )
 
     def _get(self, name: str) -> float:
@@ -1233,69 +1249,66 @@ class JsbsimVehicle:
     def _run(self, fdm: jsbsim.FGFDMExec, n_steps: int) -> None:
         """The hot loop: inner loop plus one JSBSim step, ``n_steps`` times.
 
-        A step's arithmetic is one kernel (:func:`_physics_step`); the loop's memory
-        (integrators, last throttle lookup) rides in locals and goes back to the inner
-        loop at the end, or when a step raises.
+        A step's arithmetic is one kernel (:func:`_physics_step`), which carries the inner
+        loop's memory in place; JSBSim's properties are read and written around it. The
+        first step's inputs are the ones :meth:`state` read at the end of the last tick
+        (nothing has run JSBSim since: whatever does clears them).
         """
-        get_phi, get_theta, get_p, get_q, get_r, get_vt = self._step_getters
-        set_ail, set_ele, set_rud = self._step_setters
-        set_thr = self._set_throttle
-        inner = self._inner
-        gains = inner.gains
-        airspeeds, inverse_thrust, inverse_throttle = inner.throttle_map.inverse_tables
-        i_roll, i_pitch, i_yaw, thr_thrust, thr_airspeed, throttle = inner.memory
+        (
+            get_phi,
+            get_theta,
+            get_p,
+            get_q,
+            get_r,
+            get_vt,
+            set_ail,
+            set_ele,
+            set_rud,
+            set_thr,
+            memory,
+            gains,
+            airspeeds,
+            inverse_thrust,
+            inverse_throttle,
+        ) = self._step_kit
         roll_c, pitch_c, p_ff, q_ff, thrust_c = self._cmd
         dt = self._dt_s
         run = fdm.run
         step = _physics_step
-        try:
-            for _ in range(n_steps):
-                (
-                    diverged,
-                    aileron,
-                    elevator,
-                    rudder,
-                    throttle,
-                    i_roll,
-                    i_pitch,
-                    i_yaw,
-                    thr_thrust,
-                    thr_airspeed,
-                ) = step(
-                    roll_c,
-                    pitch_c,
-                    p_ff,
-                    q_ff,
-                    thrust_c,
-                    get_phi(),
-                    get_theta(),
-                    get_p(),
-                    get_q(),
-                    get_r(),
-                    get_vt(),
-                    dt,
-                    i_roll,
-                    i_pitch,
-                    i_yaw,
-                    thr_thrust,
-                    thr_airspeed,
-                    throttle,
-                    gains,
-                    airspeeds,
-                    inverse_thrust,
-                    inverse_throttle,
-                )
-                if diverged:
-                    self._trim = None  # must reset before flying again
-                    # The step's inputs again: nothing has run since they were read.
-                    raise self._diverged(fdm, get_p(), get_q(), get_r(), get_vt() * FT_M)
-                set_ail(aileron)
-                set_ele(elevator)
-                set_rud(rudder)
-                set_thr(throttle)
-                run()
-        finally:
-            inner.memory = (i_roll, i_pitch, i_yaw, thr_thrust, thr_airspeed, throttle)
+        inputs = self._step_inputs
+        self._step_inputs = None
+        for _ in range(n_steps):
+            if inputs is None:
+                inputs = (get_phi(), get_theta(), get_p(), get_q(), get_r(), get_vt())
+            phi, theta, p, q, r, vt_fps = inputs
+            inputs = None
+            diverged, aileron, elevator, rudder, throttle = step(
+                roll_c,
+                pitch_c,
+                p_ff,
+                q_ff,
+                thrust_c,
+                phi,
+                theta,
+                p,
+                q,
+                r,
+                vt_fps,
+                dt,
+                memory,
+                gains,
+                airspeeds,
+                inverse_thrust,
+                inverse_throttle,
+            )
+            if diverged:
+                self._trim = None  # must reset before flying again
+                raise self._diverged(fdm, p, q, r, vt_fps * FT_M)
+            set_ail(aileron)
+            set_ele(elevator)
+            set_rud(rudder)
+            set_thr(throttle)
+            run()
 
     @staticmethod
     def _diverged(
