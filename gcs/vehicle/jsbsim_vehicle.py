@@ -616,13 +616,15 @@ def _world_state(
     fz_gear_lbs: float,
     home_ecef_m: np.ndarray,
     R_enu_ecef: np.ndarray,
-    vectors: np.ndarray,
+    p_enu_m: np.ndarray,
+    v_enu_m_s: np.ndarray,
+    wind_enu_m_s: np.ndarray,
+    omega_frd_rad_s: np.ndarray,
 ) -> tuple[bool, float, float, bool]:
     """JSBSim's state in the world frame: ``(finite, airspeed, height_agl,
-    ground_contact)``, and the vectors into the rows of ``vectors`` (4 by 3): ``p_enu_m``,
-    ``v_enu_m_s``, ``wind_enu_m_s`` and ``omega_frd_rad_s`` (ENU from NED: east, north,
-    up = e, n, -d). The caller allocates it: a numpy array made in Python costs less than
-    one the kernel hands back.
+    ground_contact)``, and the state's vectors written into the four arrays given (ENU
+    from NED: east, north, up = e, n, -d). The caller allocates them: numpy arrays made
+    in Python cost less than ones the kernel hands back.
 
     ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
     geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
@@ -654,18 +656,18 @@ def _world_state(
         + yaw_rad
         + vt_fps
     )
-    vectors[0, 0] = e
-    vectors[0, 1] = n
-    vectors[0, 2] = u
-    vectors[1, 0] = v_east_fps * FT_M
-    vectors[1, 1] = v_north_fps * FT_M
-    vectors[1, 2] = -v_down_fps * FT_M
-    vectors[2, 0] = wind_east_fps * FT_M
-    vectors[2, 1] = wind_north_fps * FT_M
-    vectors[2, 2] = -wind_down_fps * FT_M
-    vectors[3, 0] = p_rad_s
-    vectors[3, 1] = q_rad_s
-    vectors[3, 2] = r_rad_s
+    p_enu_m[0] = e
+    p_enu_m[1] = n
+    p_enu_m[2] = u
+    v_enu_m_s[0] = v_east_fps * FT_M
+    v_enu_m_s[1] = v_north_fps * FT_M
+    v_enu_m_s[2] = -v_down_fps * FT_M
+    wind_enu_m_s[0] = wind_east_fps * FT_M
+    wind_enu_m_s[1] = wind_north_fps * FT_M
+    wind_enu_m_s[2] = -wind_down_fps * FT_M
+    omega_frd_rad_s[0] = p_rad_s
+    omega_frd_rad_s[1] = q_rad_s
+    omega_frd_rad_s[2] = r_rad_s
     on_ground = fx_gear_lbs != 0.0 or fy_gear_lbs != 0.0 or fz_gear_lbs != 0.0
     return finite, vt_fps * FT_M, agl_ft * FT_M, on_ground
 
@@ -982,7 +984,10 @@ class JsbsimVehicle:
         ) = [get() for get in self._state_getters]
         # The true ones (before any sensor noise), for the next physics step.
         self._step_inputs = (roll, pitch, p, q, r, vt_fps)
-        vectors = _empty((4, 3))
+        p_enu = _empty(3)
+        v_enu = _empty(3)
+        wind_enu = _empty(3)
+        omega = _empty(3)
         finite, airspeed, height_agl_m, on_ground = _world_state(
             x_ft,
             y_ft,
@@ -1006,11 +1011,13 @@ class JsbsimVehicle:
             fz_gear_lbs,
             self._home_ecef_m,
             self._R_enu_ecef,
-            vectors,
+            p_enu,
+            v_enu,
+            wind_enu,
+            omega,
         )
         if not finite:
             raise VehicleDiverged(f"JSBSim state is not finite at t = {t_s:.3f} s")
-        p_enu, v_enu, wind_enu, omega = vectors
         yaw = math.remainder(psi, _TWO_PI)
         if self._noise is not None:
             nz = self._noise
