@@ -125,9 +125,10 @@ _YAW_AXIS = 20
 
 
 def _gain_vector(params: InnerLoopParams) -> np.ndarray:
-    """The parameters as the float64 vector the kernels index (layout above)."""
+    """The parameters as the read-only float64 vector the kernels index (layout above);
+    read-only as the throttle map's arrays, so that the kernels compile for one kind."""
     p = params
-    return np.array(
+    gains = np.array(
         (
             p.roll_time_constant_s,
             p.pitch_time_constant_s,
@@ -157,6 +158,8 @@ def _gain_vector(params: InnerLoopParams) -> np.ndarray:
         ),
         dtype=np.float64,
     )
+    gains.flags.writeable = False
+    return gains
 
 
 @kernel
@@ -307,10 +310,11 @@ class ThrottleMap:
     airspeeds_m_s: tuple[float, ...]
     throttles: tuple[float, ...]
     thrust_n: tuple[tuple[float, ...], ...]
-    # The table as float64 arrays for the kernels, and the per-row inverse tables (thrust
-    # ascending, throttle), built in __post_init__. The inverse rows are as long as the
-    # forward ones, padded with their last entry: the lookup (:func:`_interp`) finds the
-    # same cell in the padded row as in the unpadded one.
+    # The table as read-only float64 arrays for the kernels, and the per-row inverse
+    # tables (thrust ascending, throttle), built in __post_init__. An inverse row starts at
+    # its minimum-thrust throttle, so rows differ in length: each is padded to the forward
+    # row's length with its last entry, which :func:`_interp` never reaches (bisect_left
+    # of the last thrust and bisect_right of any smaller one stop before the padding).
     _airspeeds: np.ndarray = field(init=False, repr=False, compare=False)
     _throttles: np.ndarray = field(init=False, repr=False, compare=False)
     _thrust: np.ndarray = field(init=False, repr=False, compare=False)
@@ -496,7 +500,6 @@ class InnerLoop:
         self.params = params
         self.throttle_map = throttle_map
         self._gains = _gain_vector(params)
-        self._gains.flags.writeable = False
         # No throttle looked up yet (NaN keys never match a demand).
         self._memory = np.array((0.0, 0.0, 0.0, math.nan, math.nan, 0.0))
 
