@@ -628,8 +628,8 @@ def _world_state(
 
     ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
     geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
-    per-call cost (~30 us) would be most of a 50 Hz control step. ``finite``: every
-    number the state is made of is (their sum is).
+    per-call cost (~30 us) would be most of a 50 Hz control step. ``finite``: the sum of
+    the numbers the state is made of is, so each of them is.
     """
     dx = x_ecef_ft * FT_M - home_ecef_m[0]
     dy = y_ecef_ft * FT_M - home_ecef_m[1]
