@@ -65,6 +65,7 @@ from gcs.core.frames import (
     rotation_from_euler,
 )
 from gcs.core.geodesy import R_enu_ecef
+from gcs.core.jit import kernel
 from gcs.core.vehicle import (
     AttitudeCommand,
     InitialCondition,
@@ -74,7 +75,7 @@ from gcs.core.vehicle import (
 )
 from gcs.core.wind import Wind
 
-from .inner_loop import InnerLoop, InnerLoopParams, ThrottleMap
+from .inner_loop import InnerLoop, InnerLoopParams, ThrottleMap, update_step
 
 FT_M = 0.3048
 """Metres per foot (exact)."""
@@ -494,6 +495,183 @@ def inner_loop_params_of(airframe: Airframe) -> InnerLoopParams:
     return InnerLoopParams(**dataclasses.asdict(airframe.inner_loop))
 
 
+_TWO_PI = 2.0 * math.pi
+# What the inner loop reads from JSBSim every physics step, and writes.
+_STEP_INPUTS = (
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "velocities/vt-fps",
+)
+_STEP_OUTPUTS = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm")
+#: :meth:`JsbsimVehicle._run`'s kit: the inputs' getters, the outputs' (and throttle's)
+#: setters, the inner loop's memory, gains and inverse throttle table.
+_StepKit = tuple[
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[], float],
+    Callable[[float], object],
+    Callable[[float], object],
+    Callable[[float], object],
+    Callable[[float], object],
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+]
+_new_object = object.__new__
+_empty = np.empty
+
+
+def _no_force() -> float:
+    """The force of a ground contact the model does not have."""
+    return 0.0
+
+
+@kernel
+def _physics_step(
+    roll_cmd_rad: float,
+    pitch_cmd_rad: float,
+    roll_rate_ff_rad_s: float,
+    pitch_rate_ff_rad_s: float,
+    thrust_cmd_n: float,
+    roll_rad: float,
+    pitch_rad: float,
+    p_rad_s: float,
+    q_rad_s: float,
+    r_rad_s: float,
+    vt_fps: float,
+    dt_s: float,
+    memory: np.ndarray,
+    gains: np.ndarray,
+    airspeeds_m_s: np.ndarray,
+    inverse_thrust_n: np.ndarray,
+    inverse_throttle: np.ndarray,
+) -> tuple[bool, float, float, float, float]:
+    """One physics step's control: the divergence check on JSBSim's state, then the inner
+    loop (:func:`~gcs.vehicle.inner_loop.update_step`, its memory updated in place).
+
+    Returns ``(diverged, aileron, elevator, rudder, throttle)`` with the surfaces in the
+    model's signs (the aircraft's surfaces follow Beard & McLain's, elevator > 0 trailing
+    edge down, rudder > 0 trailing edge left; the inner loop's are PX4's moment signs:
+    elevator and rudder flip). Diverged: no outputs, the memory as it was.
+    """
+    v = vt_fps * FT_M
+    if not math.isfinite(roll_rad + pitch_rad + p_rad_s + q_rad_s + r_rad_s + v) or (
+        abs(p_rad_s) > _RATE_LIMIT_RAD_S
+        or abs(q_rad_s) > _RATE_LIMIT_RAD_S
+        or abs(r_rad_s) > _RATE_LIMIT_RAD_S
+        or v > _AIRSPEED_LIMIT_M_S
+    ):
+        return (True, 0.0, 0.0, 0.0, 0.0)
+    aileron, elevator, rudder, throttle = update_step(
+        roll_cmd_rad,
+        pitch_cmd_rad,
+        roll_rate_ff_rad_s,
+        pitch_rate_ff_rad_s,
+        thrust_cmd_n,
+        roll_rad,
+        pitch_rad,
+        p_rad_s,
+        q_rad_s,
+        r_rad_s,
+        v,
+        dt_s,
+        memory,
+        gains,
+        airspeeds_m_s,
+        inverse_thrust_n,
+        inverse_throttle,
+    )
+    return (False, aileron, -elevator, -rudder, throttle)
+
+
+@kernel
+def _world_state(
+    x_ecef_ft: float,
+    y_ecef_ft: float,
+    z_ecef_ft: float,
+    v_north_fps: float,
+    v_east_fps: float,
+    v_down_fps: float,
+    wind_north_fps: float,
+    wind_east_fps: float,
+    wind_down_fps: float,
+    p_rad_s: float,
+    q_rad_s: float,
+    r_rad_s: float,
+    roll_rad: float,
+    pitch_rad: float,
+    yaw_rad: float,
+    vt_fps: float,
+    agl_ft: float,
+    fx_gear_lbs: float,
+    fy_gear_lbs: float,
+    fz_gear_lbs: float,
+    home_ecef_m: np.ndarray,
+    R_enu_ecef: np.ndarray,
+    p_enu_m: np.ndarray,
+    v_enu_m_s: np.ndarray,
+    wind_enu_m_s: np.ndarray,
+    omega_frd_rad_s: np.ndarray,
+) -> tuple[bool, float, float, bool]:
+    """JSBSim's state in the world frame: ``(finite, airspeed, height_agl,
+    ground_contact)``, and the state's vectors written into the four arrays given (ENU
+    from NED: east, north, up = e, n, -d). The caller allocates them: numpy arrays made
+    in Python cost less than ones the kernel hands back.
+
+    ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
+    geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
+    per-call cost (~30 us) would be most of a 50 Hz control step. ``finite``: the sum of
+    the numbers the state is made of is, so each of them is.
+    """
+    dx = x_ecef_ft * FT_M - home_ecef_m[0]
+    dy = y_ecef_ft * FT_M - home_ecef_m[1]
+    dz = z_ecef_ft * FT_M - home_ecef_m[2]
+    R = R_enu_ecef
+    e = R[0, 0] * dx + R[0, 1] * dy + R[0, 2] * dz
+    n = R[1, 0] * dx + R[1, 1] * dy + R[1, 2] * dz
+    u = R[2, 0] * dx + R[2, 1] * dy + R[2, 2] * dz
+    finite = math.isfinite(
+        e
+        + n
+        + u
+        + v_north_fps
+        + v_east_fps
+        + v_down_fps
+        + wind_north_fps
+        + wind_east_fps
+        + wind_down_fps
+        + p_rad_s
+        + q_rad_s
+        + r_rad_s
+        + roll_rad
+        + pitch_rad
+        + yaw_rad
+        + vt_fps
+    )
+    p_enu_m[0] = e
+    p_enu_m[1] = n
+    p_enu_m[2] = u
+    v_enu_m_s[0] = v_east_fps * FT_M
+    v_enu_m_s[1] = v_north_fps * FT_M
+    v_enu_m_s[2] = -v_down_fps * FT_M
+    wind_enu_m_s[0] = wind_east_fps * FT_M
+    wind_enu_m_s[1] = wind_north_fps * FT_M
+    wind_enu_m_s[2] = -wind_down_fps * FT_M
+    omega_frd_rad_s[0] = p_rad_s
+    omega_frd_rad_s[1] = q_rad_s
+    omega_frd_rad_s[2] = r_rad_s
+    on_ground = fx_gear_lbs != 0.0 or fy_gear_lbs != 0.0 or fz_gear_lbs != 0.0
+    return finite, vt_fps * FT_M, agl_ft * FT_M, on_ground
+
+
 class JsbsimVehicle:
     """JSBSim Bixler-3 with a PX4-like inner loop, implementing the Vehicle Protocol.
 
@@ -504,6 +682,7 @@ class JsbsimVehicle:
 
     #: The JSBSim properties read and written every step, by name (bound once).
     _nodes: dict[str, jsbsim.FGPropertyNode]
+    _step_kit: _StepKit
 
     def __init__(
         self,
@@ -551,8 +730,9 @@ class JsbsimVehicle:
         self._home = (lat, lon, alt)
         # JSBSim's world: sea level at the field (see the module docstring).
         self._sim_home = (lat, lon, 0.0)
-        self._home_ecef_m = tuple(float(c) for c in pymap3d.geodetic2ecef(lat, lon, 0.0))
-        self._R_enu_ecef = R_enu_ecef(lat, lon)
+        # As the kernel of state() takes them.
+        self._home_ecef_m = np.array(pymap3d.geodetic2ecef(lat, lon, 0.0), dtype=np.float64)
+        self._R_enu_ecef = np.array(R_enu_ecef(lat, lon), dtype=np.float64)
         self._dt_s = float(dt_s)
         self._turbulence: TurbulenceLevel = turbulence
         self._noise = sensor_noise
@@ -580,13 +760,17 @@ class JsbsimVehicle:
         self._fdm: jsbsim.FGFDMExec | None = _new_fdm(self._dt_s, self._model)
         self._n_engines = _engine_count(self._fdm)
         self._bind_properties()
-        self._inner = InnerLoop(self._base_params, self._throttle_map)
+        self._use_inner_loop(InnerLoop(self._base_params, self._throttle_map))
         self._trim: TrimPoint | None = None
         self._hold_cmd = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._cmd = self._hold_cmd
         self._mode = "UNINITIALISED"
         self._debt_s = 0.0
         self._rng = np.random.default_rng(self._seed)
+        # The inner loop's inputs as state() read them last (attitude, body rates, true
+        # airspeed in ft/s): the next physics step's, unless JSBSim has run or been
+        # re-initialised since (then None).
+        self._step_inputs: tuple[float, float, float, float, float, float] | None = None
 
     # -- Vehicle Protocol ---------------------------------------------------------------
 
@@ -607,6 +791,7 @@ class JsbsimVehicle:
         """Release the JSBSim instance; the vehicle cannot fly afterwards."""
         self._fdm = None
         self._nodes = {}
+        self._step_inputs = None
 
     def reset(self, initial: InitialCondition) -> VehicleState:
         """Start airborne at ``initial``, trimmed, wind and turbulence on.
@@ -630,6 +815,7 @@ class JsbsimVehicle:
         wind = np.array(self._wind_enu_m_s)
         # Not flyable until this reset has succeeded (a failed trim leaves JSBSim mid-way).
         self._trim = None
+        self._step_inputs = None
         v_air = v_enu - wind
         airspeed = float(np.linalg.norm(v_air))
         env = self._airframe.envelope
@@ -683,14 +869,16 @@ class JsbsimVehicle:
             fdm.resume_integration()
 
         self._trim = trim
-        self._inner = InnerLoop(
-            replace(
-                self._base_params,
-                trim_aileron=trim.aileron,
-                trim_elevator=trim.elevator,
-                trim_rudder=trim.rudder,
-            ),
-            self._throttle_map,
+        self._use_inner_loop(
+            InnerLoop(
+                replace(
+                    self._base_params,
+                    trim_aileron=trim.aileron,
+                    trim_elevator=trim.elevator,
+                    trim_rudder=trim.rudder,
+                ),
+                self._throttle_map,
+            )
         )
         # No command yet: hold wings level at the trim's pitch and thrust.
         self._hold_cmd = (0.0, self._level_pitch_rad(trim), 0.0, 0.0, trim.thrust_n)
@@ -711,6 +899,7 @@ class JsbsimVehicle:
         if not (math.isfinite(airspeed_m_s) and airspeed_m_s > 0.0):
             raise ValueError(f"airspeed must be finite and > 0, got {airspeed_m_s}")
         self._trim = None
+        self._step_inputs = None
         lat, lon, alt = pymap3d.enu2geodetic(0.0, 0.0, height_m, *self._sim_home, deg=True)
         with _quiet_jsbsim():
             fdm.reset_to_initial_conditions(0)
@@ -752,19 +941,23 @@ class JsbsimVehicle:
         """Advance by ``dt_s`` seconds of simulated time (whole physics steps)."""
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
-        fdm = self._require_fdm()
+        fdm = self._fdm
+        if fdm is None:
+            raise RuntimeError("vehicle is closed")
         if self._trim is None:
             raise RuntimeError("reset() the vehicle before stepping it")
-        self._debt_s += dt_s
+        debt_s = self._debt_s + dt_s
         # A hair of tolerance so that 0.05 s is 6 steps of 1/120 s, not 5.
-        n = int(self._debt_s / self._dt_s + 1e-6)
-        self._debt_s = max(0.0, self._debt_s - n * self._dt_s)
+        n = int(debt_s / self._dt_s + 1e-6)
+        debt_s -= n * self._dt_s
+        self._debt_s = debt_s if debt_s > 0.0 else 0.0
         self._run(fdm, n)
         return self.state()
 
     def state(self) -> VehicleState:
         """Current state in the world frame (ENU at home), with sensor noise if configured."""
-        self._require_fdm()
+        if self._fdm is None:
+            raise RuntimeError("vehicle is closed")
         (
             x_ft,
             y_ft,
@@ -785,28 +978,47 @@ class JsbsimVehicle:
             throttle,
             t_s,
             agl_ft,
+            fx_gear_lbs,
+            fy_gear_lbs,
+            fz_gear_lbs,
         ) = [get() for get in self._state_getters]
-        on_ground = any(get() != 0.0 for get in self._ground_force_getters)
-        # ENU from JSBSim's ECEF position (WGS-84, as pymap3d's geodetic2ecef of JSBSim's
-        # geodetic position to 0.1 mm) with the home rotation computed once: pymap3d's
-        # per-call cost (~30 us) would be most of a 50 Hz control step.
-        dx = x_ft * FT_M - self._home_ecef_m[0]
-        dy = y_ft * FT_M - self._home_ecef_m[1]
-        dz = z_ft * FT_M - self._home_ecef_m[2]
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R_enu_ecef
-        e = r00 * dx + r01 * dy + r02 * dz
-        n = r10 * dx + r11 * dy + r12 * dz
-        u = r20 * dx + r21 * dy + r22 * dz
-        if not math.isfinite(
-            e + n + u + vn + ve + vd + wn + we + wd + p + q + r + roll + pitch + psi + vt_fps
-        ):
+        # The true ones (before any sensor noise), for the next physics step.
+        self._step_inputs = (roll, pitch, p, q, r, vt_fps)
+        p_enu = _empty(3)
+        v_enu = _empty(3)
+        wind_enu = _empty(3)
+        omega = _empty(3)
+        finite, airspeed, height_agl_m, on_ground = _world_state(
+            x_ft,
+            y_ft,
+            z_ft,
+            vn,
+            ve,
+            vd,
+            wn,
+            we,
+            wd,
+            p,
+            q,
+            r,
+            roll,
+            pitch,
+            psi,
+            vt_fps,
+            agl_ft,
+            fx_gear_lbs,
+            fy_gear_lbs,
+            fz_gear_lbs,
+            self._home_ecef_m,
+            self._R_enu_ecef,
+            p_enu,
+            v_enu,
+            wind_enu,
+            omega,
+        )
+        if not finite:
             raise VehicleDiverged(f"JSBSim state is not finite at t = {t_s:.3f} s")
-        # One array for the four vectors (ENU from NED: east, north, up = e, n, -d).
-        p_enu, v_enu, wind_enu, omega = np.array(
-            (e, n, u, ve * FT_M, vn * FT_M, -vd * FT_M, we * FT_M, wn * FT_M, -wd * FT_M, p, q, r)
-        ).reshape(4, 3)
-        yaw = math.remainder(psi, 2.0 * math.pi)
-        airspeed = vt_fps * FT_M
+        yaw = math.remainder(psi, _TWO_PI)
         if self._noise is not None:
             nz = self._noise
             rng = self._rng
@@ -815,8 +1027,11 @@ class JsbsimVehicle:
             d_att = rng.normal(0.0, nz.attitude_rad, 3)
             roll += d_att[0]
             pitch += d_att[1]
-            yaw = math.remainder(yaw + d_att[2], 2.0 * math.pi)
-        return VehicleState(
+            yaw = math.remainder(yaw + d_att[2], _TWO_PI)
+        # Built field by field (every field of VehicleState, checked by the tests): the
+        # frozen dataclass's __init__ sets each through object.__setattr__, 3 us a state.
+        state = _new_object(VehicleState)
+        state.__dict__.update(
             t_s=t_s,
             p_enu_m=p_enu,
             v_enu_m_s=v_enu,
@@ -829,11 +1044,13 @@ class JsbsimVehicle:
             throttle=throttle,
             mode=self._mode,
             armed=True,
+            battery_fraction=None,
             link=_PERFECT_LINK,
             # JSBSim's terrain is flat at home's altitude (ic/terrain-elevation-ft).
-            height_agl_m=agl_ft * FT_M,
+            height_agl_m=height_agl_m,
             ground_contact=on_ground,
         )
+        return state
 
     # -- extras --------------------------------------------------------------------------
 
@@ -870,6 +1087,7 @@ class JsbsimVehicle:
         if not np.all(np.isfinite(w)):
             raise ValueError(f"wind must be finite, got {wind_enu_m_s}")
         self._wind_enu_m_s = (float(w[0]), float(w[1]), float(w[2]))
+        self._step_inputs = None
         if self._fdm is not None and self._trim is not None:
             north, east, down = ned_from_enu_f(float(w[0]), float(w[1]), float(w[2]))
             self._fdm["atmosphere/wind-north-fps"] = north / FT_M
@@ -956,35 +1174,65 @@ class JsbsimVehicle:
                     set_one(throttle)
 
             self._set_throttle = set_all
-        # A gear leg or a structure point touching the ground pushes on the airframe.
-        self._ground_force_getters = tuple(
-            nodes_ground.get_double_value
+        # A gear leg or a structure point touching the ground pushes on the airframe (a
+        # model without one of the properties has no force there).
+        ground_force_getters = tuple(
+            node.get_double_value if (node := pm.get_node(name)) is not None else _no_force
             for name in ("forces/fbx-gear-lbs", "forces/fby-gear-lbs", "forces/fbz-gear-lbs")
-            if (nodes_ground := pm.get_node(name)) is not None
         )
-        self._state_getters = tuple(
-            nodes[name].get_double_value
-            for name in (
-                "position/ecef-x-ft",
-                "position/ecef-y-ft",
-                "position/ecef-z-ft",
-                "velocities/v-north-fps",
-                "velocities/v-east-fps",
-                "velocities/v-down-fps",
-                "atmosphere/total-wind-north-fps",
-                "atmosphere/total-wind-east-fps",
-                "atmosphere/total-wind-down-fps",
-                "velocities/p-rad_sec",
-                "velocities/q-rad_sec",
-                "velocities/r-rad_sec",
-                "attitude/phi-rad",
-                "attitude/theta-rad",
-                "attitude/psi-rad",
-                "velocities/vt-fps",
-                "fcs/throttle-pos-norm",
-                "simulation/sim-time-sec",
-                "position/h-agl-ft",
-            )
+        self._state_getters = (
+            *(
+                nodes[name].get_double_value
+                for name in (
+                    "position/ecef-x-ft",
+                    "position/ecef-y-ft",
+                    "position/ecef-z-ft",
+                    "velocities/v-north-fps",
+                    "velocities/v-east-fps",
+                    "velocities/v-down-fps",
+                    "atmosphere/total-wind-north-fps",
+                    "atmosphere/total-wind-east-fps",
+                    "atmosphere/total-wind-down-fps",
+                    "velocities/p-rad_sec",
+                    "velocities/q-rad_sec",
+                    "velocities/r-rad_sec",
+                    "attitude/phi-rad",
+                    "attitude/theta-rad",
+                    "attitude/psi-rad",
+                    "velocities/vt-fps",
+                    "fcs/throttle-pos-norm",
+                    "simulation/sim-time-sec",
+                    "position/h-agl-ft",
+                )
+            ),
+            *ground_force_getters,
+        )
+
+    def _use_inner_loop(self, inner: InnerLoop) -> None:
+        """Fly with ``inner``; what a physics step needs, in the order :meth:`_run` takes it:
+        JSBSim's inner-loop inputs and outputs, and the loop's memory, gains and inverse
+        throttle table (looked up once, not every tick)."""
+        self._inner = inner
+        nodes = self._nodes
+        get = {name: nodes[name].get_double_value for name in _STEP_INPUTS}
+        put = {name: nodes[name].set_double_value for name in _STEP_OUTPUTS}
+        airspeeds, inverse_thrust, inverse_throttle = inner.throttle_map.inverse_tables
+        self._step_kit = (
+            get["attitude/phi-rad"],
+            get["attitude/theta-rad"],
+            get["velocities/p-rad_sec"],
+            get["velocities/q-rad_sec"],
+            get["velocities/r-rad_sec"],
+            get["velocities/vt-fps"],
+            put["fcs/aileron-cmd-norm"],
+            put["fcs/elevator-cmd-norm"],
+            put["fcs/rudder-cmd-norm"],
+            self._set_throttle,
+            inner.memory,
+            inner.gains,
+            airspeeds,
+            inverse_thrust,
+            inverse_throttle,
         )
 
     def _get(self, name: str) -> float:
@@ -1006,49 +1254,79 @@ class JsbsimVehicle:
         self._set_throttle(throttle)
 
     def _run(self, fdm: jsbsim.FGFDMExec, n_steps: int) -> None:
-        """The hot loop: inner loop plus one JSBSim step, ``n_steps`` times."""
-        nodes = self._nodes
-        get_phi = nodes["attitude/phi-rad"].get_double_value
-        get_theta = nodes["attitude/theta-rad"].get_double_value
-        get_p = nodes["velocities/p-rad_sec"].get_double_value
-        get_q = nodes["velocities/q-rad_sec"].get_double_value
-        get_r = nodes["velocities/r-rad_sec"].get_double_value
-        get_vt = nodes["velocities/vt-fps"].get_double_value
-        set_ail = nodes["fcs/aileron-cmd-norm"].set_double_value
-        set_ele = nodes["fcs/elevator-cmd-norm"].set_double_value
-        set_rud = nodes["fcs/rudder-cmd-norm"].set_double_value
-        set_thr = self._set_throttle
-        update = self._inner.update
+        """The hot loop: inner loop plus one JSBSim step, ``n_steps`` times.
+
+        A step's arithmetic is one kernel (:func:`_physics_step`), which carries the inner
+        loop's memory in place; JSBSim's properties are read and written around it. The
+        first step's inputs are the ones :meth:`state` read at the end of the last tick
+        (nothing has run JSBSim since: whatever does clears them).
+        """
+        (
+            get_phi,
+            get_theta,
+            get_p,
+            get_q,
+            get_r,
+            get_vt,
+            set_ail,
+            set_ele,
+            set_rud,
+            set_thr,
+            memory,
+            gains,
+            airspeeds,
+            inverse_thrust,
+            inverse_throttle,
+        ) = self._step_kit
         roll_c, pitch_c, p_ff, q_ff, thrust_c = self._cmd
         dt = self._dt_s
         run = fdm.run
-        isfinite = math.isfinite
+        step = _physics_step
+        inputs = self._step_inputs
+        self._step_inputs = None
         for _ in range(n_steps):
-            phi = get_phi()
-            theta = get_theta()
-            p = get_p()
-            q = get_q()
-            r = get_r()
-            v = get_vt() * FT_M
-            if not isfinite(phi + theta + p + q + r + v) or (
-                abs(p) > _RATE_LIMIT_RAD_S
-                or abs(q) > _RATE_LIMIT_RAD_S
-                or abs(r) > _RATE_LIMIT_RAD_S
-                or v > _AIRSPEED_LIMIT_M_S
-            ):
+            if inputs is None:
+                inputs = (get_phi(), get_theta(), get_p(), get_q(), get_r(), get_vt())
+            phi, theta, p, q, r, vt_fps = inputs
+            inputs = None
+            diverged, aileron, elevator, rudder, throttle = step(
+                roll_c,
+                pitch_c,
+                p_ff,
+                q_ff,
+                thrust_c,
+                phi,
+                theta,
+                p,
+                q,
+                r,
+                vt_fps,
+                dt,
+                memory,
+                gains,
+                airspeeds,
+                inverse_thrust,
+                inverse_throttle,
+            )
+            if diverged:
                 self._trim = None  # must reset before flying again
-                agl_m = fdm["position/h-agl-ft"] * FT_M
-                where = "on hitting the ground" if agl_m < 1.0 else f"at {agl_m:.0f} m above ground"
-                raise VehicleDiverged(
-                    f"JSBSim diverged {where}: p, q, r = {p:.3g}, {q:.3g}, {r:.3g} rad/s, "
-                    f"airspeed {v:.3g} m/s"
-                )
-            out = update(roll_c, pitch_c, p_ff, q_ff, thrust_c, phi, theta, p, q, r, v, dt)
-            set_ail(out[0])
-            set_ele(-out[1])
-            set_rud(-out[2])
-            set_thr(out[3])
+                raise self._diverged(fdm, p, q, r, vt_fps * FT_M)
+            set_ail(aileron)
+            set_ele(elevator)
+            set_rud(rudder)
+            set_thr(throttle)
             run()
+
+    @staticmethod
+    def _diverged(
+        fdm: jsbsim.FGFDMExec, p: float, q: float, r: float, airspeed_m_s: float
+    ) -> VehicleDiverged:
+        agl_m = fdm["position/h-agl-ft"] * FT_M
+        where = "on hitting the ground" if agl_m < 1.0 else f"at {agl_m:.0f} m above ground"
+        return VehicleDiverged(
+            f"JSBSim diverged {where}: p, q, r = {p:.3g}, {q:.3g}, {r:.3g} rad/s, "
+            f"airspeed {airspeed_m_s:.3g} m/s"
+        )
 
     def _trim_at(
         self,
