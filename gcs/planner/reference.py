@@ -72,6 +72,23 @@ class MissionReference:
         for d in self._cycle_durations[:-1]:
             self._cycle_starts.append(self._cycle_starts[-1] + d)
 
+    def _with_entries(self, entries: tuple[Scheduled, ...], t0_s: list[float]) -> MissionReference:
+        """A reference of other ``entries`` (starting at ``t0_s``) and this one's cycle.
+
+        What ``__init__`` derives from the cycle is this reference's, shared: none of it
+        is ever changed once made.
+        """
+        ref = MissionReference.__new__(MissionReference)
+        ref.entries = entries
+        ref.cycle = self.cycle
+        ref._speed = self._speed
+        ref._t0 = t0_s
+        ref._cycle_durations = self._cycle_durations
+        ref._cycle_s = self._cycle_s
+        ref._last_sample = None
+        ref._cycle_starts = self._cycle_starts
+        return ref
+
     @property
     def speed_m_s(self) -> float:
         return self._speed
@@ -203,16 +220,18 @@ class MissionReference:
         tail = tuple(
             Scheduled(e.t0_s + shift, e.duration_s, e.piece, e.info) for e in ref.entries[i + 1 :]
         )
-        entries = (
-            (*ref.entries[:i], head, new, *tail)
-            if head.duration_s > 1e-9
-            else (
-                *ref.entries[:i],
-                new,
-                *tail,
-            )
-        )
-        return MissionReference(entries, ref.cycle, self._speed)
+        # A replan splices at 10 Hz into a time line that keeps every piece flown (some
+        # hundreds a lap): the start times before the switch are the old ones, not
+        # gathered again from every entry.
+        kept_t0 = ref._t0[:i]
+        if head.duration_s > 1e-9:
+            entries = (*ref.entries[:i], head, new, *tail)
+            kept_t0.append(head.t0_s)
+        else:
+            entries = (*ref.entries[:i], new, *tail)
+        kept_t0.append(new.t0_s)
+        kept_t0.extend([e.t0_s for e in tail])
+        return ref._with_entries(entries, kept_t0)
 
     def replaced_from(self, t_switch_s: float, piece: Piece, info: PieceInfo) -> MissionReference:
         """Drop everything from ``t_switch_s`` and fly ``piece`` instead (a safe loiter)."""

@@ -15,6 +15,7 @@ applied either (the last plan is kept).
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from dataclasses import dataclass
 
@@ -245,9 +246,13 @@ def _no_solve(
 
 
 def _finite(s: ReferenceSample) -> bool:
-    return all(
-        bool(np.all(np.isfinite(x))) for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3)
-    )
+    # On the floats of the four 3-vectors: four numpy reductions cost more than the
+    # replan's skip itself, and this runs on every replan (twice on one that solves).
+    for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3):
+        values = x.tolist() if x.ndim == 1 else x.ravel().tolist()
+        if not all(map(math.isfinite, values)):
+            return False
+    return True
 
 
 def safe_loiter(
