@@ -43,7 +43,7 @@ import scipy.sparse.linalg as spla
 
 from gcs.core.reference import FlatState
 
-from . import bernstein
+from . import bernstein, kernels
 
 OSQP_INFINITY = 1e30
 #: Weight (s^2) of the acceleration term beside the jerk. Minimum jerk alone unwinds a
@@ -669,6 +669,15 @@ class LegQP:
         v = y[:, :, 0] * inv_T[:, None, None]
         a = y[:, :, 1] * (inv_T * inv_T)[:, None, None]
         return v.reshape(-1, 2), a.reshape(-1, 2)
+
+    def sample_curvature_check(
+        self, ctrl: np.ndarray, durations_s: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[float, float]:
+        """Worst ``|kappa|`` of ``ctrl`` at the curvature samples and its worst excess over
+        the bounds ``lo``, ``hi`` there (:meth:`velocity_acceleration_xy` and
+        :func:`~gcs.planner.pieces.horizontal_curvature`, in one kernel after the product)."""
+        y = self._B12 @ ctrl[:, :, :2]
+        return kernels.sample_curvature_check(y, durations_s, lo, hi)
 
     def _unconstrained(self, Px: np.ndarray, q: np.ndarray) -> np.ndarray | None:
         upper = sp.csc_matrix((Px, self._P.indices, self._P.indptr), shape=self._P.shape)

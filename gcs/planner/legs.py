@@ -244,14 +244,12 @@ class LegSolver:
         if dense_check:
             max_k, worst = self.check_curvature(piece, T, start, end)
         else:
-            v_xy, a_xy = qp.velocity_acceleration_xy(res.ctrl, T)
-            kappa = horizontal_curvature(v_xy, a_xy)
             if lin is None:
                 lo, hi = self.kappa_bounds(qp, T, start, end)
             else:  # the rows' bounds, without their margin
                 lo, hi = lin.kappa_lo / ROW_MARGIN, lin.kappa_hi / ROW_MARGIN
-            max_k = float(np.max(np.abs(kappa)))
-            worst = max(float(np.max(np.maximum(kappa - hi, lo - kappa))), 0.0)
+            max_k, worst = qp.sample_curvature_check(res.ctrl, T, lo, hi)
+            worst = max(worst, 0.0)
         if level:
             # Minimum jerk with every vertical condition (near) zero: z is constant to
             # the millimetres of the points' altitudes, nothing to check.

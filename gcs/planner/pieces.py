@@ -20,7 +20,7 @@ import numpy as np
 
 from gcs.core.reference import FlatState
 
-from . import bernstein
+from . import bernstein, kernels
 
 TWO_PI = 2.0 * np.pi
 
@@ -342,18 +342,15 @@ class LegPiece:
     _table: ArcTable = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        M, K = self.poly.n_segments, self.nodes_per_segment
+        K = self.nodes_per_segment
         n = self.poly.degree
         B_nodes, B_quad = _table_bases(n - 1, K)
         d1 = self.poly.dctrl[1]  # (M, n, 3): velocity control points per segment
-        T = self.poly.durations_s[:, None]
-        dsdu = np.linalg.norm(B_nodes @ d1, axis=2) * T  # (M, K+1)
-        speed_q = np.linalg.norm(B_quad @ d1, axis=2) * T  # (M, K*5)
-        # Arc length of each sub-interval by 5-point Gauss-Legendre.
-        ds = (speed_q.reshape(M, K, _GL_X.size) * _GL_W).sum(axis=2) / K
-        s_nodes = np.concatenate([np.zeros((M, 1)), np.cumsum(ds, axis=1)], axis=1)
-        seg_start = np.concatenate([[0.0], np.cumsum(s_nodes[:, -1])])
-        s_nodes += seg_start[:-1, None]
+        # Speeds at the nodes (M, K+1) and arc length of each sub-interval by 5-point
+        # Gauss-Legendre, summed along the segments: one kernel after the two products.
+        dsdu, s_nodes, seg_start = kernels.arc_table(
+            B_nodes @ d1, B_quad @ d1, self.poly.durations_s, _GL_W
+        )
         for array in (s_nodes, dsdu, seg_start):
             array.setflags(write=False)
         table = ArcTable(

@@ -23,8 +23,8 @@ import numpy as np
 
 from gcs.core.reference import FlatState, ReferenceSample
 
-from . import bernstein
-from .legs import CLIMB_TOLERANCE_DEG, LegResult, LegSolver, refined_durations
+from . import kernels
+from .legs import CLIMB_TOLERANCE_DEG, MIN_SEGMENT_S, LegResult, LegSolver
 from .pieces import LegPiece, PolyLeg, loiter_at
 from .reference import MissionReference, PieceInfo
 
@@ -115,9 +115,11 @@ class Replanner:
         if not _finite(start):
             return self._keep_or_loiter(ref, t_s, t_switch, t_wall, "non-finite reference")
         start_state = FlatState(start.p_enu_m, start.v_enu_m_s, start.a_enu_m_s2, start.j_enu_m_s3)
-        points = np.vstack([start.p_enu_m[None, :], leg.points_enu_m[k:]])
-        lengths = leg.speed_m_s * np.concatenate([[J[k] - tau], np.diff(J[k:])])
-        durations = refined_durations(points, lengths, leg.speed_m_s)
+        # The points from the start on and their durations (refined_durations of the
+        # last plan's arc lengths, the first one from tau) in one kernel.
+        points, durations = kernels.replan_segments(
+            start.p_enu_m, leg.points_enu_m, k, J, tau, leg.speed_m_s, MIN_SEGMENT_S
+        )
         lin = self._linearisation_ctrl(leg, tau, k)
         remaining = len(points) - 2
         end = leg.end
@@ -190,8 +192,8 @@ class Replanner:
         # is what is left of it. (Splitting at its end instead would linearise around a
         # curve that does not move: zero speed, unbounded curvature.)
         whole = seg != k - 1 or u <= 0.0
-        first = ctrl[k - 1] if whole else bernstein.split(ctrl[k - 1], u)[1]
-        return np.concatenate([first[None], ctrl[k:]], axis=0)
+        # The right half of bernstein.split and the segments after it, in one kernel.
+        return kernels.linearisation_ctrl(ctrl, k, u, whole)
 
     def _skip(
         self,

@@ -1,0 +1,183 @@
+"""Compiled kernels of the 10 Hz replan: its arithmetic on tiny arrays, in one call each.
+
+A replan of a leg of a few segments runs its assembly on arrays of tens of floats, where
+numpy's fixed cost per call, not the arithmetic, is what it costs. Each kernel here does
+the elementwise work and the reductions between two of the planner's matrix products in
+one call; the products themselves stay numpy's (BLAS), whose order of summation a loop
+would not reproduce.
+
+Every kernel gives numpy's results to the last bit: the same operations on the same
+values in the same order. numpy reduces a short inner axis (a norm over x, y, z, the
+Gauss-Legendre sum) one element after the other, and so do these loops; no kernel uses
+``fastmath``, so nothing is reordered or fused.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs.core.jit import kernel
+
+
+@kernel
+def arc_table(
+    v_nodes: np.ndarray, v_quad: np.ndarray, durations_s: np.ndarray, gl_weights: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Speed ``|dx/du|`` at the nodes, arc length at the nodes, arc length at the junctions.
+
+    ``v_nodes`` ``(M, K + 1, 3)`` and ``v_quad`` ``(M, K G, 3)`` are the velocity (in
+    polynomial time) at the ``K + 1`` nodes of each segment and at the ``G``
+    Gauss-Legendre points of each of its ``K`` intervals; times the segment's duration
+    they are ``u`` derivatives. Each interval's length is the weighted sum of the speeds
+    over ``K`` (the weights are for an interval of unit length).
+    """
+    M = v_nodes.shape[0]
+    K = v_nodes.shape[1] - 1
+    G = gl_weights.shape[0]
+    dsdu = np.empty((M, K + 1))
+    s_nodes = np.empty((M, K + 1))
+    seg_start = np.empty(M + 1)
+    seg_start[0] = 0.0
+    for j in range(M):
+        T = durations_s[j]
+        for k in range(K + 1):
+            x = v_nodes[j, k, 0]
+            y = v_nodes[j, k, 1]
+            z = v_nodes[j, k, 2]
+            dsdu[j, k] = math.sqrt(x * x + y * y + z * z) * T
+        s = 0.0
+        s_nodes[j, 0] = 0.0
+        for k in range(K):
+            total = 0.0
+            for g in range(G):
+                x = v_quad[j, k * G + g, 0]
+                y = v_quad[j, k * G + g, 1]
+                z = v_quad[j, k * G + g, 2]
+                term = (math.sqrt(x * x + y * y + z * z) * T) * gl_weights[g]
+                total = term if g == 0 else total + term
+            ds = total / K
+            s = ds if k == 0 else s + ds
+            s_nodes[j, k + 1] = s
+        last = s_nodes[j, K]
+        seg_start[j + 1] = last if j == 0 else seg_start[j] + last
+    for j in range(M):
+        for k in range(K + 1):
+            s_nodes[j, k] = s_nodes[j, k] + seg_start[j]
+    return dsdu, s_nodes, seg_start
+
+
+@kernel
+def right_split(ctrl: np.ndarray, u0: float) -> np.ndarray:
+    """The control points of ``ctrl`` ``(n + 1, d)`` on ``[u0, 1]`` (de Casteljau), as
+    :func:`gcs.planner.bernstein.split` makes its right half."""
+    n1, dim = ctrl.shape
+    work = ctrl.copy()
+    right = np.empty((n1, dim))
+    right[n1 - 1] = work[n1 - 1]
+    for level in range(1, n1):
+        m = n1 - level
+        for i in range(m):
+            for c in range(dim):
+                work[i, c] = (1.0 - u0) * work[i, c] + u0 * work[i + 1, c]
+        right[m - 1] = work[m - 1]
+    return right
+
+
+@kernel
+def linearisation_ctrl(ctrl: np.ndarray, k: int, u0: float, whole: bool) -> np.ndarray:
+    """Segments ``k - 1 ..`` of ``ctrl`` ``(M, n + 1, d)``, the first of them from ``u0``
+    on (all of it when ``whole``)."""
+    M, n1, dim = ctrl.shape
+    out = np.empty((M - k + 1, n1, dim))
+    out[1:] = ctrl[k:]
+    if whole:
+        out[0] = ctrl[k - 1]
+    else:
+        out[0] = right_split(ctrl[k - 1], u0)
+    return out
+
+
+@kernel
+def replan_segments(
+    p0_enu_m: np.ndarray,
+    points_enu_m: np.ndarray,
+    k: int,
+    junction_tau_s: np.ndarray,
+    tau_s: float,
+    speed_m_s: float,
+    min_segment_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a replan from ``p0`` (then the leg's points from ``k`` on) and their
+    segments' durations, refined from the last plan's arc lengths as
+    :func:`gcs.planner.legs.refined_durations` does: the last plan passes point ``k`` at
+    ``junction_tau_s[k]`` and is at ``p0`` at ``tau_s``."""
+    n_points = points_enu_m.shape[0] - k + 1
+    points = np.empty((n_points, 3))
+    points[0] = p0_enu_m
+    points[1:] = points_enu_m[k:]
+    durations = np.empty(n_points - 1)
+    for i in range(n_points - 1):
+        if i == 0:
+            arc_m = speed_m_s * (junction_tau_s[k] - tau_s)
+        else:
+            arc_m = speed_m_s * (junction_tau_s[k + i] - junction_tau_s[k + i - 1])
+        dx = points[i + 1, 0] - points[i, 0]
+        dy = points[i + 1, 1] - points[i, 1]
+        dz = points[i + 1, 2] - points[i, 2]
+        chord = math.sqrt(dx * dx + dy * dy + dz * dz) / speed_m_s
+        if chord < min_segment_s:  # np.maximum: a NaN stays NaN
+            chord = min_segment_s
+        t = arc_m / speed_m_s
+        lo = 0.8 * chord
+        hi = 1.5 * chord
+        # np.clip: max with the lower bound, then min with the upper, NaN kept.
+        if not math.isnan(t) and not (t > lo):
+            t = lo
+        if not math.isnan(t) and not (t < hi):
+            t = hi
+        durations[i] = t
+    return points, durations
+
+
+@kernel
+def sample_curvature_check(
+    y: np.ndarray, durations_s: np.ndarray, kappa_lo: np.ndarray, kappa_hi: np.ndarray
+) -> tuple[float, float]:
+    """Worst ``|kappa|`` at the QP's samples and the worst excess over the bounds there
+    (NaN if any sample's curvature is).
+
+    ``y`` ``(M, 2 S, 2)`` holds the ``u`` derivatives of x and y at the samples, velocity
+    and acceleration interleaved per sample; the curvature is
+    :func:`gcs.planner.pieces.horizontal_curvature` of the time derivatives, and the
+    excess at a sample ``max(kappa - hi, lo - kappa)``.
+    """
+    M = y.shape[0]
+    S = y.shape[1] // 2
+    max_abs = 0.0
+    worst = -math.inf
+    for j in range(M):
+        inv_T = 1.0 / durations_s[j]
+        inv_T2 = inv_T * inv_T
+        for s in range(S):
+            vx = y[j, 2 * s, 0] * inv_T
+            vy = y[j, 2 * s, 1] * inv_T
+            ax = y[j, 2 * s + 1, 0] * inv_T2
+            ay = y[j, 2 * s + 1, 1] * inv_T2
+            s2 = vx * vx + vy * vy
+            if s2 < 1e-12:  # np.maximum: a NaN stays NaN
+                s2 = 1e-12
+            kappa = (vx * ay - vy * ax) / (s2 * math.sqrt(s2))
+            i = j * S + s
+            above = kappa - kappa_hi[i]
+            below = kappa_lo[i] - kappa
+            excess = above if (above != above or above >= below) else below
+            size = abs(kappa)
+            if size != size or size > max_abs:
+                max_abs = size
+            if excess != excess or excess > worst:
+                worst = excess
+            if max_abs != max_abs:
+                return math.nan, math.nan
+    return max_abs, worst
