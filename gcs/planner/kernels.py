@@ -181,3 +181,124 @@ def sample_curvature_check(
             if max_abs != max_abs:
                 return math.nan, math.nan
     return max_abs, worst
+
+
+@kernel
+def structure_inputs(
+    durations_s: np.ndarray,
+    points_enu_m: np.ndarray,
+    states: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    exponents: np.ndarray,
+    feature_idx: np.ndarray,
+    features: np.ndarray,
+    src: np.ndarray,
+    src_idx: np.ndarray,
+    Y: np.ndarray,
+) -> None:
+    """The duration features and the local sources of :meth:`LegQP._structure`, in place.
+
+    The features are the powers ``exponents`` (1, 2, 3) of ``rho_j = T_j / T_{j-1}``,
+    ``T_0`` and ``T_{M-1}``, scattered to ``features`` by ``feature_idx``; the sources,
+    the points and the six boundary vectors ``states`` (the start's v, a, j, then the
+    end's), gathered by ``src_idx`` into the lower right block of ``Y``. The powers are
+    the C library's ``pow``, as numpy's are (the exponents come in as an array, so no
+    power is turned into products).
+    """
+    M = durations_s.shape[0]
+    base = np.empty(M + 1)
+    for j in range(M - 1):
+        base[j] = durations_s[j + 1] / durations_s[j]
+    base[M - 1] = durations_s[0]
+    base[M] = durations_s[M - 1]
+    flat = features.reshape(-1)
+    n_exp = exponents.shape[0]
+    for b in range(M + 1):
+        for e in range(n_exp):
+            flat[feature_idx[b * n_exp + e]] = base[b] ** exponents[e]
+    src[: M + 1] = points_enu_m
+    # One by one: the six arrays may differ in type (a read-only one, say).
+    src[M + 1] = states[0]
+    src[M + 2] = states[1]
+    src[M + 3] = states[2]
+    src[M + 4] = states[3]
+    src[M + 5] = states[4]
+    src[M + 6] = states[5]
+    d = Y.shape[1] - src_idx.shape[1]
+    for j in range(M):
+        for s in range(src_idx.shape[1]):
+            row = src_idx[j, s]
+            for c in range(src.shape[1]):
+                Y[j, d + s, d + c] = src[row, c]
+
+
+@kernel
+def cost_weights(
+    inv_durations: np.ndarray, mean_s: float, powers: np.ndarray, accel_weight: float
+) -> np.ndarray:
+    """``(T_mean / T_j) ** powers`` per segment (``T_mean`` times ``1 / T_j``), the second
+    column times ``accel_weight`` (the weights of :meth:`LegQP._cost_values`), ``(M, 2)``."""
+    M = inv_durations.shape[0]
+    r = np.empty((M, 2))
+    for j in range(M):
+        x = mean_s * inv_durations[j]
+        r[j, 0] = x ** powers[0]
+        r[j, 1] = (x ** powers[1]) * accel_weight
+    return r
+
+
+@kernel
+def cost_scatter(
+    local: np.ndarray,
+    src: np.ndarray,
+    dst: np.ndarray,
+    length: int,
+    p_gather: np.ndarray,
+    p_nnz: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """P's values and q from the per-segment products: ``np.bincount(dst, weights=
+    local.ravel()[src])`` (summed in the order of ``src``), then P's gathered by
+    ``p_gather`` and q, the values from ``p_nnz`` on."""
+    flat = local.ravel()
+    vals = np.zeros(length)
+    for i in range(src.shape[0]):
+        vals[dst[i]] += flat[src[i]]
+    px = np.empty(p_gather.shape[0])
+    for i in range(p_gather.shape[0]):
+        px[i] = vals[p_gather[i]]
+    return px, vals[p_nnz:].copy()
+
+
+@kernel
+def scatter_gradients(grad: np.ndarray, g_idx: np.ndarray, g_rows: np.ndarray) -> None:
+    """``g_rows.reshape(-1)[g_idx] = grad.view(float).ravel()``: each sample's gradient
+    (complex, ``(N, 2)``) into the block-diagonal gradient matrices, in place."""
+    flat = g_rows.reshape(-1)
+    for i in range(grad.shape[0]):
+        for k in range(2):
+            g = grad[i, k]
+            flat[g_idx[4 * i + 2 * k]] = g.real
+            flat[g_idx[4 * i + 2 * k + 1]] = g.imag
+
+
+@kernel
+def curvature_bounds(
+    kappa_s: np.ndarray,
+    C: np.ndarray,
+    d: int,
+    kappa_lo: np.ndarray,
+    row_scale: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> None:
+    """The curvature rows' bounds, in place in ``lo`` and ``hi`` (their first ``N``):
+    the constant part ``-2 kbar - g . y(K)`` moved to both sides (:meth:`LegQP._row_values`).
+    ``C`` is the rows' values, ``(M, 2 S, W)``: sample ``i``'s two axes at rows ``2 i``
+    and ``2 i + 1`` of its segment; K's x and y are columns ``d`` and ``d + 1``."""
+    S2 = C.shape[1]
+    S = S2 // 2
+    for i in range(kappa_s.shape[0]):
+        j = i // S
+        s = i % S
+        offset = -2.0 * kappa_s[i] - C[j, 2 * s, d] - C[j, 2 * s + 1, d + 1]
+        lo[i] = kappa_lo[i] * row_scale[i] + offset
+        hi[i] = offset + 1.0

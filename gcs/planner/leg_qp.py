@@ -334,7 +334,6 @@ class LegQP:
         self._features = np.zeros((M, 1, _N_FEATURES))
         self._features[:, 0, 0] = 1.0
         # The features' bases rho_1..rho_{M-1}, T_0, T_{M-1}; their powers scatter to f.
-        self._feature_base = np.empty(M + 1)
         f_idx = np.ravel_multi_index(
             (
                 np.repeat(np.r_[np.arange(1, M), 0, M - 1], 3),
@@ -527,25 +526,25 @@ class LegQP:
         """``[L_j | K_j]`` per segment, ``(M, n + 1, d + 3)``: control points are
         ``L_j z_j + K_j`` with ``z_j`` the segment's dependencies (offsets from the chord)."""
         M, d = self.M, self.d
-        base = self._feature_base
-        np.divide(T[1:], T[:-1], out=base[: M - 1])
-        base[M - 1] = T[0]
-        base[M] = T[M - 1]
-        f = self._features
-        f.reshape(-1)[self._feature_idx] = (base[:, None] ** self._k123).ravel()
         src = self._src
-        src[: M + 1] = P
         if start is not None and end is not None:
-            src[M + 1] = start.v_enu_m_s
-            src[M + 2] = start.a_enu_m_s2
-            src[M + 3] = start.j_enu_m_s3
-            src[M + 4] = end.v_enu_m_s
-            src[M + 5] = end.a_enu_m_s2
-            src[M + 6] = end.j_enu_m_s3
-        Y = self._Y
-        Y[:, d:, d:] = src[self._src_idx]
+            states = (
+                start.v_enu_m_s,
+                start.a_enu_m_s2,
+                start.j_enu_m_s3,
+                end.v_enu_m_s,
+                end.a_enu_m_s2,
+                end.j_enu_m_s3,
+            )
+        else:  # the boundary rows stay as they are
+            states = (src[M + 1], src[M + 2], src[M + 3], src[M + 4], src[M + 5], src[M + 6])
+        f = self._features
+        # Features, sources and their gather into Y in one kernel; the products are numpy's.
+        kernels.structure_inputs(
+            T, P, states, self._k123, self._feature_idx, f, src, self._src_idx, self._Y
+        )
         LK = self._E[:, :, : d + 3]
-        np.matmul((f @ self._LGB).reshape(M, self.n + 1, -1), Y, out=LK)
+        np.matmul((f @ self._LGB).reshape(M, self.n + 1, -1), self._Y, out=LK)
         return LK
 
     def _objective(
@@ -571,15 +570,14 @@ class LegQP:
         """
         M, n = self.M, self.n
         Tm = sum(T.tolist()) / M
-        r = (Tm * inv_T)[:, None] ** _COST_POWERS
-        r[:, 1] *= self.accel_weight_s2 * Tm * Tm
+        r = kernels.cost_weights(inv_T, Tm, _COST_POWERS, self.accel_weight_s2 * Tm * Tm)
         QE = products[:, 2 * self.S :].reshape(M, 2, -1)  # (Q_j E, Q_a E) per segment
         QLK = (r[:, None, :] @ QE).reshape(M, n + 1, -1)
         local = LK[:, :, : self.d].transpose(0, 2, 1) @ QLK
-        vals = np.bincount(
-            self._cost_dst, weights=local.ravel()[self._cost_src], minlength=self._cost_len
+        # np.bincount of the products into P's and q's entries, and P's gather, at once.
+        return kernels.cost_scatter(
+            local, self._cost_src, self._cost_dst, self._cost_len, self._P_gather, self._P_nnz_axis
         )
-        return vals[self._P_gather], vals[self._P_nnz_axis :]
 
     def _row_values(
         self, products: np.ndarray, lin: Linearisation
@@ -606,15 +604,12 @@ class LegQP:
             row_scale = 1.0 / lin.kappa_hi
             kappa_s, grad = scaled_curvature_rows(va, row_scale)
             G = self._G_rows
-            G.reshape(-1)[self._G_idx] = grad.view(float).ravel()
+            kernels.scatter_gradients(grad, self._G_idx, G)
             np.matmul(G, y, out=C)
-            Cs = C.reshape(-1, 2, self._W)  # (sample, axis, column)
             # The constant part, moved to the bounds: g . ybar - kbar - g . y(K), where
             # g . ybar = -kbar (kappa is homogeneous of degree -2 in v and 1 in a: Euler's
             # theorem; a dropped row has g = 0 and kbar = 0, so it holds there too).
-            offset = -2.0 * kappa_s - Cs[:, 0, d] - Cs[:, 1, d + 1]
-            np.add(lin.kappa_lo * row_scale, offset, out=lo[:n_k])
-            np.add(offset, 1.0, out=hi[:n_k])
+            kernels.curvature_bounds(kappa_s, C, d, lin.kappa_lo, row_scale, lo, hi)
         else:
             C.fill(0.0)
             lo[:n_k] = -OSQP_INFINITY
