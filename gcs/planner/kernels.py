@@ -302,3 +302,54 @@ def curvature_bounds(
         offset = -2.0 * kappa_s[i] - C[j, 2 * s, d] - C[j, 2 * s + 1, d + 1]
         lo[i] = kappa_lo[i] * row_scale[i] + offset
         hi[i] = offset + 1.0
+
+
+@kernel
+def steepest_slope(d_enu_m: np.ndarray, run_m: np.ndarray) -> float:
+    """``max(|dz| / max(run, 1e-9))`` over the steps ``d_enu_m`` ``(N, 3)`` with their
+    horizontal lengths ``run_m``, 0 for no step and NaN if any ratio is (``np.max`` with
+    ``initial=0``)."""
+    steepest = 0.0
+    for i in range(d_enu_m.shape[0]):
+        run = run_m[i]
+        if run < 1e-9:  # np.maximum: a NaN stays NaN
+            run = 1e-9
+        ratio = abs(d_enu_m[i, 2]) / run
+        if math.isnan(ratio):
+            return ratio
+        if ratio > steepest:
+            steepest = ratio
+    return steepest
+
+
+@kernel
+def divide_by_powers(
+    d0: np.ndarray, d1: np.ndarray, d2: np.ndarray, d3: np.ndarray, durations_s: np.ndarray
+) -> tuple[bool]:
+    """``d_r / T**r`` per segment, in place, as numpy divides by ``T**r``: ``T**0`` is 1,
+    ``T**2`` numpy's square ``T * T``, ``T**3`` the C library's ``pow``. Leaves every
+    array as it is and says False where a power is zero (numpy's infinities there, not
+    Python's ``ZeroDivisionError``, are the caller's)."""
+    three = 3.0
+    M = durations_s.shape[0]
+    for j in range(M):
+        T = durations_s[j]
+        if T == 0.0 or T * T == 0.0 or T**three == 0.0:
+            return (False,)
+    for j in range(M):
+        T = durations_s[j]
+        T2 = T * T
+        T3 = T**three
+        for i in range(d0.shape[1]):
+            for c in range(d0.shape[2]):
+                d0[j, i, c] = d0[j, i, c] / 1.0
+        for i in range(d1.shape[1]):
+            for c in range(d1.shape[2]):
+                d1[j, i, c] = d1[j, i, c] / T
+        for i in range(d2.shape[1]):
+            for c in range(d2.shape[2]):
+                d2[j, i, c] = d2[j, i, c] / T2
+        for i in range(d3.shape[1]):
+            for c in range(d3.shape[2]):
+                d3[j, i, c] = d3[j, i, c] / T3
+    return (True,)

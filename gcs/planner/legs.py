@@ -19,7 +19,7 @@ import numpy as np
 from gcs.core.reference import FlatState
 from gcs.mission.model import DEFAULT_MAX_CLIMB_DEG, DEFAULT_MAX_DESCENT_DEG
 
-from . import bernstein
+from . import bernstein, kernels
 from .leg_qp import LegQP, Linearisation
 from .pieces import LegPiece, PolyLeg, horizontal_curvature
 
@@ -158,6 +158,12 @@ class LegSolver:
         bound relaxes linearly to the end's curvature, which keeps the QP feasible.
         Both bounds are multiplied by ``scale``.
         """
+        kmax = self.kappa_max
+        if all(abs(_curvature_of(state)) * 1.02 - kmax <= 0.0 for state in (start, end)):
+            # Neither end to ease (the usual case): the bounds are bounds_at's constants,
+            # and the samples' times, which only the easement reads, are not needed.
+            shape = (qp.n_kappa,)
+            return self._constant(shape, -kmax * scale), self._constant(shape, kmax * scale)
         return self.bounds_at(qp.sample_taus(durations_s), durations_s, start, end, scale)
 
     # ------------------------------------------------------------------ solve
@@ -444,10 +450,9 @@ def _is_level(
     points_enu_m: np.ndarray, start: FlatState, end: FlatState, slope_limit: float
 ) -> bool:
     """Points nearly at one altitude and both ends nearly level: the leg stays level."""
-    d = np.diff(points_enu_m, axis=0)
-    run = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+    d = points_enu_m[1:] - points_enu_m[:-1]
     tolerance = _LEVEL_FRACTION * slope_limit
-    if float(np.max(np.abs(d[:, 2]) / run, initial=0.0)) > tolerance:
+    if kernels.steepest_slope(d, np.hypot(d[:, 0], d[:, 1])) > tolerance:
         return False
     return all(
         abs(_slope_of(state)) <= tolerance

@@ -207,8 +207,14 @@ class PolyLeg:
         cached = self._dctrl
         if cached is None:
             n = self.degree
-            T = self.durations_s[:, None, None]
-            cached = tuple((bernstein.derivative_matrix(n, r) @ self.ctrl) / T**r for r in range(4))
+            d0, d1, d2, d3 = (bernstein.derivative_matrix(n, r) @ self.ctrl for r in range(4))
+            # The products are numpy's; the divisions by T**r one kernel over all four.
+            if kernels.divide_by_powers(d0, d1, d2, d3, self.durations_s)[0]:
+                cached = (d0, d1, d2, d3)
+            else:  # a zero duration: numpy's infinities
+                T = self.durations_s[:, None, None]
+                D = bernstein.derivative_matrix
+                cached = tuple((D(n, r) @ self.ctrl) / T**r for r in range(4))
             object.__setattr__(self, "_dctrl", cached)
         return cached
 
