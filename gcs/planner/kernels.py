@@ -15,10 +15,28 @@ Gauss-Legendre sum) one element after the other, and so do these loops; no kerne
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
+from numba.core import types
+from numba.extending import intrinsic
 
 from gcs.core.jit import kernel
+
+
+def _fma_intrinsic(typingctx: Any, a: Any, b: Any, c: Any) -> Any:
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+#: ``a * b + c`` rounded once (``llvm.fma``), in kernels only: numpy's complex multiply
+#: is fused so (``re = fma(ar, br, -(ai bi))``, ``im = fma(ar, bi, ai br)``).
+_fma = cast(Callable[[float, float, float], float], intrinsic(_fma_intrinsic))
 
 
 @kernel
@@ -269,18 +287,6 @@ def cost_scatter(
 
 
 @kernel
-def scatter_gradients(grad: np.ndarray, g_idx: np.ndarray, g_rows: np.ndarray) -> None:
-    """``g_rows.reshape(-1)[g_idx] = grad.view(float).ravel()``: each sample's gradient
-    (complex, ``(N, 2)``) into the block-diagonal gradient matrices, in place."""
-    flat = g_rows.reshape(-1)
-    for i in range(grad.shape[0]):
-        for k in range(2):
-            g = grad[i, k]
-            flat[g_idx[4 * i + 2 * k]] = g.real
-            flat[g_idx[4 * i + 2 * k + 1]] = g.imag
-
-
-@kernel
 def curvature_bounds(
     kappa_s: np.ndarray,
     C: np.ndarray,
@@ -353,3 +359,65 @@ def divide_by_powers(
             for c in range(d3.shape[2]):
                 d3[j, i, c] = d3[j, i, c] / T3
     return (True,)
+
+
+#: Below this squared speed (per unit of ``u``) a curvature row is dropped.
+_DEGENERATE_SPEED2 = 1e-6
+
+
+@kernel
+def curvature_rows(
+    y: np.ndarray, col: int, row_scale: np.ndarray, g_idx: np.ndarray, g_rows: np.ndarray
+) -> np.ndarray:
+    """:func:`gcs.planner.leg_qp.scaled_curvature_rows` of the linearisation's velocity and
+    acceleration, with its gradients scattered into the block-diagonal ``g_rows`` in place
+    (``g_rows.reshape(-1)[g_idx] = grad.view(float).ravel()``); returns the scaled
+    curvature ``kappa_s``.
+
+    ``y`` ``(M, 2 S, W)`` holds the ``u`` derivatives per sample (velocity, acceleration
+    interleaved) of every column; the linearisation's x and y are columns ``col`` and
+    ``col + 1`` (paper eq. curvature, DESIGN 3). The complex arithmetic of the numpy form
+    is written out in its real and imaginary parts as numpy computes them: its complex
+    products fused (``re = fma(ar, br, -(ai bi))``, ``im = fma(ar, bi, ai br)``), a real
+    factor as ``w + 0j``, and ``-1j`` as Python's ``complex(-0.0, -1.0)``, so that even the
+    signs of the zeros of a dropped row are numpy's.
+    """
+    M = y.shape[0]
+    S = y.shape[1] // 2
+    n = M * S
+    kappa_s = np.empty(n)
+    flat = g_rows.reshape(-1)
+    for i in range(n):
+        j = i // S
+        s = i % S
+        vr = y[j, 2 * s, col]
+        vi = y[j, 2 * s, col + 1]
+        ar = y[j, 2 * s + 1, col]
+        ai = y[j, 2 * s + 1, col + 1]
+        ci = -vi  # the conjugate of v: (vr, -vi)
+        s2 = _fma(vr, vr, -(ci * vi))
+        # (s2 > X) / np.maximum(s2, X), the bool as 1.0 or 0.0
+        floor = s2 if (s2 >= _DEGENERATE_SPEED2 or math.isnan(s2)) else _DEGENERATE_SPEED2
+        inv_s2 = (1.0 if s2 > _DEGENERATE_SPEED2 else 0.0) / floor
+        w = (row_scale[i] * inv_s2) * math.sqrt(inv_s2)
+        k = _fma(vr, ai, ci * ar) * w
+        kappa_s[i] = k
+        # [a, v] * (w + 0j)
+        g0r = _fma(ar, w, -(ai * 0.0))
+        g0i = _fma(ar, 0.0, ai * w)
+        g1r = _fma(vr, w, -(vi * 0.0))
+        g1i = _fma(vr, 0.0, vi * w)
+        # times [-1j, 1j]: -1j is (-0.0, -1.0), 1j is (0.0, 1.0)
+        h0r = _fma(g0r, -0.0, -(g0i * -1.0))
+        h0i = _fma(g0r, -1.0, g0i * -0.0)
+        h1r = _fma(g1r, 0.0, -(g1i * 1.0))
+        h1i = _fma(g1r, 1.0, g1i * 0.0)
+        # the first minus (3 kappa_s / |v|^2 + 0j) * v
+        c = (3.0 * k) * inv_s2
+        tr = _fma(c, vr, -(0.0 * vi))
+        ti = _fma(c, vi, 0.0 * vr)
+        flat[g_idx[4 * i]] = h0r - tr
+        flat[g_idx[4 * i + 1]] = h0i - ti
+        flat[g_idx[4 * i + 2]] = h1r
+        flat[g_idx[4 * i + 3]] = h1i
+    return kappa_s

@@ -600,11 +600,11 @@ class LegQP:
         y = products[:, : 2 * self.S]  # (M, 2S: (sample, [v, a]), column)
         C = self._C
         if lin.curvature:
-            va = np.ascontiguousarray(y[:, :, d + 3 : d + 5]).view(np.complex128).reshape(-1, 2)
             row_scale = 1.0 / lin.kappa_hi
-            kappa_s, grad = scaled_curvature_rows(va, row_scale)
             G = self._G_rows
-            kernels.scatter_gradients(grad, self._G_idx, G)
+            # scaled_curvature_rows of the linearisation's v and a (columns d + 3, d + 4)
+            # with its gradients scattered into G, in one kernel of the same arithmetic.
+            kappa_s = kernels.curvature_rows(y, d + 3, row_scale, self._G_idx, G)
             np.matmul(G, y, out=C)
             # The constant part, moved to the bounds: g . ybar - kbar - g . y(K), where
             # g . ybar = -kbar (kappa is homogeneous of degree -2 in v and 1 in a: Euler's
