@@ -33,6 +33,7 @@ assembly is a handful of batched products on arrays laid out once per structure.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from math import comb, factorial, isfinite
 
@@ -156,6 +157,33 @@ def scaled_curvature_rows(va: np.ndarray, row_scale: np.ndarray) -> tuple[np.nda
 
 _MINUS_I_PLUS_I = np.array([-1j, 1j])
 _DEGENERATE_SPEED2 = 1e-6
+
+
+@functools.cache
+def _curvature_kernel_is_numpys() -> bool:
+    """Whether :func:`~gcs.planner.kernels.curvature_rows` gives the bits of
+    :func:`scaled_curvature_rows` here, checked once on rows of every kind.
+
+    The kernel writes numpy's complex products out as fused multiply-adds, which is how
+    numpy computes them where the CPU has FMA (its AVX2 and AVX-512 loops); a numpy
+    built or dispatched without them rounds each product, and there the numpy form is
+    kept, so the rows are numpy's wherever the planner runs.
+    """
+    rng = np.random.default_rng(0)
+    y = rng.standard_normal((4, 32, 2)) * 10.0
+    y[1, ::2] *= 1e-4  # dropped rows: the signs of their zeros count too
+    y[2, ::4, 0] = 0.0
+    y[2, 2::4, 1] = -0.0
+    y[3] *= rng.uniform(1e-3, 1e3, (32, 1))
+    row_scale = 1.0 / rng.uniform(0.005, 0.05, 64)
+    va = np.ascontiguousarray(y).view(np.complex128).reshape(-1, 2)
+    kappa_s, grad = scaled_curvature_rows(va, row_scale)
+    flat = np.zeros(4 * 64)
+    got = kernels.curvature_rows(y, 0, row_scale, np.arange(4 * 64), flat.reshape(4, 64))
+    return bool(
+        np.array_equal(kappa_s.view(np.int64), got.view(np.int64))
+        and np.array_equal(grad.view(np.int64).ravel(), flat.view(np.int64))
+    )
 
 
 def scaled_slope_rows(
@@ -602,9 +630,14 @@ class LegQP:
         if lin.curvature:
             row_scale = 1.0 / lin.kappa_hi
             G = self._G_rows
-            # scaled_curvature_rows of the linearisation's v and a (columns d + 3, d + 4)
-            # with its gradients scattered into G, in one kernel of the same arithmetic.
-            kappa_s = kernels.curvature_rows(y, d + 3, row_scale, self._G_idx, G)
+            if _curvature_kernel_is_numpys():
+                # scaled_curvature_rows of the linearisation's v and a (columns d + 3,
+                # d + 4) with its gradients scattered into G: one kernel, the same bits.
+                kappa_s = kernels.curvature_rows(y, d + 3, row_scale, self._G_idx, G)
+            else:
+                va = np.ascontiguousarray(y[:, :, d + 3 : d + 5]).view(np.complex128)
+                kappa_s, grad = scaled_curvature_rows(va.reshape(-1, 2), row_scale)
+                G.reshape(-1)[self._G_idx] = grad.view(float).ravel()
             np.matmul(G, y, out=C)
             # The constant part, moved to the bounds: g . ybar - kbar - g . y(K), where
             # g . ybar = -kbar (kappa is homogeneous of degree -2 in v and 1 in a: Euler's
