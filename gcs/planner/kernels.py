@@ -161,7 +161,11 @@ def replan_segments(
 
 @kernel
 def sample_curvature_check(
-    y: np.ndarray, durations_s: np.ndarray, kappa_lo: np.ndarray, kappa_hi: np.ndarray
+    y: np.ndarray,
+    durations_s: np.ndarray,
+    kappa_lo: np.ndarray,
+    kappa_hi: np.ndarray,
+    bound_divisor: float,
 ) -> tuple[float, float]:
     """Worst ``|kappa|`` at the QP's samples and the worst excess over the bounds there
     (NaN if any sample's curvature is).
@@ -169,7 +173,8 @@ def sample_curvature_check(
     ``y`` ``(M, 2 S, 2)`` holds the ``u`` derivatives of x and y at the samples, velocity
     and acceleration interleaved per sample; the curvature is
     :func:`gcs.planner.pieces.horizontal_curvature` of the time derivatives, and the
-    excess at a sample ``max(kappa - hi, lo - kappa)``.
+    excess at a sample ``max(kappa - hi, lo - kappa)`` with the bounds divided by
+    ``bound_divisor`` (the rows' margin; 1.0 leaves them as they are).
     """
     M = y.shape[0]
     S = y.shape[1] // 2
@@ -188,8 +193,8 @@ def sample_curvature_check(
                 s2 = 1e-12
             kappa = (vx * ay - vy * ax) / (s2 * math.sqrt(s2))
             i = j * S + s
-            above = kappa - kappa_hi[i]
-            below = kappa_lo[i] - kappa
+            above = kappa - kappa_hi[i] / bound_divisor
+            below = kappa_lo[i] / bound_divisor - kappa
             excess = above if (above != above or above >= below) else below
             size = abs(kappa)
             if size != size or size > max_abs:
@@ -421,3 +426,12 @@ def curvature_rows(
         flat[g_idx[4 * i + 2]] = h1r
         flat[g_idx[4 * i + 3]] = h1i
     return kappa_s
+
+
+@kernel
+def all_finite(values: np.ndarray) -> bool:
+    """``np.all(np.isfinite(values))``."""
+    for x in values.ravel():  # noqa: SIM110 (a loop: no generator for all() in a kernel)
+        if not math.isfinite(x):
+            return False
+    return True

@@ -648,7 +648,9 @@ class LegQP:
             lo[:n_k] = -OSQP_INFINITY
             hi[:n_k] = OSQP_INFINITY
         Cg = self._Cg
-        if lin.slope_lo is not None and lin.slope_hi is not None and self.n_slope:
+        if not self.n_slope:  # a level leg's QP: no climb rows to fill
+            return self._A_values[self._A_gather], lo, hi
+        if lin.slope_lo is not None and lin.slope_hi is not None:
             # Velocity of every column at the climb rows' samples.
             yv = y[:, 2 * SLOPE_OFFSET :: 2 * SLOPE_STRIDE, :].reshape(self.n_slope, self._W)
             slope_scale = 1.0 / lin.slope_hi
@@ -699,13 +701,19 @@ class LegQP:
         return v.reshape(-1, 2), a.reshape(-1, 2)
 
     def sample_curvature_check(
-        self, ctrl: np.ndarray, durations_s: np.ndarray, lo: np.ndarray, hi: np.ndarray
+        self,
+        ctrl: np.ndarray,
+        durations_s: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        bound_divisor: float = 1.0,
     ) -> tuple[float, float]:
         """Worst ``|kappa|`` of ``ctrl`` at the curvature samples and its worst excess over
-        the bounds ``lo``, ``hi`` there (:meth:`velocity_acceleration_xy` and
+        the bounds ``lo / bound_divisor``, ``hi / bound_divisor`` there
+        (:meth:`velocity_acceleration_xy` and
         :func:`~gcs.planner.pieces.horizontal_curvature`, in one kernel after the product)."""
         y = self._B12 @ ctrl[:, :, :2]
-        return kernels.sample_curvature_check(y, durations_s, lo, hi)
+        return kernels.sample_curvature_check(y, durations_s, lo, hi, bound_divisor)
 
     def _unconstrained(self, Px: np.ndarray, q: np.ndarray) -> np.ndarray | None:
         upper = sp.csc_matrix((Px, self._P.indices, self._P.indptr), shape=self._P.shape)

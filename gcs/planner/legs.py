@@ -159,12 +159,13 @@ class LegSolver:
         Both bounds are multiplied by ``scale``.
         """
         kmax = self.kappa_max
-        if all(abs(_curvature_of(state)) * 1.02 - kmax <= 0.0 for state in (start, end)):
-            # Neither end to ease (the usual case): the bounds are bounds_at's constants,
-            # and the samples' times, which only the easement reads, are not needed.
+        k_start, k_end = _curvature_of(start), _curvature_of(end)
+        if abs(k_start) * 1.02 - kmax <= 0.0 and abs(k_end) * 1.02 - kmax <= 0.0:
+            # Neither end to ease: the bounds are bounds_at's constants, and the samples'
+            # times, which only the easement reads, are not needed.
             shape = (qp.n_kappa,)
             return self._constant(shape, -kmax * scale), self._constant(shape, kmax * scale)
-        return self.bounds_at(qp.sample_taus(durations_s), durations_s, start, end, scale)
+        return self._eased_bounds(qp.sample_taus(durations_s), durations_s, k_start, k_end, scale)
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -251,10 +252,13 @@ class LegSolver:
             max_k, worst = self.check_curvature(piece, T, start, end)
         else:
             if lin is None:
-                lo, hi = self.kappa_bounds(qp, T, start, end)
+                max_k, worst = qp.sample_curvature_check(
+                    res.ctrl, T, *self.kappa_bounds(qp, T, start, end)
+                )
             else:  # the rows' bounds, without their margin
-                lo, hi = lin.kappa_lo / ROW_MARGIN, lin.kappa_hi / ROW_MARGIN
-            max_k, worst = qp.sample_curvature_check(res.ctrl, T, lo, hi)
+                max_k, worst = qp.sample_curvature_check(
+                    res.ctrl, T, lin.kappa_lo, lin.kappa_hi, ROW_MARGIN
+                )
             worst = max(worst, 0.0)
         if level:
             # Minimum jerk with every vertical condition (near) zero: z is constant to
@@ -267,7 +271,7 @@ class LegSolver:
                 slopes, taus_c = qp.sample_slopes(res.ctrl), qp.sample_taus(T)
             climb, descent, excess = self.check_slopes(slopes, taus_c, T, start, end)
         solve_ms = (time.perf_counter() - t_wall) * 1e3
-        ok = res.ok and bool(np.all(np.isfinite(res.ctrl)))
+        ok = res.ok and kernels.all_finite(res.ctrl)
         return LegResult(
             piece=piece,
             diagnostics=LegDiagnostics(
@@ -408,10 +412,23 @@ class LegSolver:
         larger of ``kappa_max`` and a line in ``tau``, which is how it is computed: this
         runs on every replan.
         """
+        return self._eased_bounds(
+            taus, durations_s, _curvature_of(start), _curvature_of(end), scale
+        )
+
+    def _eased_bounds(
+        self,
+        taus: np.ndarray,
+        durations_s: np.ndarray,
+        kappa_start: float,
+        kappa_end: float,
+        scale: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`bounds_at` from the ends' curvatures (1/m)."""
         kmax = self.kappa_max * scale
         rate = self.speed_m_s / self.easement_m  # 1/s: the easement's slope in tau
         eased: dict[bool, np.ndarray] = {}  # by side: True for the positive bound
-        for k_end, at_end in ((_curvature_of(start), False), (_curvature_of(end), True)):
+        for k_end, at_end in ((kappa_start, False), (kappa_end, True)):
             excess = abs(k_end) * 1.02 - self.kappa_max
             if excess <= 0.0:  # the usual case: the end is within the bound, nothing to ease
                 continue
