@@ -14,6 +14,7 @@ Gauss-Legendre sum) one element after the other, and so do these loops; no kerne
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any, cast
@@ -435,3 +436,49 @@ def all_finite(values: np.ndarray) -> bool:
         if not math.isfinite(x):
             return False
     return True
+
+
+@functools.cache
+def load() -> None:
+    """Every kernel called once on small arrays of the types the planner gives them.
+
+    A process loads each kernel's machine code from the disk cache on its first call
+    (some milliseconds each; the compilation itself after a change of this file): done
+    here when a solver is made, a flight's first replans do not pay it in the 10 Hz loop.
+    Types other than these (a read-only array where these are writable) load on first use.
+    """
+    f3 = np.zeros((1, 4, 3))
+    f1 = np.ones(2)
+    i1 = np.zeros(1, dtype=np.int64)
+    ro = np.ones(2)
+    ro.setflags(write=False)
+    all_finite(f3)
+    arc_table(f3, np.ones((1, 5, 3)), np.ones(1), np.ones(5))
+    cost_scatter(f3, i1, i1, 1, i1, 0)
+    cost_weights(np.ones(1), 1.0, np.ones(2), 1.0)
+    y = np.ones((1, 4, 8))
+    curvature_bounds(np.zeros(2), y, 0, f1, f1, np.zeros(2), np.zeros(2))
+    for rows in (y[:, :, 2:], y[:, :, :2].copy()):  # a slice, and a one-segment leg's
+        curvature_rows(rows, 0, f1, np.arange(8), np.zeros((1, 4, 2)))
+    divide_by_powers(
+        np.zeros((1, 4, 3)), np.zeros((1, 3, 3)), f3[:, :2].copy(), f3[:, :1].copy(), np.ones(1)
+    )
+    ctrl = np.zeros((2, 4, 3))
+    linearisation_ctrl(ctrl, 1, 0.5, False)
+    replan_segments(np.zeros(3), np.zeros((2, 3)), 1, np.array([0.0, 1.0]), 0.5, 1.0, 0.1)
+    v = np.ones((1, 4, 2))
+    for lo, hi in ((f1, f1), (ro, ro), (ro, f1), (f1, ro)):
+        sample_curvature_check(v, np.ones(1), lo, hi, 1.0)
+    steepest_slope(np.zeros((1, 3)), np.ones(1))
+    zero = np.zeros(3)
+    structure_inputs(
+        np.ones(1),
+        np.zeros((2, 3)),
+        (zero, zero, zero, zero, zero, zero),
+        np.ones(3),
+        np.arange(6),
+        np.zeros((1, 1, 10)),
+        np.zeros((9, 3)),
+        np.full((1, 9), 8, dtype=np.int64),
+        np.zeros((1, 17, 11)),
+    )

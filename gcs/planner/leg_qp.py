@@ -170,16 +170,18 @@ def _curvature_kernel_is_numpys() -> bool:
     kept, so the rows are numpy's wherever the planner runs.
     """
     rng = np.random.default_rng(0)
-    y = rng.standard_normal((4, 32, 2)) * 10.0
+    # Laid out as _row_values passes them: a slice of the products, G of three axes.
+    products = rng.standard_normal((4, 40, 5)) * 10.0
+    y = products[:, :32]
     y[1, ::2] *= 1e-4  # dropped rows: the signs of their zeros count too
-    y[2, ::4, 0] = 0.0
-    y[2, 2::4, 1] = -0.0
+    y[2, ::4, 3] = 0.0
+    y[2, 2::4, 4] = -0.0
     y[3] *= rng.uniform(1e-3, 1e3, (32, 1))
     row_scale = 1.0 / rng.uniform(0.005, 0.05, 64)
-    va = np.ascontiguousarray(y).view(np.complex128).reshape(-1, 2)
+    va = np.ascontiguousarray(y[:, :, 3:5]).view(np.complex128).reshape(-1, 2)
     kappa_s, grad = scaled_curvature_rows(va, row_scale)
     flat = np.zeros(4 * 64)
-    got = kernels.curvature_rows(y, 0, row_scale, np.arange(4 * 64), flat.reshape(4, 64))
+    got = kernels.curvature_rows(y, 3, row_scale, np.arange(4 * 64), flat.reshape(4, 8, 8))
     return bool(
         np.array_equal(kappa_s.view(np.int64), got.view(np.int64))
         and np.array_equal(grad.view(np.int64).ravel(), flat.view(np.int64))

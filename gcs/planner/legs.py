@@ -115,6 +115,8 @@ class LegSolver:
         # One OSQP workspace per structure: the replanner's thread and a resume on the
         # control thread may both plan with this solver.
         self._lock = threading.Lock()
+        # The kernels' machine code, loaded once per process before any leg is solved.
+        kernels.load()
 
     def __getstate__(self) -> dict[str, Any]:
         # A plan made in a worker process travels pickled: the OSQP workspaces cannot
