@@ -438,6 +438,22 @@ def all_finite(values: np.ndarray) -> bool:
     return True
 
 
+@kernel
+def all_below(values: np.ndarray, bound: float) -> bool:
+    """Every ``|value|`` below ``bound`` (so finite, and so is their sum when ``bound``
+    times their count is finite); False for a NaN."""
+    for x in values.ravel():  # noqa: SIM110 (a loop: no generator for all() in a kernel)
+        if not (abs(x) < bound):
+            return False
+    return True
+
+
+@kernel
+def all_finite_4(p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray) -> bool:
+    """``np.all(np.isfinite(x))`` of four arrays (a reference sample's p, v, a, j)."""
+    return all_finite(p) and all_finite(v) and all_finite(a) and all_finite(j)
+
+
 @functools.cache
 def load() -> None:
     """Every kernel called once on small arrays of the types the planner gives them.
@@ -453,6 +469,8 @@ def load() -> None:
     ro = np.ones(2)
     ro.setflags(write=False)
     all_finite(f3)
+    all_below(np.zeros(3), 1.0)
+    all_finite_4(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
     arc_table(f3, np.ones((1, 5, 3)), np.ones(1), np.ones(5))
     cost_scatter(f3, i1, i1, 1, i1, 0)
     cost_weights(np.ones(1), 1.0, np.ones(2), 1.0)

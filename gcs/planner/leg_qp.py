@@ -760,7 +760,9 @@ class LegQP:
             x = self._unconstrained(Px, q)
             status = "solved (direct)" if x is not None else status
             ok = x is not None
-        if x is None or not isfinite(float(x.sum())):
+        # A solution of values below 1e300 has a finite sum (numpy's sum is the fallback
+        # check, for the values that could overflow it).
+        if x is None or not (kernels.all_below(x, 1e300) or isfinite(float(x.sum()))):
             ok = False
             x = np.zeros(self.nz)
         ctrl = self._control_points(LK, x)

@@ -15,7 +15,6 @@ applied either (the last plan is kept).
 from __future__ import annotations
 
 import contextlib
-import math
 import time
 from dataclasses import dataclass
 
@@ -248,13 +247,9 @@ def _no_solve(
 
 
 def _finite(s: ReferenceSample) -> bool:
-    # On the floats of the four 3-vectors: four numpy reductions cost more than the
+    # One kernel over the four 3-vectors: four numpy reductions cost more than the
     # replan's skip itself, and this runs on every replan (twice on one that solves).
-    for x in (s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3):
-        values = x.tolist() if x.ndim == 1 else x.ravel().tolist()
-        if not all(map(math.isfinite, values)):
-            return False
-    return True
+    return kernels.all_finite_4(s.p_enu_m, s.v_enu_m_s, s.a_enu_m_s2, s.j_enu_m_s3)
 
 
 def safe_loiter(
