@@ -118,3 +118,13 @@ def test_level_check_is_numpys() -> None:
         d = np.diff(P, axis=0)
         want = float(np.max(np.abs(d[:, 2]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)))
         assert kernels.steepest_slope(d, np.hypot(d[:, 0], d[:, 1])) == want
+
+
+def test_eased_bound_is_numpys() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        taus = np.sort(rng.uniform(0.0, 60.0, int(rng.integers(1, 400))))
+        slope, offset = float(rng.normal() * 1e-3), float(rng.uniform(0.0, 0.05))
+        floor = float(rng.uniform(0.0, 0.04))
+        want = np.maximum(taus * slope + offset, floor)
+        assert _same(kernels.eased_bound(taus, slope, offset, floor), want)

@@ -454,6 +454,30 @@ def all_finite_4(p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray) -> 
     return all_finite(p) and all_finite(v) and all_finite(a) and all_finite(j)
 
 
+@kernel
+def gather_unknowns(x: np.ndarray, z_idx: np.ndarray, Z: np.ndarray) -> None:
+    """``Z[:, :d, :] = x_pad[z_idx]`` with ``x_pad`` the unknowns ``x`` and a zero after
+    them (a padding index is ``len(x)``), in place: the unknowns of each segment's
+    dependencies, for :meth:`LegQP._control_points`."""
+    nz = x.shape[0]
+    for j in range(z_idx.shape[0]):
+        for a in range(z_idx.shape[1]):
+            for c in range(z_idx.shape[2]):
+                i = z_idx[j, a, c]
+                Z[j, a, c] = x[i] if i < nz else 0.0
+
+
+@kernel
+def eased_bound(taus: np.ndarray, slope: float, offset: float, floor: float) -> np.ndarray:
+    """``np.maximum(taus * slope + offset, floor)``: a bound eased along a line in
+    ``tau`` near a leg's end (:meth:`LegSolver.bounds_at`)."""
+    out = np.empty(taus.shape[0])
+    for i in range(taus.shape[0]):
+        line = taus[i] * slope + offset
+        out[i] = line if (line >= floor or math.isnan(line)) else floor
+    return out
+
+
 @functools.cache
 def load() -> None:
     """Every kernel called once on small arrays of the types the planner gives them.
@@ -470,6 +494,8 @@ def load() -> None:
     ro.setflags(write=False)
     all_finite(f3)
     all_below(np.zeros(3), 1.0)
+    gather_unknowns(np.zeros(3), np.zeros((1, 2, 3), dtype=np.int64), np.zeros((1, 5, 3)))
+    eased_bound(np.ones(2), 1.0, 0.0, 0.5)
     all_finite_4(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
     arc_table(f3, np.ones((1, 5, 3)), np.ones(1), np.ones(5))
     cost_scatter(f3, i1, i1, 1, i1, 0)

@@ -391,7 +391,6 @@ class LegQP:
         # [z_j; I]: one product makes the control points from [L_j | K_j].
         self._Z = np.zeros((M, d + 3, 3))
         self._Z[:, d:, :] = np.eye(3)
-        self._x_pad = np.zeros(self.nz + 1)
         axis = np.arange(3)
         padded = np.equal(self._D, self.nz_axis)
         self._Z_idx = np.where(
@@ -670,10 +669,8 @@ class LegQP:
         return self._A_values[self._A_gather], lo, hi
 
     def _control_points(self, LK: np.ndarray, x: np.ndarray) -> np.ndarray:
-        xp = self._x_pad
-        xp[: self.nz] = x
         Z = self._Z
-        Z[:, : self.d, :] = xp[self._Z_idx]
+        kernels.gather_unknowns(x, self._Z_idx, Z)  # Z[:, :d] = [x, 0][Z_idx]
         return LK @ Z
 
     def sample_taus(self, durations_s: np.ndarray) -> np.ndarray:

@@ -440,8 +440,11 @@ class LegSolver:
             slope = excess * rate if at_end else -excess * rate
             offset = kmax + excess - (excess * rate * total_s if at_end else 0.0)
             side = k_end > 0
-            floor = eased.get(side, kmax)
-            eased[side] = np.maximum(taus * slope + offset, floor)
+            floor: np.ndarray | float = eased.get(side, kmax)
+            if isinstance(floor, float) and taus.ndim == 1 and taus.dtype == np.float64:
+                eased[side] = kernels.eased_bound(taus, slope, offset, floor)
+            else:  # both ends ease one side: the larger of the two lines
+                eased[side] = np.maximum(taus * slope + offset, floor)
         hi = eased[True] if True in eased else self._constant(taus.shape, kmax)
         lo = -eased[False] if False in eased else self._constant(taus.shape, -kmax)
         return lo, hi
