@@ -33,6 +33,7 @@ assembly is a handful of batched products on arrays laid out once per structure.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from math import comb, factorial, isfinite
 
@@ -43,7 +44,7 @@ import scipy.sparse.linalg as spla
 
 from gcs.core.reference import FlatState
 
-from . import bernstein
+from . import bernstein, kernels
 
 OSQP_INFINITY = 1e30
 #: Weight (s^2) of the acceleration term beside the jerk. Minimum jerk alone unwinds a
@@ -156,6 +157,35 @@ def scaled_curvature_rows(va: np.ndarray, row_scale: np.ndarray) -> tuple[np.nda
 
 _MINUS_I_PLUS_I = np.array([-1j, 1j])
 _DEGENERATE_SPEED2 = 1e-6
+
+
+@functools.cache
+def _curvature_kernel_is_numpys() -> bool:
+    """Whether :func:`~gcs.planner.kernels.curvature_rows` gives the bits of
+    :func:`scaled_curvature_rows` here, checked once on rows of every kind.
+
+    The kernel writes numpy's complex products out as fused multiply-adds, which is how
+    numpy computes them where the CPU has FMA (its AVX2 and AVX-512 loops); a numpy
+    built or dispatched without them rounds each product, and there the numpy form is
+    kept, so the rows are numpy's wherever the planner runs.
+    """
+    rng = np.random.default_rng(0)
+    # Laid out as _row_values passes them: a slice of the products, G of three axes.
+    products = rng.standard_normal((4, 40, 5)) * 10.0
+    y = products[:, :32]
+    y[1, ::2] *= 1e-4  # dropped rows: the signs of their zeros count too
+    y[2, ::4, 3] = 0.0
+    y[2, 2::4, 4] = -0.0
+    y[3] *= rng.uniform(1e-3, 1e3, (32, 1))
+    row_scale = 1.0 / rng.uniform(0.005, 0.05, 64)
+    va = np.ascontiguousarray(y[:, :, 3:5]).view(np.complex128).reshape(-1, 2)
+    kappa_s, grad = scaled_curvature_rows(va, row_scale)
+    flat = np.zeros(4 * 64)
+    got = kernels.curvature_rows(y, 3, row_scale, np.arange(4 * 64), flat.reshape(4, 8, 8))
+    return bool(
+        np.array_equal(kappa_s.view(np.int64), got.view(np.int64))
+        and np.array_equal(grad.view(np.int64).ravel(), flat.view(np.int64))
+    )
 
 
 def scaled_slope_rows(
@@ -334,7 +364,6 @@ class LegQP:
         self._features = np.zeros((M, 1, _N_FEATURES))
         self._features[:, 0, 0] = 1.0
         # The features' bases rho_1..rho_{M-1}, T_0, T_{M-1}; their powers scatter to f.
-        self._feature_base = np.empty(M + 1)
         f_idx = np.ravel_multi_index(
             (
                 np.repeat(np.r_[np.arange(1, M), 0, M - 1], 3),
@@ -362,7 +391,6 @@ class LegQP:
         # [z_j; I]: one product makes the control points from [L_j | K_j].
         self._Z = np.zeros((M, d + 3, 3))
         self._Z[:, d:, :] = np.eye(3)
-        self._x_pad = np.zeros(self.nz + 1)
         axis = np.arange(3)
         padded = np.equal(self._D, self.nz_axis)
         self._Z_idx = np.where(
@@ -527,25 +555,25 @@ class LegQP:
         """``[L_j | K_j]`` per segment, ``(M, n + 1, d + 3)``: control points are
         ``L_j z_j + K_j`` with ``z_j`` the segment's dependencies (offsets from the chord)."""
         M, d = self.M, self.d
-        base = self._feature_base
-        np.divide(T[1:], T[:-1], out=base[: M - 1])
-        base[M - 1] = T[0]
-        base[M] = T[M - 1]
-        f = self._features
-        f.reshape(-1)[self._feature_idx] = (base[:, None] ** self._k123).ravel()
         src = self._src
-        src[: M + 1] = P
         if start is not None and end is not None:
-            src[M + 1] = start.v_enu_m_s
-            src[M + 2] = start.a_enu_m_s2
-            src[M + 3] = start.j_enu_m_s3
-            src[M + 4] = end.v_enu_m_s
-            src[M + 5] = end.a_enu_m_s2
-            src[M + 6] = end.j_enu_m_s3
-        Y = self._Y
-        Y[:, d:, d:] = src[self._src_idx]
+            states = (
+                start.v_enu_m_s,
+                start.a_enu_m_s2,
+                start.j_enu_m_s3,
+                end.v_enu_m_s,
+                end.a_enu_m_s2,
+                end.j_enu_m_s3,
+            )
+        else:  # the boundary rows stay as they are
+            states = (src[M + 1], src[M + 2], src[M + 3], src[M + 4], src[M + 5], src[M + 6])
+        f = self._features
+        # Features, sources and their gather into Y in one kernel; the products are numpy's.
+        kernels.structure_inputs(
+            T, P, states, self._k123, self._feature_idx, f, src, self._src_idx, self._Y
+        )
         LK = self._E[:, :, : d + 3]
-        np.matmul((f @ self._LGB).reshape(M, self.n + 1, -1), Y, out=LK)
+        np.matmul((f @ self._LGB).reshape(M, self.n + 1, -1), self._Y, out=LK)
         return LK
 
     def _objective(
@@ -571,15 +599,14 @@ class LegQP:
         """
         M, n = self.M, self.n
         Tm = sum(T.tolist()) / M
-        r = (Tm * inv_T)[:, None] ** _COST_POWERS
-        r[:, 1] *= self.accel_weight_s2 * Tm * Tm
+        r = kernels.cost_weights(inv_T, Tm, _COST_POWERS, self.accel_weight_s2 * Tm * Tm)
         QE = products[:, 2 * self.S :].reshape(M, 2, -1)  # (Q_j E, Q_a E) per segment
         QLK = (r[:, None, :] @ QE).reshape(M, n + 1, -1)
         local = LK[:, :, : self.d].transpose(0, 2, 1) @ QLK
-        vals = np.bincount(
-            self._cost_dst, weights=local.ravel()[self._cost_src], minlength=self._cost_len
+        # np.bincount of the products into P's and q's entries, and P's gather, at once.
+        return kernels.cost_scatter(
+            local, self._cost_src, self._cost_dst, self._cost_len, self._P_gather, self._P_nnz_axis
         )
-        return vals[self._P_gather], vals[self._P_nnz_axis :]
 
     def _row_values(
         self, products: np.ndarray, lin: Linearisation
@@ -602,25 +629,29 @@ class LegQP:
         y = products[:, : 2 * self.S]  # (M, 2S: (sample, [v, a]), column)
         C = self._C
         if lin.curvature:
-            va = np.ascontiguousarray(y[:, :, d + 3 : d + 5]).view(np.complex128).reshape(-1, 2)
             row_scale = 1.0 / lin.kappa_hi
-            kappa_s, grad = scaled_curvature_rows(va, row_scale)
             G = self._G_rows
-            G.reshape(-1)[self._G_idx] = grad.view(float).ravel()
+            if _curvature_kernel_is_numpys():
+                # scaled_curvature_rows of the linearisation's v and a (columns d + 3,
+                # d + 4) with its gradients scattered into G: one kernel, the same bits.
+                kappa_s = kernels.curvature_rows(y, d + 3, row_scale, self._G_idx, G)
+            else:
+                va = np.ascontiguousarray(y[:, :, d + 3 : d + 5]).view(np.complex128)
+                kappa_s, grad = scaled_curvature_rows(va.reshape(-1, 2), row_scale)
+                G.reshape(-1)[self._G_idx] = grad.view(float).ravel()
             np.matmul(G, y, out=C)
-            Cs = C.reshape(-1, 2, self._W)  # (sample, axis, column)
             # The constant part, moved to the bounds: g . ybar - kbar - g . y(K), where
             # g . ybar = -kbar (kappa is homogeneous of degree -2 in v and 1 in a: Euler's
             # theorem; a dropped row has g = 0 and kbar = 0, so it holds there too).
-            offset = -2.0 * kappa_s - Cs[:, 0, d] - Cs[:, 1, d + 1]
-            np.add(lin.kappa_lo * row_scale, offset, out=lo[:n_k])
-            np.add(offset, 1.0, out=hi[:n_k])
+            kernels.curvature_bounds(kappa_s, C, d, lin.kappa_lo, row_scale, lo, hi)
         else:
             C.fill(0.0)
             lo[:n_k] = -OSQP_INFINITY
             hi[:n_k] = OSQP_INFINITY
         Cg = self._Cg
-        if lin.slope_lo is not None and lin.slope_hi is not None and self.n_slope:
+        if not self.n_slope:  # a level leg's QP: no climb rows to fill
+            return self._A_values[self._A_gather], lo, hi
+        if lin.slope_lo is not None and lin.slope_hi is not None:
             # Velocity of every column at the climb rows' samples.
             yv = y[:, 2 * SLOPE_OFFSET :: 2 * SLOPE_STRIDE, :].reshape(self.n_slope, self._W)
             slope_scale = 1.0 / lin.slope_hi
@@ -638,10 +669,8 @@ class LegQP:
         return self._A_values[self._A_gather], lo, hi
 
     def _control_points(self, LK: np.ndarray, x: np.ndarray) -> np.ndarray:
-        xp = self._x_pad
-        xp[: self.nz] = x
         Z = self._Z
-        Z[:, : self.d, :] = xp[self._Z_idx]
+        kernels.gather_unknowns(x, self._Z_idx, Z)  # Z[:, :d] = [x, 0][Z_idx]
         return LK @ Z
 
     def sample_taus(self, durations_s: np.ndarray) -> np.ndarray:
@@ -669,6 +698,21 @@ class LegQP:
         v = y[:, :, 0] * inv_T[:, None, None]
         a = y[:, :, 1] * (inv_T * inv_T)[:, None, None]
         return v.reshape(-1, 2), a.reshape(-1, 2)
+
+    def sample_curvature_check(
+        self,
+        ctrl: np.ndarray,
+        durations_s: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        bound_divisor: float = 1.0,
+    ) -> tuple[float, float]:
+        """Worst ``|kappa|`` of ``ctrl`` at the curvature samples and its worst excess over
+        the bounds ``lo / bound_divisor``, ``hi / bound_divisor`` there
+        (:meth:`velocity_acceleration_xy` and
+        :func:`~gcs.planner.pieces.horizontal_curvature`, in one kernel after the product)."""
+        y = self._B12 @ ctrl[:, :, :2]
+        return kernels.sample_curvature_check(y, durations_s, lo, hi, bound_divisor)
 
     def _unconstrained(self, Px: np.ndarray, q: np.ndarray) -> np.ndarray | None:
         upper = sp.csc_matrix((Px, self._P.indices, self._P.indptr), shape=self._P.shape)
@@ -713,7 +757,9 @@ class LegQP:
             x = self._unconstrained(Px, q)
             status = "solved (direct)" if x is not None else status
             ok = x is not None
-        if x is None or not isfinite(float(x.sum())):
+        # A solution of values below 1e300 has a finite sum (numpy's sum is the fallback
+        # check, for the values that could overflow it).
+        if x is None or not (kernels.all_below(x, 1e300) or isfinite(float(x.sum()))):
             ok = False
             x = np.zeros(self.nz)
         ctrl = self._control_points(LK, x)

@@ -19,7 +19,7 @@ import numpy as np
 from gcs.core.reference import FlatState
 from gcs.mission.model import DEFAULT_MAX_CLIMB_DEG, DEFAULT_MAX_DESCENT_DEG
 
-from . import bernstein
+from . import bernstein, kernels
 from .leg_qp import LegQP, Linearisation
 from .pieces import LegPiece, PolyLeg, horizontal_curvature
 
@@ -115,6 +115,8 @@ class LegSolver:
         # One OSQP workspace per structure: the replanner's thread and a resume on the
         # control thread may both plan with this solver.
         self._lock = threading.Lock()
+        # The kernels' machine code, loaded once per process before any leg is solved.
+        kernels.load()
 
     def __getstate__(self) -> dict[str, Any]:
         # A plan made in a worker process travels pickled: the OSQP workspaces cannot
@@ -158,7 +160,14 @@ class LegSolver:
         bound relaxes linearly to the end's curvature, which keeps the QP feasible.
         Both bounds are multiplied by ``scale``.
         """
-        return self.bounds_at(qp.sample_taus(durations_s), durations_s, start, end, scale)
+        kmax = self.kappa_max
+        k_start, k_end = _curvature_of(start), _curvature_of(end)
+        if abs(k_start) * 1.02 - kmax <= 0.0 and abs(k_end) * 1.02 - kmax <= 0.0:
+            # Neither end to ease: the bounds are bounds_at's constants, and the samples'
+            # times, which only the easement reads, are not needed.
+            shape = (qp.n_kappa,)
+            return self._constant(shape, -kmax * scale), self._constant(shape, kmax * scale)
+        return self._eased_bounds(qp.sample_taus(durations_s), durations_s, k_start, k_end, scale)
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -244,14 +253,15 @@ class LegSolver:
         if dense_check:
             max_k, worst = self.check_curvature(piece, T, start, end)
         else:
-            v_xy, a_xy = qp.velocity_acceleration_xy(res.ctrl, T)
-            kappa = horizontal_curvature(v_xy, a_xy)
             if lin is None:
-                lo, hi = self.kappa_bounds(qp, T, start, end)
+                max_k, worst = qp.sample_curvature_check(
+                    res.ctrl, T, *self.kappa_bounds(qp, T, start, end)
+                )
             else:  # the rows' bounds, without their margin
-                lo, hi = lin.kappa_lo / ROW_MARGIN, lin.kappa_hi / ROW_MARGIN
-            max_k = float(np.max(np.abs(kappa)))
-            worst = max(float(np.max(np.maximum(kappa - hi, lo - kappa))), 0.0)
+                max_k, worst = qp.sample_curvature_check(
+                    res.ctrl, T, lin.kappa_lo, lin.kappa_hi, ROW_MARGIN
+                )
+            worst = max(worst, 0.0)
         if level:
             # Minimum jerk with every vertical condition (near) zero: z is constant to
             # the millimetres of the points' altitudes, nothing to check.
@@ -263,7 +273,7 @@ class LegSolver:
                 slopes, taus_c = qp.sample_slopes(res.ctrl), qp.sample_taus(T)
             climb, descent, excess = self.check_slopes(slopes, taus_c, T, start, end)
         solve_ms = (time.perf_counter() - t_wall) * 1e3
-        ok = res.ok and bool(np.all(np.isfinite(res.ctrl)))
+        ok = res.ok and kernels.all_finite(res.ctrl)
         return LegResult(
             piece=piece,
             diagnostics=LegDiagnostics(
@@ -404,10 +414,23 @@ class LegSolver:
         larger of ``kappa_max`` and a line in ``tau``, which is how it is computed: this
         runs on every replan.
         """
+        return self._eased_bounds(
+            taus, durations_s, _curvature_of(start), _curvature_of(end), scale
+        )
+
+    def _eased_bounds(
+        self,
+        taus: np.ndarray,
+        durations_s: np.ndarray,
+        kappa_start: float,
+        kappa_end: float,
+        scale: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`bounds_at` from the ends' curvatures (1/m)."""
         kmax = self.kappa_max * scale
         rate = self.speed_m_s / self.easement_m  # 1/s: the easement's slope in tau
         eased: dict[bool, np.ndarray] = {}  # by side: True for the positive bound
-        for k_end, at_end in ((_curvature_of(start), False), (_curvature_of(end), True)):
+        for k_end, at_end in ((kappa_start, False), (kappa_end, True)):
             excess = abs(k_end) * 1.02 - self.kappa_max
             if excess <= 0.0:  # the usual case: the end is within the bound, nothing to ease
                 continue
@@ -417,8 +440,11 @@ class LegSolver:
             slope = excess * rate if at_end else -excess * rate
             offset = kmax + excess - (excess * rate * total_s if at_end else 0.0)
             side = k_end > 0
-            floor = eased.get(side, kmax)
-            eased[side] = np.maximum(taus * slope + offset, floor)
+            floor: np.ndarray | float = eased.get(side, kmax)
+            if isinstance(floor, float) and taus.ndim == 1 and taus.dtype == np.float64:
+                eased[side] = kernels.eased_bound(taus, slope, offset, floor)
+            else:  # both ends ease one side: the larger of the two lines
+                eased[side] = np.maximum(taus * slope + offset, floor)
         hi = eased[True] if True in eased else self._constant(taus.shape, kmax)
         lo = -eased[False] if False in eased else self._constant(taus.shape, -kmax)
         return lo, hi
@@ -446,10 +472,9 @@ def _is_level(
     points_enu_m: np.ndarray, start: FlatState, end: FlatState, slope_limit: float
 ) -> bool:
     """Points nearly at one altitude and both ends nearly level: the leg stays level."""
-    d = np.diff(points_enu_m, axis=0)
-    run = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+    d = points_enu_m[1:] - points_enu_m[:-1]
     tolerance = _LEVEL_FRACTION * slope_limit
-    if float(np.max(np.abs(d[:, 2]) / run, initial=0.0)) > tolerance:
+    if kernels.steepest_slope(d, np.hypot(d[:, 0], d[:, 1])) > tolerance:
         return False
     return all(
         abs(_slope_of(state)) <= tolerance
