@@ -8,12 +8,11 @@ commanded speed stays at cruise).
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from math import comb, sqrt
+from math import comb
 from typing import Protocol, TypeVar, overload
 
 import numpy as np
@@ -21,6 +20,14 @@ import numpy as np
 from gcs.core.reference import FlatState
 
 from . import bernstein
+from .onepoint import (
+    leg_evaluate,
+    leg_locate,
+    loiter_evaluate,
+    poly_data,
+    poly_derivatives,
+    table_data,
+)
 
 TWO_PI = 2.0 * np.pi
 
@@ -116,6 +123,7 @@ class LoiterPiece:
     circle: Circle
     theta0_rad: float
     duration_s: float
+    _kernel_data: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def length_m(self) -> float:
@@ -136,22 +144,20 @@ class LoiterPiece:
         return st.p_enu_m, st.v_enu_m_s, st.a_enu_m_s2, st.j_enu_m_s3
 
     def evaluate_one(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`evaluate` at one time, in plain floats (the controller's 100 Hz path)."""
-        c = self.circle
-        theta = self.theta0_rad + c.sign * c.rate_rad_s * tau_s
-        ct, st = math.cos(theta), math.sin(theta)
-        r, V, sg = c.radius_m, c.speed_m_s, c.sign
-        cx, cy, cz = c.centre_enu_m.tolist()
-        a = V * V / r
-        jm = V**3 / (r * r)
-        out = np.array(
-            (
-                cx + r * ct, cy + r * st, cz,
-                -sg * V * st, sg * V * ct, 0.0,
-                -a * ct, -a * st, 0.0,
-                sg * jm * st, -sg * jm * ct, 0.0,
+        """:meth:`evaluate` at one time, each result of shape (3,); the controller's path
+        (a compiled kernel, :func:`gcs.planner.onepoint.loiter_evaluate`)."""
+        data = self._kernel_data
+        if data is None:
+            c = self.circle
+            cx, cy, cz = c.centre_enu_m.tolist()
+            data = np.array(
+                [self.theta0_rad, c.sign, c.rate_rad_s, cx, cy, cz, c.radius_m, c.speed_m_s, 3.0],
+                dtype=float,
             )
-        ).reshape(4, 3)  # fmt: skip
+            data.setflags(write=False)
+            object.__setattr__(self, "_kernel_data", data)  # one step: threads share pieces
+        out = np.empty((4, 3))
+        loiter_evaluate(data, tau_s, out)
         return out[0], out[1], out[2], out[3]
 
 
@@ -194,6 +200,7 @@ class PolyLeg:
     _dctrl: tuple[np.ndarray, ...] | None = field(
         default=None, init=False, repr=False, compare=False
     )
+    _kernel_data: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def dctrl(self) -> tuple[np.ndarray, ...]:
@@ -220,18 +227,23 @@ class PolyLeg:
     def degree(self) -> int:
         return int(self.ctrl.shape[1] - 1)
 
+    @property
+    def kernel_data(self) -> np.ndarray:
+        """:attr:`dctrl` and the binomials packed for the one-point kernels
+        (:func:`gcs.planner.onepoint.poly_data`); made on first use, in one step as
+        :attr:`dctrl` is."""
+        cached = self._kernel_data
+        if cached is None:
+            cached = poly_data(self.degree, self.dctrl, _BINOMIALS)
+            object.__setattr__(self, "_kernel_data", cached)
+        return cached
+
     def derivatives_one(self, seg: int, u: float) -> list[np.ndarray]:
-        """Position and its first three polynomial-time derivatives at one ``(seg, u)``."""
-        n = self.degree
-        powers = np.arange(n + 1)
-        upow = u**powers
-        vpow = (1.0 - u) ** powers
-        out = []
-        for r in range(4):
-            m = n - r
-            B = _BINOMIALS[m] * upow[: m + 1] * vpow[m::-1]
-            out.append(B @ self.dctrl[r][seg])
-        return out
+        """Position and its first three polynomial-time derivatives at one ``(seg, u)``
+        (a compiled kernel, :func:`gcs.planner.onepoint.poly_derivatives`)."""
+        out = np.empty((4, 3))
+        poly_derivatives(self.kernel_data, seg, u, out)
+        return [out[0], out[1], out[2], out[3]]
 
     def derivatives(
         self, seg: np.ndarray, u: np.ndarray, orders: Sequence[int] = (0, 1, 2, 3)
@@ -317,6 +329,9 @@ class ArcTable:
     seg_list: list[float]
     node_lists: list[list[float]]
     dsdu_lists: list[list[float]]
+    packed: np.ndarray
+    """``seg_start``, ``s_nodes`` and ``dsdu`` in one array for the one-point kernels
+    (:func:`gcs.planner.onepoint.table_data`)."""
 
 
 @dataclass(frozen=True)
@@ -364,6 +379,7 @@ class LegPiece:
             seg_list=seg_start.tolist(),
             node_lists=s_nodes.tolist(),
             dsdu_lists=dsdu.tolist(),
+            packed=table_data(seg_start, s_nodes, dsdu),
         )
         object.__setattr__(self, "_table", table)
 
@@ -407,59 +423,31 @@ class LegPiece:
         return seg, np.clip(u, 0.0, 1.0)
 
     def locate_one(self, s_m: float) -> tuple[int, float]:
-        """:meth:`locate` for one arc length, without numpy's per-call overhead."""
-        tab = self._table
-        M, K = self.poly.n_segments, self.nodes_per_segment
-        s = min(max(float(s_m), 0.0), tab.seg_list[-1])
-        seg = min(max(bisect.bisect_right(tab.seg_list, s) - 1, 0), M - 1)
-        nodes = tab.node_lists[seg]
-        k = min(max(bisect.bisect_right(nodes, s) - 1, 0), K - 1)
-        s0, s1 = nodes[k], nodes[k + 1]
-        h = max(s1 - s0, 1e-12)
-        x = (s - s0) / h
-        du = 1.0 / K
-        u0 = k * du
-        dsdu = tab.dsdu_lists[seg]
-        m0 = h / dsdu[k]
-        m1 = h / dsdu[k + 1]
-        u = _hermite_u(x, u0, du, m0, m1)
-        return seg, min(max(u, 0.0), 1.0)
+        """:meth:`locate` for one arc length, without numpy's per-call overhead (a
+        compiled kernel, :func:`gcs.planner.onepoint.leg_locate`)."""
+        seg, u = leg_locate(
+            self._table.packed, self.poly.n_segments, self.nodes_per_segment, float(s_m)
+        )
+        return int(seg), float(u)
 
     def evaluate_one(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`evaluate` at one time, each result of shape (3,); the controller's path.
 
-        The chain rule's vector arithmetic in plain floats (numpy's per-call overhead on
-        3-vectors was most of it), in the same order of operations as numpy's, so the
-        result is the same to the last bit (a seeded flight in turbulence at sharp
-        corners, where replans sit on their thresholds, amplifies a difference of 1e-12).
+        A compiled kernel (:func:`gcs.planner.onepoint.leg_evaluate`): numpy's per-call
+        overhead on 3-vectors was most of it. It does the interpreted form's operations in
+        the same order, so the result is the same to the last bit (a seeded flight in
+        turbulence at sharp corners, where replans sit on their thresholds, amplifies a
+        difference of 1e-12).
         """
-        V = self.speed_m_s
-        seg, u = self.locate_one(V * tau_s)
-        p, w1, w2, w3 = self.poly.derivatives_one(seg, u)
-        n1 = max(sqrt(float(w1 @ w1)), 1e-9)
-        w12 = float(w1 @ w2)
-        sigma = V / n1
-        sigma_p = -V * w12 / n1**3
-        sigma_pp = -V * ((float(w2 @ w2) + float(w1 @ w3)) / n1**3 - 3.0 * w12**2 / n1**5)
-        sigma_dot = sigma_p * sigma
-        sigma_ddot = sigma * (sigma_p**2 + sigma * sigma_pp)
-        s2 = sigma**2
-        s3 = sigma**3
-        c = sigma * sigma_dot
-        px, py, pz = p.tolist()
-        ax, ay, az = w1.tolist()
-        bx, by, bz = w2.tolist()
-        jx, jy, jz = w3.tolist()
-        out = np.array(
-            (
-                px, py, pz,
-                ax * sigma, ay * sigma, az * sigma,
-                bx * s2 + ax * sigma_dot, by * s2 + ay * sigma_dot, bz * s2 + az * sigma_dot,
-                jx * s3 + 3.0 * bx * c + ax * sigma_ddot,
-                jy * s3 + 3.0 * by * c + ay * sigma_ddot,
-                jz * s3 + 3.0 * bz * c + az * sigma_ddot,
-            )
-        ).reshape(4, 3)  # fmt: skip
+        out = np.empty((4, 3))
+        leg_evaluate(
+            self.poly.kernel_data,
+            self._table.packed,
+            self.nodes_per_segment,
+            self.speed_m_s,
+            tau_s,
+            out,
+        )
         return out[0], out[1], out[2], out[3]
 
     def horizontal_curvature_bound(self) -> float:

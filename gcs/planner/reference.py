@@ -11,6 +11,7 @@ planner thread builds the next.
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -71,6 +72,14 @@ class MissionReference:
         self._cycle_starts = [0.0]
         for d in self._cycle_durations[:-1]:
             self._cycle_starts.append(self._cycle_starts[-1] + d)
+        # The times at which entry_at found the concrete piece it found last, (lo, hi,
+        # entry): 100 Hz lookups stay on one piece for seconds. Kept only when the start
+        # times are sorted, where bisecting them answers the same for any t in [lo, hi).
+        # One tuple, assigned in one step: the control and planner threads share it.
+        self._span: tuple[float, float, Scheduled] = (math.inf, -math.inf, self.entries[0])
+        self._spans_valid = all(a <= b for a, b in zip(self._t0, self._t0[1:], strict=False))
+        # The last cycle copy made up, (t, entry): the loop asks for one time twice.
+        self._cycle_memo: tuple[float, Scheduled] | None = None
 
     @property
     def speed_m_s(self) -> float:
@@ -88,13 +97,28 @@ class MissionReference:
     def entry_at(self, t_s: float) -> Scheduled:
         """The scheduled piece flown at ``t_s`` (cycle copies are made up on the fly)."""
         t = max(float(t_s), 0.0)
+        span = self._span
+        if span[0] <= t < span[1]:
+            return span[2]
         last = self.entries[-1]
         if t < last.t1_s or not self.cycle:
             i = max(bisect.bisect_right(self._t0, t) - 1, 0)
-            return self.entries[i]
+            entry = self.entries[i]
+            if self._spans_valid:
+                lo = self._t0[i] if i > 0 else -math.inf
+                hi = self._t0[i + 1] if i + 1 < len(self._t0) else math.inf
+                if self.cycle and not hi <= last.t1_s:  # (a NaN end: never in the span)
+                    hi = last.t1_s
+                self._span = (lo, hi, entry)
+            return entry
+        memo = self._cycle_memo
+        if memo is not None and memo[0] == t:
+            return memo[1]
         laps, k, t_start = self._cycle_position(t)
         piece, info = self.cycle[k]
-        return Scheduled(t_start, piece.duration_s, piece, replace(info, lap=info.lap + laps))
+        entry = Scheduled(t_start, piece.duration_s, piece, replace(info, lap=info.lap + laps))
+        self._cycle_memo = (t, entry)
+        return entry
 
     def _cycle_position(self, t: float) -> tuple[int, int, float]:
         end = self.concrete_end_s
@@ -105,7 +129,7 @@ class MissionReference:
 
     def sample(self, t_s: float | np.ndarray) -> ReferenceSample:
         """Flat output at ``t_s``: arrays (3,) for a scalar time, (N, 3) for N times."""
-        if isinstance(t_s, float | int) or np.ndim(t_s) == 0:
+        if type(t_s) is float or isinstance(t_s, int) or np.ndim(t_s) == 0:
             t = float(t_s)
             cached = self._last_sample
             if cached is not None and cached.t_s == t:  # the controller and the log ask twice
