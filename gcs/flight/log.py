@@ -134,7 +134,7 @@ def tick_row(
     state: VehicleState,
     command: AttitudeCommand,
     reference: ReferenceSample,
-    v_ref_enu_m_s: np.ndarray,
+    v_ref_enu_m_s: Sequence[float],
     entry: Scheduled,
     envelope: str = "normal",
 ) -> TickRow:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -17,8 +18,8 @@ from gcs.planner.replanner import ReplanDiagnostics
 
 def _horizontal_curvature_f(v: np.ndarray, a: np.ndarray) -> float:
     """:func:`~gcs.planner.pieces.horizontal_curvature` of one sample, in floats."""
-    vx, vy = float(v[0]), float(v[1])
-    ax, ay = float(a[0]), float(a[1])
+    vx, vy, _ = v.tolist()
+    ax, ay, _ = a.tolist()
     s2 = max(vx * vx + vy * vy, 1e-12)
     return (vx * ay - vy * ax) / (s2 * math.sqrt(s2))
 
@@ -39,7 +40,7 @@ class FlightMetrics:
         self.n_clock = 0
         self.join_s = 0.0
         self._eased_piece: LegPiece | None = None
-        self._eased: tuple[bool, ...] = (False, False)
+        self._eased: tuple[bool, bool] = (False, False)
         self.roll_min = math.inf
         self.roll_max = -math.inf
         # Ticks banked past the mission's bank limit: what a turn planned too tight for
@@ -70,32 +71,41 @@ class FlightMetrics:
         state: VehicleState,
         cmd: AttitudeCommand,
         ref: ReferenceSample,
-        v_ref_enu_m_s: np.ndarray,
+        v_ref_enu_m_s: Sequence[float],
         entry: Scheduled,
-        clock_ref: ReferenceSample | None,
-    ) -> None:
-        """One tick: ``ref`` is the reference point flown, ``clock_ref`` the timetable's.
+        clock_p_enu_m: np.ndarray | None,
+    ) -> float:
+        """One tick: ``ref`` is the reference point flown, ``clock_p_enu_m`` the
+        timetable's point (None: not on this tick). Returns the tracking error
+        ``|x - x_r|`` (m), which the flight's judge reads.
 
         They differ in path mode, where the aircraft keeps its airspeed and the point
         ``x_r(s(t))`` moves with it at ``v_ref = x_s s_dot``; the timetable ``x_r(t)`` is
-        reported beside.
+        reported beside. In time mode ``clock_p_enu_m`` is ``ref.p_enu_m`` itself.
         """
-        if entry.info.leg == JOIN_LEG:  # getting onto the mission is not tracking it
-            self.join_s = t
-            return
         # Plain floats: numpy's per-call overhead on 3-vectors was most of this at 100 Hz.
         x, y, z = state.p_enu_m.tolist()
-        rx, ry, rz = ref.p_enu_m.tolist()
-        vx, vy, vz = state.v_enu_m_s.tolist()
-        wx, wy, wz = v_ref_enu_m_s.tolist()
+        p_ref = ref.p_enu_m
+        rx, ry, rz = p_ref.tolist()
         ex, ey, ez = x - rx, y - ry, z - rz
+        # math.dist of the two points is hypot of these differences, to the last bit.
+        error_m = math.hypot(ex, ey, ez)
+        info = entry.info
+        if info.leg == JOIN_LEG:  # getting onto the mission is not tracking it
+            self.join_s = t
+            return error_m
+        vx, vy, vz = state.v_enu_m_s.tolist()
+        wx, wy, wz = v_ref_enu_m_s
         dvx, dvy, dvz = vx - wx, vy - wy, vz - wz
         self.n += 1
         self.sq_pos += ex * ex + ey * ey + ez * ez
         self.sq_vel += dvx * dvx + dvy * dvy + dvz * dvz
-        if clock_ref is not None:
-            cx, cy, cz = clock_ref.p_enu_m.tolist()
-            cx, cy, cz = x - cx, y - cy, z - cz
+        if clock_p_enu_m is not None:
+            if clock_p_enu_m is p_ref:  # time mode: the point flown is the timetable's
+                cx, cy, cz = ex, ey, ez
+            else:
+                cx, cy, cz = clock_p_enu_m.tolist()
+                cx, cy, cz = x - cx, y - cy, z - cz
             self.n_clock += 1
             self.sq_pos_clock += cx * cx + cy * cy + cz * cz
         roll = state.roll_rad
@@ -110,37 +120,52 @@ class FlightMetrics:
         thrust = cmd.thrust_n
         self.thrust_sum += thrust
         self.thrust_sq += thrust * thrust
-        if entry.info.kind == "bernstein" and isinstance(entry.piece, LegPiece):
+        if info.kind == "bernstein" and isinstance(entry.piece, LegPiece):
             kappa = abs(_horizontal_curvature_f(ref.v_enu_m_s, ref.a_enu_m_s2))
-            self.kappa_all = max(self.kappa_all, kappa)
-            if not self._in_easement(t_ref, entry):
-                self.kappa_interior = max(self.kappa_interior, kappa)
+            # As max(kept, kappa): the new value only where it compares above (NaN never);
+            # whether the leg's ends are eased matters only then.
+            if kappa > self.kappa_all:
+                self.kappa_all = kappa
+            if kappa > self.kappa_interior and not self._in_easement(t_ref, entry):
+                self.kappa_interior = kappa
         if self.n % self._decimate == 1:
             sr = self.series
-            for key, value in (
-                ("t", t), ("ex", ex), ("ey", ey), ("ez", ez),
-                ("roll_cmd", cmd.roll_rad), ("roll", roll),
-                ("pitch_cmd", cmd.pitch_rad), ("pitch", state.pitch_rad),
-                ("airspeed", state.airspeed_m_s), ("thrust", thrust),
-                ("x", x), ("y", y), ("z", z),
-                ("rx", rx), ("ry", ry), ("rz", rz),
-            ):  # fmt: skip
-                sr[key].append(float(value))
+            sr["t"].append(float(t))
+            sr["ex"].append(float(ex))
+            sr["ey"].append(float(ey))
+            sr["ez"].append(float(ez))
+            sr["roll_cmd"].append(float(cmd.roll_rad))
+            sr["roll"].append(float(roll))
+            sr["pitch_cmd"].append(float(cmd.pitch_rad))
+            sr["pitch"].append(float(state.pitch_rad))
+            sr["airspeed"].append(float(state.airspeed_m_s))
+            sr["thrust"].append(float(thrust))
+            sr["x"].append(float(x))
+            sr["y"].append(float(y))
+            sr["z"].append(float(z))
+            sr["rx"].append(float(rx))
+            sr["ry"].append(float(ry))
+            sr["rz"].append(float(rz))
+        return error_m
 
     def _in_easement(self, t: float, entry: Scheduled) -> bool:
         """Within the join where the leg must match a loiter tighter than kappa_max."""
         piece: LegPiece = entry.piece  # type: ignore[assignment]
         if self._eased_piece is not piece:  # once per piece, not at every tick
-            self._eased = tuple(
+            start, end = (
                 abs(float(horizontal_curvature(st.v_enu_m_s, st.a_enu_m_s2))) * 1.02
                 > self.kappa_max
                 for st in (piece.start, piece.end)
             )
+            self._eased = (start, end)
             self._eased_piece = piece
-        eased = self._eased
+        eased_start, eased_end = self._eased
+        if not (eased_start or eased_end):  # most legs: neither end is eased
+            return False
         tau = t - entry.t0_s
-        near = (tau * self.speed_m_s, (piece.duration_s - tau) * self.speed_m_s)
-        return any(e and d < self.easement_m for e, d in zip(eased, near, strict=True))
+        return (eased_start and tau * self.speed_m_s < self.easement_m) or (
+            eased_end and (piece.duration_s - tau) * self.speed_m_s < self.easement_m
+        )
 
     def add_replan(self, d: ReplanDiagnostics, wall_ms: float) -> None:
         self.replan_actions[d.action] = self.replan_actions.get(d.action, 0) + 1

@@ -34,7 +34,7 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -84,6 +84,7 @@ from gcs.planner.pieces import (
     loiter_at,
     positions,
     sharpest_segment_turn,
+    warm_up,
 )
 from gcs.planner.plan import MissionPlan, plan_mission
 from gcs.planner.reference import MissionReference, PieceInfo, Scheduled
@@ -251,6 +252,30 @@ class _FlightClock:
         return self.t_s
 
 
+@dataclass
+class _KeptReplan:
+    """A plan applied, kept for :meth:`FlightRunner.recent_replans`: its points are made
+    when someone asks for them (the server's telemetry, a few times a second), not at
+    every replan on the control thread (200 samples of the leg cost more than a tick)."""
+
+    diagnostics: ReplanDiagnostics
+    piece: Piece
+    _points: np.ndarray | None = None
+
+    #: Samples of the piece, evenly in time.
+    SAMPLES = 200
+
+    def points(self) -> np.ndarray:
+        """The piece's points, ``(SAMPLES, 3)``: made once (two threads asking at once
+        both make the same array, and one of them is kept)."""
+        points = self._points
+        if points is None:
+            taus = np.linspace(0.0, self.piece.duration_s, self.SAMPLES)
+            points = positions(self.piece, taus)
+            self._points = points
+        return points
+
+
 @runtime_checkable
 class SteadyWind(Protocol):
     """A simulated vehicle that knows the steady wind it flies in (JSBSim, point-mass)."""
@@ -351,7 +376,7 @@ class FlightRunner:
         self._hold_command: AttitudeCommand | None = None  # a real aircraft's, at the start
         # Replanning.
         self._t_opt_est_s = 0.005
-        self._replans: deque[tuple[ReplanDiagnostics, np.ndarray]] = deque(maxlen=8)
+        self._replans: deque[_KeptReplan] = deque(maxlen=8)
         self._replan_count = 0
         self._last_replan: ReplanDiagnostics | None = None
         # The reference time from which the reference was last rewritten (a plan spliced
@@ -371,6 +396,9 @@ class FlightRunner:
         self._result: FlightResult | None = None
         self.metrics = FlightMetrics(self.plan)
         self._wind_watch = WindWatch(self.mission)
+        # The reference's compiled lookups, ready before anything flies (seconds the first
+        # time they are compiled, a third of a second to load them from disk).
+        warm_up()
 
     # ------------------------------------------------------------------ control
     def add_listener(self, callback: Callable[[FlightEvent], None]) -> None:
@@ -419,7 +447,21 @@ class FlightRunner:
         made = self._snapshot  # (its fields, the value): one assignment, thread-safe
         if made is not None and made[0] is args:
             return made[1]
-        snapshot = FlightSnapshot(*args)
+        t_s, t_ref, wall_s, state, sample, cmd, status, replan, replans, ticks, late = args
+        snapshot = FlightSnapshot(
+            t_s,
+            t_ref,
+            wall_s,
+            state,
+            sample,
+            cmd,
+            # The loop keeps a status until what it says changes: its time is the tick's.
+            replace(status, t_s=t_ref),
+            replan,
+            replans,
+            ticks,
+            late,
+        )
         self._snapshot = (args, snapshot)
         return snapshot
 
@@ -429,7 +471,8 @@ class FlightRunner:
 
     def recent_replans(self, n: int = 5) -> list[tuple[ReplanDiagnostics, np.ndarray]]:
         with self._lock:
-            return list(self._replans)[-n:]
+            kept = list(self._replans)[-n:]
+        return [(r.diagnostics, r.points()) for r in kept]
 
     def result(self) -> FlightResult | None:
         return self._result
@@ -586,6 +629,8 @@ class FlightRunner:
         late = 0
         status = self._status(0.0)
         self._emit(StatusEvent(status))
+        # What ``status`` was made from: (piece info, envelope, pause, abort).
+        status_of: tuple[object, ...] = (None, None, None, None)
         tr = 0.0  # reference time: the clock in time mode, s / V in path mode
         path_mode = self._controller.params.mode == "path"
         try:
@@ -603,19 +648,24 @@ class FlightRunner:
                 last = self._controller.last_step
                 mode = last.envelope if last is not None else EnvelopeMode.NORMAL
                 d = last if path_mode else None
+                v_ref: Sequence[float]
                 if d is not None:
-                    # The reference point is x_r(s(t)), its velocity x_s s_dot; the
-                    # timetable's point x_r(t) is only for a figure: every 5th tick.
+                    # The reference point is x_r(s(t)), its velocity x_s s_dot (in floats:
+                    # numpy's per-call overhead on a 3-vector); the timetable's point
+                    # x_r(t) is only for a figure: every 5th tick, without derivatives.
                     tr = d.t_ref_s
                     sample = ref.sample(tr)
-                    v_ref = sample.v_enu_m_s * (d.s_dot_m_s / ref.speed_m_s)
-                    clock_sample = ref.sample(t) if k % 5 == 0 else None
+                    q = d.s_dot_m_s / ref.speed_m_s
+                    vx, vy, vz = sample.v_enu_m_s.tolist()
+                    v_ref = (vx * q, vy * q, vz * q)
+                    clock_p = ref.position(t) if k % 5 == 0 else None
                 else:
                     tr = t
-                    sample = clock_sample = ref.sample(t)
-                    v_ref = sample.v_enu_m_s
+                    sample = ref.sample(t)
+                    v_ref = sample.v_enu_m_s.tolist()
+                    clock_p = sample.p_enu_m
                 entry = ref.entry_at(tr)
-                self.metrics.add(t, tr, state, cmd, sample, v_ref, entry, clock_sample)
+                error_m = self.metrics.add(t, tr, state, cmd, sample, v_ref, entry, clock_p)
                 if tick_log is not None:
                     tick_log.write_row(tick_row(t, tr, state, cmd, sample, v_ref, entry, mode))
                 changes = self._controller.guard.take_changes()
@@ -623,12 +673,20 @@ class FlightRunner:
                     self._envelope_changed(changes, t, tr, state)
                     ref = self._ref
                     entry = ref.entry_at(tr)
-                error_m = math.dist(state.p_enu_m.tolist(), sample.p_enu_m.tolist())
                 outcome = self._judge.judge(t, state, error_m, mode)
-                new_status = self._status(tr, entry)
-                if status_changed(status, new_status):
-                    self._emit(StatusEvent(new_status))
-                status = new_status
+                # The status is made again only when what it says may have changed (its
+                # time aside, which the snapshot sets when it is made).
+                if (
+                    entry.info is not status_of[0]
+                    or self._envelope is not status_of[1]
+                    or self._paused_from is not status_of[2]
+                    or self._aborted_at_s is not status_of[3]
+                ):
+                    new_status = self._status(tr, entry)
+                    if status_changed(status, new_status):
+                        self._emit(StatusEvent(new_status))
+                    status = new_status
+                    status_of = (entry.info, self._envelope, self._paused_from, self._aborted_at_s)
                 # The snapshot's fields; the value is made when a listener asks for it
                 # (telemetry at 10-20 Hz), not at every tick.
                 self._snapshot_args = (
@@ -650,8 +708,8 @@ class FlightRunner:
                 planning = self._rejoin_job is not None
                 if (
                     cfg.replan
-                    and not self._paused
-                    and not self._aborted
+                    and self._paused_from is None  # not paused (the properties, inlined)
+                    and self._aborted_at_s is None  # not aborted
                     and not recovering
                     and not planning
                 ):
@@ -722,7 +780,9 @@ class FlightRunner:
                 state = self.vehicle.step(dt)
                 k += 1
                 t = k * dt if clock is None else clock.flight_time(state.t_s, dt)
-                if cfg.hold_unlimited:
+                # Only a held loiter is extended: the piece this tick flew says whether it
+                # is one, unless the reference was replaced since.
+                if cfg.hold_unlimited and (self._ref is not ref or entry.info.hold):
                     self._hold_loiters(tr)
                 if speed is not None:  # paced
                     period = dt / speed
@@ -867,8 +927,7 @@ class FlightRunner:
                 rewrites = d.action in ("replanned", "loiter")
                 self._swap(result.reference, d.t_switch_s if rewrites else None)
                 if result.piece is not None:
-                    taus = np.linspace(0.0, result.piece.duration_s, 200)
-                    self._replans.append((d, positions(result.piece, taus)))
+                    self._replans.append(_KeptReplan(d, result.piece))
         self._last_replan = d
         self._replan_count += 1
         self.metrics.add_replan(d, wall_ms)

@@ -92,9 +92,15 @@ class OutcomeJudge:
                 f"airspeed {state.airspeed_m_s:.1f} m/s)",
                 t_s,
             )
-        moved = self._last_vehicle_t is None or state.t_s != self._last_vehicle_t
-        self._last_vehicle_t = state.t_s
-        stale = self._stale.held(t_s, not moved or not state.link.connected)
+        vehicle_t = state.t_s
+        last_t = self._last_vehicle_t
+        moved = last_t is None or vehicle_t != last_t
+        self._last_vehicle_t = vehicle_t
+        # Each timer is asked only while its condition holds or it runs: otherwise it
+        # stays at 0, and the call was most of a judgement at 100 Hz.
+        cond = not moved or not state.link.connected
+        timer = self._stale
+        stale = timer.held(t_s, cond) if cond or timer.since is not None else 0.0
         if stale > cfg.vehicle_timeout_s:
             what = "link down" if not state.link.connected else "no new state"
             return FlightOutcome(
@@ -102,7 +108,9 @@ class OutcomeJudge:
             )
         if not moved:
             return None  # the checks below need a fresh state
-        stalled = self._stall.held(t_s, state.airspeed_m_s < lim.stall_speed_m_s)
+        cond = state.airspeed_m_s < lim.stall_speed_m_s
+        timer = self._stall
+        stalled = timer.held(t_s, cond) if cond or timer.since is not None else 0.0
         if stalled > lim.stall_time_s:
             return FlightOutcome(
                 Outcome.LOST_CONTROL,
@@ -110,10 +118,9 @@ class OutcomeJudge:
                 f"at t = {t_s:.1f} s",
                 t_s,
             )
-        beyond = (
-            abs(state.roll_rad) > lim.lost_bank_rad or abs(state.pitch_rad) > lim.lost_pitch_rad
-        )
-        upset = self._attitude.held(t_s, beyond)
+        cond = abs(state.roll_rad) > lim.lost_bank_rad or abs(state.pitch_rad) > lim.lost_pitch_rad
+        timer = self._attitude
+        upset = timer.held(t_s, cond) if cond or timer.since is not None else 0.0
         if upset > lim.lost_attitude_time_s:
             return FlightOutcome(
                 Outcome.LOST_CONTROL,
@@ -122,7 +129,9 @@ class OutcomeJudge:
                 f"{math.degrees(state.pitch_rad):.0f} deg) at t = {t_s:.1f} s",
                 t_s,
             )
-        recovering = self._recovery.held(t_s, mode is EnvelopeMode.RECOVERY)
+        cond = mode is EnvelopeMode.RECOVERY
+        timer = self._recovery
+        recovering = timer.held(t_s, cond) if cond or timer.since is not None else 0.0
         if recovering > lim.recovery_time_max_s:
             return FlightOutcome(
                 Outcome.LOST_CONTROL,
@@ -130,7 +139,9 @@ class OutcomeJudge:
                 f"at t = {t_s:.1f} s",
                 t_s,
             )
-        far = self._far.held(t_s, error_m > cfg.divergence_bound_m)
+        cond = error_m > cfg.divergence_bound_m
+        timer = self._far
+        far = timer.held(t_s, cond) if cond or timer.since is not None else 0.0
         if far > cfg.divergence_time_s:
             return FlightOutcome(
                 Outcome.DIVERGED,

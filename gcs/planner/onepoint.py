@@ -21,7 +21,13 @@ operation is written in the order the interpreted form did it:
 
 The data a kernel reads are packed once per piece into one float array (one argument
 costs less to pass than six): :func:`poly_data` for a polynomial leg, :func:`table_data`
-for its arc-length table.
+for its arc-length table. They stay writable (nothing writes them): an array comes back
+from a pickle writable, and a read-only one is another type to numba, compiled again.
+
+A kernel is compiled on its first call in a process that finds no machine code for it on
+disk (seconds), and loaded from disk on its first call otherwise (a third of a second for
+the first, milliseconds for the others): :func:`gcs.planner.pieces.warm_up` does both
+before a flight starts, never inside its control loop.
 """
 
 from __future__ import annotations
@@ -53,17 +59,13 @@ def poly_data(
         *(np.asarray(binomials[n - r], dtype=float) for r in range(4)),
         *(np.ascontiguousarray(d, dtype=float).ravel() for d in dctrl[:4]),
     ]
-    data = np.concatenate(parts)
-    data.setflags(write=False)
-    return data
+    return np.concatenate(parts)
 
 
 def table_data(seg_start: np.ndarray, s_nodes: np.ndarray, dsdu: np.ndarray) -> np.ndarray:
     """An arc-length table's data for the kernels: the junctions' arc lengths (M + 1),
     then the nodes' arc lengths and speeds ``|dx/du|``, each ``(M, K + 1)`` row by row."""
-    data = np.concatenate([seg_start.ravel(), s_nodes.ravel(), dsdu.ravel()]).astype(float)
-    data.setflags(write=False)
-    return data
+    return np.concatenate([seg_start.ravel(), s_nodes.ravel(), dsdu.ravel()]).astype(float)
 
 
 @kernel
@@ -169,20 +171,27 @@ def _bernstein_sum(
 
 
 @kernel
+def _powers(poly: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray]:
+    """``u ** i`` and ``(1 - u) ** i`` for i = 0..n, each by ``pow`` as numpy's powers."""
+    n = int(poly[0])
+    upow = np.empty(n + 1)
+    vpow = np.empty(n + 1)
+    v = 1.0 - u
+    for i in range(n + 1):
+        upow[i] = u ** poly[_POLY_HEADER + i]
+        vpow[i] = v ** poly[_POLY_HEADER + i]
+    return upow, vpow
+
+
+@kernel
 def poly_derivatives(poly: np.ndarray, seg: int, u: float, out: np.ndarray) -> int:
     """Position and its first three polynomial-time derivatives at one ``(seg, u)``
     (:meth:`gcs.planner.pieces.PolyLeg.derivatives_one`), into the rows of ``out``
     (4, 3); returns 0."""
     n = int(poly[0])
     m_segments = int(poly[1])
-    powers = _POLY_HEADER
-    upow = np.empty(n + 1)
-    vpow = np.empty(n + 1)
-    v = 1.0 - u
-    for i in range(n + 1):
-        upow[i] = u ** poly[powers + i]
-        vpow[i] = v ** poly[powers + i]
-    bin_at = powers + n + 1
+    upow, vpow = _powers(poly, u)
+    bin_at = _POLY_HEADER + n + 1
     ctrl_at = bin_at + (n + 1) + n + (n - 1) + (n - 2)
     for r in range(4):
         m = n - r
@@ -192,6 +201,24 @@ def poly_derivatives(poly: np.ndarray, seg: int, u: float, out: np.ndarray) -> i
         out[r, 2] = z
         bin_at += m + 1
         ctrl_at += m_segments * (m + 1) * 3
+    return 0
+
+
+@kernel
+def leg_position(
+    poly: np.ndarray, table: np.ndarray, nodes: int, speed_m_s: float, tau_s: float, out: np.ndarray
+) -> int:
+    """The point alone at local time ``tau_s`` (:func:`leg_evaluate`'s first row, by the
+    same operations), into ``out`` (3,). Returns 0."""
+    n = int(poly[0])
+    seg, u = leg_locate(table, int(poly[1]), nodes, speed_m_s * tau_s)
+    upow, vpow = _powers(poly, u)
+    bin_at = _POLY_HEADER + n + 1
+    ctrl_at = bin_at + (n + 1) + n + (n - 1) + (n - 2)
+    x, y, z = _bernstein_sum(poly, n, bin_at, ctrl_at + seg * (n + 1) * 3, upow, vpow)
+    out[0] = x
+    out[1] = y
+    out[2] = z
     return 0
 
 
@@ -240,16 +267,33 @@ def leg_evaluate(
 
 
 @kernel
+def _loiter_angle(circle: np.ndarray, tau_s: float) -> tuple[float, float]:
+    """Cosine and sine of the polar angle at local time ``tau_s``."""
+    theta = circle[0] + circle[1] * circle[2] * tau_s
+    if math.isinf(theta):  # Python's math.cos refuses it; the C library's gives NaN
+        raise ValueError("math domain error")
+    return math.cos(theta), math.sin(theta)
+
+
+@kernel
+def loiter_position(circle: np.ndarray, tau_s: float, out: np.ndarray) -> int:
+    """The point alone on a circle at local time ``tau_s`` (:func:`loiter_evaluate`'s
+    first row), into ``out`` (3,). Returns 0."""
+    ct, st = _loiter_angle(circle, tau_s)
+    r = circle[6]
+    out[0] = circle[3] + r * ct
+    out[1] = circle[4] + r * st
+    out[2] = circle[5]
+    return 0
+
+
+@kernel
 def loiter_evaluate(circle: np.ndarray, tau_s: float, out: np.ndarray) -> int:
     """Flat output on a circle at local time ``tau_s``
     (:meth:`gcs.planner.pieces.LoiterPiece.evaluate_one`), into the rows of ``out``
     (4, 3). ``circle``: angle at the start, sense (+-1), rate (rad/s), centre (3),
     radius, speed, and the exponent 3.0 (read, not written: see the module docstring)."""
-    theta = circle[0] + circle[1] * circle[2] * tau_s
-    if math.isinf(theta):  # Python's math.cos refuses it; the C library's gives NaN
-        raise ValueError("math domain error")
-    ct = math.cos(theta)
-    st = math.sin(theta)
+    ct, st = _loiter_angle(circle, tau_s)
     sg = circle[1]
     r = circle[6]
     V = circle[7]

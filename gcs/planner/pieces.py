@@ -23,7 +23,9 @@ from . import bernstein
 from .onepoint import (
     leg_evaluate,
     leg_locate,
+    leg_position,
     loiter_evaluate,
+    loiter_position,
     poly_data,
     poly_derivatives,
     table_data,
@@ -143,9 +145,10 @@ class LoiterPiece:
         st = self.circle.state(self.angle_at(tau_s))
         return st.p_enu_m, st.v_enu_m_s, st.a_enu_m_s2, st.j_enu_m_s3
 
-    def evaluate_one(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`evaluate` at one time, each result of shape (3,); the controller's path
-        (a compiled kernel, :func:`gcs.planner.onepoint.loiter_evaluate`)."""
+    @property
+    def kernel_data(self) -> np.ndarray:
+        """The circle packed for the one-point kernels (:mod:`gcs.planner.onepoint`):
+        start angle, sense, rate, centre, radius, speed and the exponent 3.0."""
         data = self._kernel_data
         if data is None:
             c = self.circle
@@ -154,11 +157,21 @@ class LoiterPiece:
                 [self.theta0_rad, c.sign, c.rate_rad_s, cx, cy, cz, c.radius_m, c.speed_m_s, 3.0],
                 dtype=float,
             )
-            data.setflags(write=False)
             object.__setattr__(self, "_kernel_data", data)  # one step: threads share pieces
+        return data
+
+    def evaluate_one(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` at one time, each result of shape (3,); the controller's path
+        (a compiled kernel, :func:`gcs.planner.onepoint.loiter_evaluate`)."""
         out = np.empty((4, 3))
-        loiter_evaluate(data, tau_s, out)
+        loiter_evaluate(self.kernel_data, float(tau_s), out)
         return out[0], out[1], out[2], out[3]
+
+    def position_one(self, tau_s: float) -> np.ndarray:
+        """:meth:`evaluate_one`'s point alone, (3,)."""
+        out = np.empty(3)
+        loiter_position(self.kernel_data, float(tau_s), out)
+        return out
 
 
 def loiter_at(
@@ -242,7 +255,7 @@ class PolyLeg:
         """Position and its first three polynomial-time derivatives at one ``(seg, u)``
         (a compiled kernel, :func:`gcs.planner.onepoint.poly_derivatives`)."""
         out = np.empty((4, 3))
-        poly_derivatives(self.kernel_data, seg, u, out)
+        poly_derivatives(self.kernel_data, int(seg), float(u), out)
         return [out[0], out[1], out[2], out[3]]
 
     def derivatives(
@@ -444,11 +457,25 @@ class LegPiece:
             self.poly.kernel_data,
             self._table.packed,
             self.nodes_per_segment,
-            self.speed_m_s,
-            tau_s,
+            float(self.speed_m_s),
+            float(tau_s),
             out,
         )
         return out[0], out[1], out[2], out[3]
+
+    def position_one(self, tau_s: float) -> np.ndarray:
+        """:meth:`evaluate_one`'s point alone, (3,), without the derivatives (a compiled
+        kernel, :func:`gcs.planner.onepoint.leg_position`)."""
+        out = np.empty(3)
+        leg_position(
+            self.poly.kernel_data,
+            self._table.packed,
+            self.nodes_per_segment,
+            float(self.speed_m_s),
+            float(tau_s),
+            out,
+        )
+        return out
 
     def horizontal_curvature_bound(self) -> float:
         """An upper bound of ``|kappa|`` of the horizontal path over the whole leg (1/m),
@@ -496,6 +523,33 @@ class LegPiece:
         a = w2 * sigma**2 + w1 * sigma_dot
         j = w3 * sigma**3 + 3.0 * w2 * sigma * sigma_dot + w1 * sigma_ddot
         return p, v, a, j
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Make the one-point kernels ready in this process: compiled, or loaded from their
+    machine code on disk (:mod:`gcs.planner.onepoint`), by one lookup on a small leg and
+    a circle. A flight calls this before it starts, so that its control loop never waits
+    seconds for a compiler; later calls cost nothing."""
+    global _warm
+    if _warm:
+        return
+    n = 9
+    ctrl = np.zeros((1, n + 1, 3))
+    ctrl[0, :, 0] = np.linspace(0.0, 100.0, n + 1)
+    rest = np.zeros(3)
+    state = FlatState(np.zeros(3), np.array([10.0, 0.0, 0.0]), rest, rest)
+    leg = LegPiece(PolyLeg(ctrl, np.array([10.0])), 10.0, state, state, ctrl[0, [0, -1]])
+    leg.evaluate_one(1.0)
+    leg.position_one(1.0)
+    leg.locate_one(10.0)
+    leg.poly.derivatives_one(0, 0.5)
+    circle = LoiterPiece(Circle(np.zeros(3), 50.0, True, 10.0), 0.0, math.inf)
+    circle.evaluate_one(1.0)
+    circle.position_one(1.0)
+    _warm = True
 
 
 def positions(piece: Piece, tau_s: np.ndarray) -> np.ndarray:

@@ -72,12 +72,10 @@ class MissionReference:
         self._cycle_starts = [0.0]
         for d in self._cycle_durations[:-1]:
             self._cycle_starts.append(self._cycle_starts[-1] + d)
-        # The times at which entry_at found the concrete piece it found last, (lo, hi,
-        # entry): 100 Hz lookups stay on one piece for seconds. Kept only when the start
-        # times are sorted, where bisecting them answers the same for any t in [lo, hi).
-        # One tuple, assigned in one step: the control and planner threads share it.
+        # The times [lo, hi) over which entry_at finds the concrete piece it found last,
+        # (lo, hi, entry): 100 Hz lookups stay on one piece for seconds. One tuple,
+        # assigned in one step: the control and planner threads share it.
         self._span: tuple[float, float, Scheduled] = (math.inf, -math.inf, self.entries[0])
-        self._spans_valid = all(a <= b for a, b in zip(self._t0, self._t0[1:], strict=False))
         # The last cycle copy made up, (t, entry): the loop asks for one time twice.
         self._cycle_memo: tuple[float, Scheduled] | None = None
 
@@ -102,14 +100,9 @@ class MissionReference:
             return span[2]
         last = self.entries[-1]
         if t < last.t1_s or not self.cycle:
-            i = max(bisect.bisect_right(self._t0, t) - 1, 0)
-            entry = self.entries[i]
-            if self._spans_valid:
-                lo = self._t0[i] if i > 0 else -math.inf
-                hi = self._t0[i + 1] if i + 1 < len(self._t0) else math.inf
-                if self.cycle and not hi <= last.t1_s:  # (a NaN end: never in the span)
-                    hi = last.t1_s
-                self._span = (lo, hi, entry)
+            r = bisect.bisect_right(self._t0, t)
+            entry = self.entries[max(r - 1, 0)]
+            self._remember_span(r, entry, last.t1_s if self.cycle else math.inf)
             return entry
         memo = self._cycle_memo
         if memo is not None and memo[0] == t:
@@ -119,6 +112,26 @@ class MissionReference:
         entry = Scheduled(t_start, piece.duration_s, piece, replace(info, lap=info.lap + laps))
         self._cycle_memo = (t, entry)
         return entry
+
+    def _remember_span(self, r: int, entry: Scheduled, concrete_end_s: float) -> None:
+        """Keep the times that bisect to ``r`` as ``entry``'s span, up to the end of the
+        concrete pieces: between two start times, unless they are out of order.
+
+        ``bisect_right`` of any list is non-decreasing in the value looked up (its tests
+        are thresholds), so two ends that bisect to ``r`` hold every time between them;
+        a span is kept only when its ends do (they do whenever the start times are in
+        order, which is always but for rounding of a degenerate splice).
+        """
+        t0 = self._t0
+        lo = t0[r - 1] if r > 0 else -math.inf
+        hi = t0[r] if r < len(t0) else math.inf
+        if not hi <= concrete_end_s:  # (a NaN end: the span holds nothing)
+            hi = concrete_end_s
+        if lo > -math.inf and bisect.bisect_right(t0, lo) != r:
+            return
+        if hi < math.inf and bisect.bisect_right(t0, math.nextafter(hi, -math.inf)) != r:
+            return
+        self._span = (lo, hi, entry)
 
     def _cycle_position(self, t: float) -> tuple[int, int, float]:
         end = self.concrete_end_s
@@ -151,6 +164,21 @@ class MissionReference:
             p, v, a, j = entry.piece.evaluate(taus)
             out[0, idx], out[1, idx], out[2, idx], out[3, idx] = p, v, a, j
         return ReferenceSample(times, out[0], out[1], out[2], out[3])
+
+    def position(self, t_s: float) -> np.ndarray:
+        """The point at one time, (3,): :meth:`sample`'s ``p_enu_m`` without the
+        derivatives (the timetable's point a path-form flight reports beside the one it
+        flies)."""
+        t = float(t_s)
+        cached = self._last_sample
+        if cached is not None and cached.t_s == t:
+            return cached.p_enu_m
+        e = self.entry_at(t)
+        one = getattr(e.piece, "position_one", None)
+        if one is None:
+            return self.sample(t).p_enu_m
+        result: np.ndarray = one(max(t, 0.0) - e.t0_s)
+        return result
 
     def entries_at(self, t_s: np.ndarray) -> list[tuple[Scheduled, np.ndarray]]:
         """The scheduled pieces flown at many times, with the indices of their times.
