@@ -633,8 +633,12 @@ class FlightRunner:
         status_of: tuple[object, ...] = (None, None, None, None)
         tr = 0.0  # reference time: the clock in time mode, s / V in path mode
         path_mode = self._controller.params.mode == "path"
+        # What the loop calls at every tick, looked up once (none of them is replaced
+        # while a flight runs).
+        controller, vehicle, judge = self._controller, self.vehicle, self._judge
+        stopped, add_metrics = self._stop.is_set, self.metrics.add
         try:
-            while not self._stop.is_set():
+            while not stopped():
                 if self._requests:
                     self._handle_requests(tr)
                 job = self._rejoin_job
@@ -643,9 +647,9 @@ class FlightRunner:
                 ref = self._ref
                 # Commands from the reference the controller flies now.
                 self._t_s = t  # an exception below is told at this time
-                cmd = self._controller.update(t, state, ref)
-                self.vehicle.send(cmd)
-                last = self._controller.last_step
+                cmd = controller.update(t, state, ref)
+                vehicle.send(cmd)
+                last = controller.last_step
                 mode = last.envelope if last is not None else EnvelopeMode.NORMAL
                 d = last if path_mode else None
                 v_ref: Sequence[float]
@@ -665,15 +669,15 @@ class FlightRunner:
                     v_ref = sample.v_enu_m_s.tolist()
                     clock_p = sample.p_enu_m
                 entry = ref.entry_at(tr)
-                error_m = self.metrics.add(t, tr, state, cmd, sample, v_ref, entry, clock_p)
+                error_m = add_metrics(t, tr, state, cmd, sample, v_ref, entry, clock_p)
                 if tick_log is not None:
                     tick_log.write_row(tick_row(t, tr, state, cmd, sample, v_ref, entry, mode))
-                changes = self._controller.guard.take_changes()
+                changes = controller.guard.take_changes()
                 if changes:
                     self._envelope_changed(changes, t, tr, state)
                     ref = self._ref
                     entry = ref.entry_at(tr)
-                outcome = self._judge.judge(t, state, error_m, mode)
+                outcome = judge.judge(t, state, error_m, mode)
                 # The status is made again only when what it says may have changed (its
                 # time aside, which the snapshot sets when it is made).
                 if (
@@ -777,7 +781,7 @@ class FlightRunner:
                         )
                     break
                 # Advance.
-                state = self.vehicle.step(dt)
+                state = vehicle.step(dt)
                 k += 1
                 t = k * dt if clock is None else clock.flight_time(state.t_s, dt)
                 # Only a held loiter is extended: the piece this tick flew says whether it
