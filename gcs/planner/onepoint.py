@@ -14,10 +14,13 @@ operation is written in the order the interpreted form did it:
   about one case in a thousand, and LLVM rewrites a ``pow`` by a constant 2.0 as ``x * x``:
   the exponents 2, 3 and 5 are read from the data (:data:`_EXPONENTS`), never written as
   constants, so each stays a call of ``pow``;
-- a Bernstein sum ``B @ D`` (``D`` of shape ``(m + 1, 3)``) is numpy's ``gemv`` with a
-  three-row matrix, which sums in pairs of columns, two pairs at a time into the
-  accumulator and the rest one by one (:func:`_bernstein_sum`); a dot product of
-  3-vectors sums from 0.0 left to right.
+- a Bernstein sum ``B @ D`` (``D`` of shape ``(m + 1, 3)``) is the BLAS ``gemv`` numpy
+  calls (OpenBLAS's, for a matrix of three rows: columns in pairs, two pairs at a time
+  into the accumulator, the rest one by one, no fused multiply-add;
+  :func:`_bernstein_sum`); a dot product of 3-vectors sums from 0.0 left to right.
+  A BLAS that summed otherwise (another build, another CPU's kernels) would give the
+  interpreted form other last bits than these; the pinned flights
+  (``tests/test_flight_pinned.py``) would tell.
 
 The data a kernel reads are packed once per piece into one float array (one argument
 costs less to pass than six): :func:`poly_data` for a polynomial leg, :func:`table_data`
