@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from math import hypot, sqrt
 
 import numpy as np
 
@@ -20,8 +21,10 @@ def _horizontal_curvature_f(v: np.ndarray, a: np.ndarray) -> float:
     """:func:`~gcs.planner.pieces.horizontal_curvature` of one sample, in floats."""
     vx, vy, _ = v.tolist()
     ax, ay, _ = a.tolist()
-    s2 = max(vx * vx + vy * vy, 1e-12)
-    return (vx * ay - vy * ax) / (s2 * math.sqrt(s2))
+    s2 = vx * vx + vy * vy
+    if s2 < 1e-12:  # max(s2, 1e-12) without the call (NaN stays, as there)
+        s2 = 1e-12
+    return (vx * ay - vy * ax) / (s2 * sqrt(s2))
 
 
 class FlightMetrics:
@@ -89,7 +92,7 @@ class FlightMetrics:
         rx, ry, rz = p_ref.tolist()
         ex, ey, ez = x - rx, y - ry, z - rz
         # math.dist of the two points is hypot of these differences, to the last bit.
-        error_m = math.hypot(ex, ey, ez)
+        error_m = hypot(ex, ey, ez)
         info = entry.info
         if info.leg == JOIN_LEG:  # getting onto the mission is not tracking it
             self.join_s = t

@@ -95,7 +95,7 @@ class MissionReference:
     def entry_at(self, t_s: float) -> Scheduled:
         """The scheduled piece flown at ``t_s`` (cycle copies are made up on the fly)."""
         t = float(t_s)
-        if 0.0 > t:  # max(t, 0.0) without the call (NaN and -0.0 stay, as there)
+        if t < 0.0:  # max(t, 0.0) without the call (NaN and -0.0 stay, as there)
             t = 0.0
         span = self._span
         if span[0] <= t < span[1]:
