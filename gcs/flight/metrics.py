@@ -17,16 +17,6 @@ from gcs.planner.reference import Scheduled
 from gcs.planner.replanner import ReplanDiagnostics
 
 
-def _horizontal_curvature_f(v: np.ndarray, a: np.ndarray) -> float:
-    """:func:`~gcs.planner.pieces.horizontal_curvature` of one sample, in floats."""
-    vx, vy, _ = v.tolist()
-    ax, ay, _ = a.tolist()
-    s2 = vx * vx + vy * vy
-    if s2 < 1e-12:  # max(s2, 1e-12) without the call (NaN stays, as there)
-        s2 = 1e-12
-    return (vx * ay - vy * ax) / (s2 * sqrt(s2))
-
-
 class FlightMetrics:
     """Accumulates per tick; :meth:`report` gives the `gcs fly --report` object."""
 
@@ -124,7 +114,13 @@ class FlightMetrics:
         self.thrust_sum += thrust
         self.thrust_sq += thrust * thrust
         if info.kind == "bernstein" and isinstance(entry.piece, LegPiece):
-            kappa = abs(_horizontal_curvature_f(ref.v_enu_m_s, ref.a_enu_m_s2))
+            # horizontal_curvature of the one sample, in floats (1/m, CCW positive).
+            hx, hy, _ = ref.v_enu_m_s.tolist()
+            gx, gy, _ = ref.a_enu_m_s2.tolist()
+            s2 = hx * hx + hy * hy
+            if s2 < 1e-12:
+                s2 = 1e-12
+            kappa = abs((hx * gy - hy * gx) / (s2 * sqrt(s2)))
             # As max(kept, kappa): the new value only where it compares above (NaN never);
             # whether the leg's ends are eased matters only then.
             if kappa > self.kappa_all:

@@ -636,7 +636,7 @@ class FlightRunner:
         # What the loop calls at every tick, looked up once (none of them is replaced
         # while a flight runs).
         controller, vehicle, judge = self._controller, self.vehicle, self._judge
-        stopped, add_metrics = self._stop.is_set, self.metrics.add
+        stopped, add_metrics, wall_clock = self._stop.is_set, self.metrics.add, time.perf_counter
         try:
             while not stopped():
                 if self._requests:
@@ -694,7 +694,7 @@ class FlightRunner:
                 # The snapshot's fields; the value is made when a listener asks for it
                 # (telemetry at 10-20 Hz), not at every tick.
                 self._snapshot_args = (
-                    t, tr, time.perf_counter() - wall0, state, sample, cmd, status,
+                    t, tr, wall_clock() - wall0, state, sample, cmd, status,
                     self._last_replan, self._replan_count, k, late,
                 )  # fmt: skip
                 if outcome is not None:

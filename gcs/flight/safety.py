@@ -22,6 +22,7 @@ Limits come from :class:`gcs.control.EnvelopeLimits` (the controller's own) and
 from __future__ import annotations
 
 import math
+from math import isfinite
 
 from gcs.control import EnvelopeLimits, EnvelopeMode
 from gcs.core.vehicle import VehicleState
@@ -70,7 +71,7 @@ class OutcomeJudge:
         """The outcome if the flight must end at this tick, else None."""
         cfg, lim = self.config, self.limits
         agl = state.height_agl_m
-        if agl is not None and math.isfinite(agl):
+        if agl is not None and isfinite(agl):
             self.last_height_agl_m = agl
             if self.simulated and agl < cfg.crash_height_m:
                 return FlightOutcome(
