@@ -9,8 +9,16 @@ process pays the compilation once per source change, not once per start.
 The kernels are written to give the interpreter's results to the last bit: numba does not
 reorder or fuse floating-point operations without ``fastmath``, ``math`` functions call
 the same C library, and ``x ** 3.0`` (a float exponent) is the C library's ``pow`` as in
-Python. Two things differ and are avoided in kernels: ``x ** 3`` with an integer exponent
-(numba multiplies) and ``math.hypot`` (Python's own algorithm, not the C library's).
+Python. What differs is avoided in kernels: ``x ** 3`` with an integer exponent (numba
+multiplies), ``x ** 2.0`` (LLVM turns it into ``x * x``), ``math.hypot`` (Python's own
+algorithm, not the C library's), and ``math.sin``, ``cos`` and ``tan`` of an infinite
+argument (NaN where Python raises; the inner loop's kernels raise as Python does).
+
+Kernels keep the GIL while they run. They take microseconds, so releasing it gains
+nothing, and every release lets another busy thread (a live flight's planner) take the
+interpreter for its whole switch interval before the control loop gets it back (with the
+GIL released, the paced recovery flights of tests/test_recovery_rejoin.py failed in 2 of
+9 runs; kept, in none since).
 """
 
 from __future__ import annotations
@@ -24,14 +32,14 @@ F = TypeVar("F", bound=Callable[..., object])
 
 
 def kernel(fn: F) -> F:
-    """``fn`` compiled (nopython, cached on disk, releasing the GIL while it runs).
+    """``fn`` compiled (nopython, cached on disk, keeping the GIL).
 
     Division by zero raises ``ZeroDivisionError`` as in Python (numba's ``python`` error
     model), so a kernel fails where its interpreted form would.
     """
     try:
-        return cast(F, numba.njit(cache=True, nogil=True, error_model="python")(fn))
+        return cast(F, numba.njit(cache=True, error_model="python")(fn))
     except RuntimeError:
         # No writable place for the cache (a read-only install without a writable home):
         # compiled in each process instead, which costs seconds at the first step only.
-        return cast(F, numba.njit(cache=False, nogil=True, error_model="python")(fn))
+        return cast(F, numba.njit(cache=False, error_model="python")(fn))
