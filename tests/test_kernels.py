@@ -1,4 +1,5 @@
-"""Compiled kernels (gcs.core.jit) give their Python source's results to the last bit.
+"""Compiled kernels (gcs.core.jit) give their Python source's results to the last bit,
+and the one-point lookup numpy's.
 
 Each kernel is called compiled and as the Python function it was compiled from
 (``py_func``), on the same inputs, finite and not: the flights pinned in
@@ -18,6 +19,11 @@ from hypothesis import strategies as st
 from gcs.aircraft.aero import AircraftParams
 from gcs.control import step
 from gcs.control.controller import ControllerParams, FlatnessController
+from gcs.core.resources import resolve_mission
+from gcs.mission import load_mission
+from gcs.planner import onepoint
+from gcs.planner.pieces import _BINOMIALS, LegPiece
+from gcs.planner.plan import plan_mission
 
 
 def _flat(values: Any) -> list[float]:
@@ -115,3 +121,55 @@ def test_the_aero_solve_kernel_is_its_python_source(
         a_vx_m_s2, a_vz_m_s2, 3,
     )  # fmt: skip
     assert _same(step._thrust_and_alpha(*args), step._thrust_and_alpha.py_func(*args))
+
+
+def _legs() -> list[Any]:
+    legs = []
+    for name in ("paper_mission", "survey_loop", "figure_eight"):
+        plan = plan_mission(load_mission(resolve_mission(name)))
+        legs += [p.piece for p in plan.prefix + plan.cycle if isinstance(p.piece, LegPiece)]
+    return legs
+
+
+def _numpy_derivatives_one(poly: Any, seg: int, u: float) -> list[np.ndarray]:
+    """The interpreted lookup the kernel replaced: numpy's products of the Bernstein
+    basis at ``u`` with the derivatives' control points."""
+    n = poly.degree
+    powers = np.arange(n + 1)
+    upow = u**powers
+    vpow = (1.0 - u) ** powers
+    out = []
+    for r in range(4):
+        m = n - r
+        basis = _BINOMIALS[m] * upow[: m + 1] * vpow[m::-1]
+        out.append(basis @ poly.dctrl[r][seg])
+    return out
+
+
+def test_a_legs_one_point_lookup_is_numpys_to_the_bit() -> None:
+    """The one-point Bernstein sums follow the summation order of numpy's products here;
+    if this fails, numpy sums otherwise on this machine and the pinned flights differ."""
+    rng = np.random.default_rng(7)
+    legs = _legs()
+    assert legs
+    for leg in legs:
+        poly = leg.poly
+        for _ in range(200):
+            seg = int(rng.integers(poly.n_segments))
+            u = float(rng.random())
+            ours = poly.derivatives_one(seg, u)
+            theirs = _numpy_derivatives_one(poly, seg, u)
+            assert all(_same(tuple(a), tuple(b)) for a, b in zip(ours, theirs, strict=True))
+
+
+def test_a_legs_lookup_kernel_is_its_python_source() -> None:
+    for leg in _legs():
+        for tau in np.linspace(-1.0, leg.duration_s + 1.0, 301):
+            args = (
+                leg.poly.kernel_data, leg._table.packed, leg.nodes_per_segment,
+                float(leg.speed_m_s), float(tau),
+            )  # fmt: skip
+            compiled, interpreted = np.empty((4, 3)), np.empty((4, 3))
+            onepoint.leg_evaluate(*args, compiled)
+            onepoint.leg_evaluate.py_func(*args, interpreted)
+            assert _same(tuple(compiled.ravel()), tuple(interpreted.ravel()))
