@@ -48,7 +48,7 @@ from gcs.core.vehicle import AttitudeCommand, VehicleState
 
 from .envelope import EnvelopeGuard, EnvelopeLimits, EnvelopeMode
 from .flatness import flat_state_f
-from .step import advance, pack_params, track
+from .step import advance, finite3, pack_params, track
 
 Mode = Literal["path", "time"]
 AccelFeedback = Literal["observer", "command"]
@@ -384,17 +384,8 @@ class FlatnessController:
     @staticmethod
     def _vec(a: np.ndarray) -> tuple[float, float, float]:
         """A 3-vector as floats, non-finite entries replaced by 0 (never propagate NaN)."""
-        try:
-            x, y, z = a.tolist()
-        except (AttributeError, ValueError):
-            x, y, z = np.asarray(a, dtype=float).reshape(3).tolist()
-        if math.isfinite(x + y + z):
-            return x, y, z
-        return (
-            x if math.isfinite(x) else 0.0,
-            y if math.isfinite(y) else 0.0,
-            z if math.isfinite(z) else 0.0,
-        )
+        x, y, z = _floats3(a)
+        return finite3(float(x), float(y), float(z))
 
     def _ref_speed(self, reference: Reference) -> float:
         vr = float(reference.speed_m_s)

@@ -183,7 +183,7 @@ def _clip_hv(x: float, y: float, z: float, limit: float) -> tuple[float, float, 
 
 
 @kernel
-def _finite(x: float, y: float, z: float) -> tuple[float, float, float]:
+def finite3(x: float, y: float, z: float) -> tuple[float, float, float]:
     """A 3-vector with non-finite entries replaced by 0 (never propagate NaN)."""
     if math.isfinite(x + y + z):
         return x, y, z
@@ -245,8 +245,8 @@ def advance(
             sd, sdd = max(sd_cap, sd_lo), min(sdd, 0.0)
     else:
         s, sd, sdd = vr * t, vr, 0.0
-    vx, vy, vz = _finite(vx, vy, vz)
-    wx, wy, wz = _finite(wx, wy, wz)
+    vx, vy, vz = finite3(vx, vy, vz)
+    wx, wy, wz = finite3(wx, wy, wz)
     va0, va1, va2 = vx - wx, vy - wy, vz - wz
     v_air = math.sqrt(va0 * va0 + va1 * va1 + va2 * va2)
     return t, dt, a0, a1, a2, s, sd, sdd, sd_lo, sd_hi, v_air
@@ -312,9 +312,9 @@ def track(
     observer's velocity and bias; ``pr, vr, ar, jr`` the reference sample; ``rzp``,
     ``alpha_prev``, ``roll_prev`` the last step's ``r_z``, angle of attack and roll."""
     g = G_M_S2
-    p = _finite(px, py, pz)
-    v = _finite(vx, vy, vz)
-    w = _finite(wx, wy, wz)
+    p = finite3(px, py, pz)
+    v = finite3(vx, vy, vz)
+    w = finite3(wx, wy, wz)
     va = (v[0] - w[0], v[1] - w[1], v[2] - w[2])
     v_air = math.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
     v_min = par[_V_MIN]
@@ -338,10 +338,10 @@ def track(
         fb0 = fb1 = fb2 = 0.0
 
     # 3. Reference: x_r(t) or x_r(s(t)) with the chain rule.
-    pr = _finite(pr0, pr1, pr2)
-    vrv = _finite(vr0, vr1, vr2)
-    arv = _finite(ar0, ar1, ar2)
-    jrv = _finite(jr0, jr1, jr2)
+    pr = finite3(pr0, pr1, pr2)
+    vrv = finite3(vr0, vr1, vr2)
+    arv = finite3(ar0, ar1, ar2)
+    jrv = finite3(jr0, jr1, jr2)
     sd_cap = math.inf
     along_m = v_along = 0.0
     if path:
