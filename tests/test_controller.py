@@ -6,7 +6,7 @@ What a step costs (tens of microseconds in CPython) is `gcs bench controller`'s 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import FrozenInstanceError, dataclass, fields, replace
 
 import numpy as np
 import pytest
@@ -188,6 +188,20 @@ def test_straight_level_flight_commands_trim(mode: str) -> None:
     assert cmd.thrust_n == pytest.approx(tr.thrust_n, abs=1e-6)
     assert cmd.yaw_rad == pytest.approx(math.radians(60.0))
     assert np.allclose(d.e_enu_m, 0.0, atol=1e-9)
+
+
+def test_a_steps_command_is_a_whole_attitude_command() -> None:
+    """The step builds its command field by field (its cost): every field is there, and it
+    is the value the constructor makes from them."""
+    ref = StraightReference(course_rad=math.radians(60.0))
+    ctrl = FlatnessController(ControllerParams())
+    ctrl.reset(0.0, _state_on(ref, 0.0), ref)
+    cmd = ctrl.update(0.02, _state_on(ref, 0.02), ref)
+    assert set(vars(cmd)) == {f.name for f in fields(AttitudeCommand)}
+    assert cmd == AttitudeCommand(**vars(cmd))
+    assert replace(cmd, thrust_n=1.0).thrust_n == 1.0
+    with pytest.raises(FrozenInstanceError):
+        cmd.roll_rad = 0.0  # type: ignore[misc]
 
 
 @pytest.mark.parametrize("mode", ["time", "path"])

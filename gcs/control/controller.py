@@ -209,6 +209,9 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
 
 
+_new_object = object.__new__
+
+
 def _floats3(a: np.ndarray) -> list[float]:
     """A 3-vector's entries as Python floats (non-finite ones are the kernels' to clean)."""
     try:
@@ -407,8 +410,14 @@ class FlatnessController:
             self._pack()
         vr = self._ref_speed(reference)
         t_s = float(t_s)
-        v = _floats3(state.v_enu_m_s)
-        w = _floats3(state.wind_enu_m_s)
+        try:
+            v = state.v_enu_m_s.tolist()
+            w = state.wind_enu_m_s.tolist()
+            vx, vy, vz = v
+            wx, wy, wz = w
+        except (AttributeError, ValueError):  # not an array of 3 (a test's tuple)
+            vx, vy, vz = _floats3(state.v_enu_m_s)
+            wx, wy, wz = _floats3(state.wind_enu_m_s)
         a_prev = self._a_c
         j_c = self._j_c
         s, sd, sdd = self._s
@@ -419,7 +428,7 @@ class FlatnessController:
             t_s, self._t, par.dt_max_s, path, a_prev[0], a_prev[1], a_prev[2],
             j_c[0], j_c[1], j_c[2], s, sd, sdd, self._s3, self._sd_cap, vr,
             par.s_dot_min_ratio, par.s_dot_max_ratio, par.s_ddot_limit_m_s2,
-            v[0], v[1], v[2], w[0], w[1], w[2],
+            vx, vy, vz, wx, wy, wz,
         )  # fmt: skip
         self._t = t
         env = self.envelope
@@ -440,11 +449,18 @@ class FlatnessController:
         # 3. Reference: x_r(t) or x_r(s(t)) (the chain rule is in the kernel).
         t_ref = t if not path else s / vr
         smp = reference.sample(t_ref)
-        p = _floats3(state.p_enu_m)
-        pr = _floats3(smp.p_enu_m)
-        vrv = _floats3(smp.v_enu_m_s)
-        arv = _floats3(smp.a_enu_m_s2)
-        jrv = _floats3(smp.j_enu_m_s3)
+        try:
+            px, py, pz = state.p_enu_m.tolist()
+            pr0, pr1, pr2 = smp.p_enu_m.tolist()
+            vr0, vr1, vr2 = smp.v_enu_m_s.tolist()
+            ar0, ar1, ar2 = smp.a_enu_m_s2.tolist()
+            jr0, jr1, jr2 = smp.j_enu_m_s3.tolist()
+        except (AttributeError, ValueError):
+            px, py, pz = _floats3(state.p_enu_m)
+            pr0, pr1, pr2 = _floats3(smp.p_enu_m)
+            vr0, vr1, vr2 = _floats3(smp.v_enu_m_s)
+            ar0, ar1, ar2 = _floats3(smp.a_enu_m_s2)
+            jr0, jr1, jr2 = _floats3(smp.j_enu_m_s3)
         h, b, rz = self._v_hat, self._bias, self._r_z
         v_c = par.cruise_airspeed_m_s if par.cruise_airspeed_m_s is not None else vr
         (
@@ -453,10 +469,10 @@ class FlatnessController:
         ) = track(
             self._packed, path, par.accel_feedback == "observer", par.s_lead_margin is not None,
             mode is EnvelopeMode.AIRSPEED, dt, vr, v_c, a_prev[0], a_prev[1], a_prev[2],
-            a0, a1, a2, s, sd, sdd, sd_lo, bank_lim, n_lim, p[0], p[1], p[2],
-            v[0], v[1], v[2], w[0], w[1], w[2], h[0], h[1], h[2], b[0], b[1], b[2],
-            pr[0], pr[1], pr[2], vrv[0], vrv[1], vrv[2], arv[0], arv[1], arv[2],
-            jrv[0], jrv[1], jrv[2], rz[0], rz[1], rz[2], self._alpha, self._roll,
+            a0, a1, a2, s, sd, sdd, sd_lo, bank_lim, n_lim, px, py, pz,
+            vx, vy, vz, wx, wy, wz, h[0], h[1], h[2], b[0], b[1], b[2],
+            pr0, pr1, pr2, vr0, vr1, vr2, ar0, ar1, ar2,
+            jr0, jr1, jr2, rz[0], rz[1], rz[2], self._alpha, self._roll,
         )  # fmt: skip
         # The observer and the lead cap keep what they saw even if the step is dropped.
         self._v_hat, self._bias = v_hat, bias
@@ -473,7 +489,10 @@ class FlatnessController:
         self._alpha = alpha
         self._roll = roll
         t_cmd = t_s if math.isfinite(t_s) else self._t
-        cmd = AttitudeCommand(
+        # Built field by field (every field, as tests/test_controller.py checks): the
+        # frozen dataclass's __init__ sets each through object.__setattr__.
+        cmd = _new_object(AttitudeCommand)
+        cmd.__dict__.update(
             t_s=t_cmd,
             roll_rad=_clip(roll, -bank_lim, bank_lim),
             pitch_rad=pitch,
