@@ -267,33 +267,7 @@ class FlatnessController:
 
     def _pack(self) -> None:
         par = self.params
-        self._packed = pack_params(
-            k0=par.k0,
-            k1=par.k1,
-            k2=par.k2,
-            observer_rad_s=par.observer_rad_s,
-            accel_bias_max_m_s2=par.accel_bias_max_m_s2,
-            speed_gain_per_s=par.speed_gain_per_s,
-            flight_path_gain_rad_s=par.flight_path_gain_rad_s,
-            protect_stall_ratio=par.protect_stall_ratio,
-            protect_max_airspeed_m_s=par.protect_max_airspeed_m_s,
-            a_vz_min_m_s2=par.a_vz_min_m_s2,
-            roll_rate_limit_rad_s=par.roll_rate_limit_rad_s,
-            pitch_rate_limit_rad_s=par.pitch_rate_limit_rad_s,
-            jerk_limit_m_s3=par.jerk_limit_m_s3,
-            error_limit_m=par.error_limit_m,
-            error_rate_limit_m_s=par.error_rate_limit_m_s,
-            error_accel_limit_m_s2=par.error_accel_limit_m_s2,
-            s_dddot_limit_m_s3=par.s_dddot_limit_m_s3,
-            s_decouple_min=par.s_decouple_min,
-            s_wait_gain_per_s=par.s_wait_gain_per_s,
-            s_lead_margin=par.s_lead_margin if par.s_lead_margin is not None else 0.0,
-            pitch_min_rad=par.pitch_min_rad,
-            pitch_max_rad=par.pitch_max_rad,
-            v_min_m_s=self._v_min,
-            stall_speed_m_s=self._stall,
-            aircraft=par.aircraft,
-        )
+        self._packed = pack_params(par, self._v_min, self._stall)
         self._packed_for = par
 
     @property

@@ -82,72 +82,62 @@ _ALPHA_MAX = 36
 _N_PARAMS = 37
 
 
-def pack_params(
-    *,
-    k0: float,
-    k1: float,
-    k2: float,
-    observer_rad_s: float,
-    accel_bias_max_m_s2: float,
-    speed_gain_per_s: float,
-    flight_path_gain_rad_s: float,
-    protect_stall_ratio: float,
-    protect_max_airspeed_m_s: float,
-    a_vz_min_m_s2: float,
-    roll_rate_limit_rad_s: float,
-    pitch_rate_limit_rad_s: float,
-    jerk_limit_m_s3: float,
-    error_limit_m: float,
-    error_rate_limit_m_s: float,
-    error_accel_limit_m_s2: float,
-    s_dddot_limit_m_s3: float,
-    s_decouple_min: float,
-    s_wait_gain_per_s: float,
-    s_lead_margin: float,
-    pitch_min_rad: float,
-    pitch_max_rad: float,
-    v_min_m_s: float,
-    stall_speed_m_s: float,
-    aircraft: AircraftParams,
-) -> np.ndarray:
-    """The controller's gains, limits and aircraft model as :func:`track` reads them."""
+#: The controller's parameters the kernel reads, by attribute, at their index.
+_CONTROLLER_FIELDS = (
+    ("k0", _K0),
+    ("k1", _K1),
+    ("k2", _K2),
+    ("observer_rad_s", _OBSERVER_RAD_S),
+    ("accel_bias_max_m_s2", _ACCEL_BIAS_MAX),
+    ("speed_gain_per_s", _SPEED_GAIN),
+    ("flight_path_gain_rad_s", _FLIGHT_PATH_GAIN),
+    ("protect_stall_ratio", _PROTECT_STALL_RATIO),
+    ("protect_max_airspeed_m_s", _PROTECT_MAX_AIRSPEED),
+    ("a_vz_min_m_s2", _A_VZ_MIN),
+    ("roll_rate_limit_rad_s", _ROLL_RATE_LIMIT),
+    ("pitch_rate_limit_rad_s", _PITCH_RATE_LIMIT),
+    ("jerk_limit_m_s3", _JERK_LIMIT),
+    ("error_limit_m", _ERROR_LIMIT),
+    ("error_rate_limit_m_s", _ERROR_RATE_LIMIT),
+    ("error_accel_limit_m_s2", _ERROR_ACCEL_LIMIT),
+    ("s_dddot_limit_m_s3", _S_DDDOT_LIMIT),
+    ("s_decouple_min", _S_DECOUPLE_MIN),
+    ("s_wait_gain_per_s", _S_WAIT_GAIN),
+    ("pitch_min_rad", _PITCH_MIN),
+    ("pitch_max_rad", _PITCH_MAX),
+)
+#: The aircraft model's figures the kernel reads (gcs.aircraft.aero), at their index.
+_AIRCRAFT_FIELDS = (
+    ("air_density_kg_m3", _RHO),
+    ("wing_area_m2", _WING_AREA),
+    ("mass_kg", _MASS),
+    ("CL0", _CL0),
+    ("CL_alpha_per_rad", _CLA),
+    ("CL_min", _CL_MIN),
+    ("CL_max", _CL_MAX),
+    ("CD0", _CD0),
+    ("induced_drag_factor", _K_INDUCED),
+    ("lift_offset_m_s2", _LIFT_OFFSET),
+    ("thrust_max_n", _THRUST_MAX),
+    ("alpha_min_rad", _ALPHA_MIN),
+    ("alpha_max_rad", _ALPHA_MAX),
+)
+
+
+def pack_params(params: Any, v_min_m_s: float, stall_speed_m_s: float) -> np.ndarray:
+    """A :class:`~gcs.control.controller.ControllerParams`' gains, limits and aircraft
+    model as :func:`track` reads them (``s_lead_margin`` None: 0, the cap is off), with
+    the controller's speed floor and stall speed."""
     out = np.empty(_N_PARAMS)
-    out[_K0], out[_K1], out[_K2] = k0, k1, k2
-    out[_OBSERVER_RAD_S] = observer_rad_s
-    out[_ACCEL_BIAS_MAX] = accel_bias_max_m_s2
-    out[_SPEED_GAIN] = speed_gain_per_s
-    out[_FLIGHT_PATH_GAIN] = flight_path_gain_rad_s
-    out[_PROTECT_STALL_RATIO] = protect_stall_ratio
-    out[_PROTECT_MAX_AIRSPEED] = protect_max_airspeed_m_s
-    out[_A_VZ_MIN] = a_vz_min_m_s2
-    out[_ROLL_RATE_LIMIT] = roll_rate_limit_rad_s
-    out[_PITCH_RATE_LIMIT] = pitch_rate_limit_rad_s
-    out[_JERK_LIMIT] = jerk_limit_m_s3
-    out[_ERROR_LIMIT] = error_limit_m
-    out[_ERROR_RATE_LIMIT] = error_rate_limit_m_s
-    out[_ERROR_ACCEL_LIMIT] = error_accel_limit_m_s2
-    out[_S_DDDOT_LIMIT] = s_dddot_limit_m_s3
-    out[_S_DECOUPLE_MIN] = s_decouple_min
-    out[_S_WAIT_GAIN] = s_wait_gain_per_s
-    out[_S_LEAD_MARGIN] = s_lead_margin
-    out[_PITCH_MIN] = pitch_min_rad
-    out[_PITCH_MAX] = pitch_max_rad
+    for name, i in _CONTROLLER_FIELDS:
+        out[i] = getattr(params, name)
+    lead = params.s_lead_margin
+    out[_S_LEAD_MARGIN] = lead if lead is not None else 0.0
     out[_V_MIN] = v_min_m_s
     out[_STALL] = stall_speed_m_s
-    ac = aircraft
-    out[_RHO] = ac.air_density_kg_m3
-    out[_WING_AREA] = ac.wing_area_m2
-    out[_MASS] = ac.mass_kg
-    out[_CL0] = ac.CL0
-    out[_CLA] = ac.CL_alpha_per_rad
-    out[_CL_MIN] = ac.CL_min
-    out[_CL_MAX] = ac.CL_max
-    out[_CD0] = ac.CD0
-    out[_K_INDUCED] = ac.induced_drag_factor
-    out[_LIFT_OFFSET] = ac.lift_offset_m_s2
-    out[_THRUST_MAX] = ac.thrust_max_n
-    out[_ALPHA_MIN] = ac.alpha_min_rad
-    out[_ALPHA_MAX] = ac.alpha_max_rad
+    aircraft: AircraftParams = params.aircraft
+    for name, i in _AIRCRAFT_FIELDS:
+        out[i] = getattr(aircraft, name)
     return out
 
 

@@ -27,6 +27,7 @@ from collections.abc import Callable
 from typing import TypeVar, cast
 
 import numba
+import numpy as np
 
 F = TypeVar("F", bound=Callable[..., object])
 
@@ -43,3 +44,28 @@ def kernel(fn: F) -> F:
         # No writable place for the cache (a read-only install without a writable home):
         # compiled in each process instead, which costs seconds at the first step only.
         return cast(F, numba.njit(cache=False, error_model="python")(fn))
+
+
+@kernel
+def bisect_right(a: np.ndarray, lo: int, hi: int, x: float) -> int:
+    """CPython's ``bisect.bisect_right(a, x, lo, hi)``: its algorithm, so the same index
+    for any input, NaN included (kernels that must find what the interpreter found)."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@kernel
+def bisect_left(a: np.ndarray, lo: int, hi: int, x: float) -> int:
+    """CPython's ``bisect.bisect_left(a, x, lo, hi)`` (its algorithm)."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo

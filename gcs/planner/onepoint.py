@@ -40,7 +40,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gcs.core.jit import kernel
+from gcs.core.jit import bisect_right, kernel
 
 #: Where the exponents of ``pow`` sit in a leg's data (see the module docstring).
 _EXPONENTS = 2
@@ -84,19 +84,6 @@ def _pmin(a: float, b: float) -> float:
 
 
 @kernel
-def _bisect_right(a: np.ndarray, lo: int, hi: int, x: float) -> int:
-    """CPython's ``bisect_right`` of ``x`` in ``a[lo:hi]``, as an index from ``lo``."""
-    start = lo
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if x < a[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return lo - start
-
-
-@kernel
 def _hermite_u(x: float, u0: float, du: float, m0: float, m1: float) -> float:
     """:func:`gcs.planner.pieces._hermite_u` for floats, term by term."""
     x2 = x * x
@@ -117,10 +104,10 @@ def leg_locate(table: np.ndarray, n_segments: int, nodes: int, s_m: float) -> tu
     k_nodes = nodes
     row = k_nodes + 1
     s = _pmin(_pmax(s_m, 0.0), table[m_seg])
-    seg = _bisect_right(table, 0, m_seg + 1, s) - 1
+    seg = bisect_right(table, 0, m_seg + 1, s) - 1
     seg = min(max(seg, 0), m_seg - 1)
     at = m_seg + 1 + seg * row  # the segment's row of node arc lengths
-    k = _bisect_right(table, at, at + row, s) - 1
+    k = bisect_right(table, at, at + row, s) - at - 1
     k = min(max(k, 0), k_nodes - 1)
     s0 = table[at + k]
     s1 = table[at + k + 1]

@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from gcs.aircraft.airframe import InnerLoopGains
-from gcs.core.jit import kernel
+from gcs.core.jit import bisect_left, bisect_right, kernel
 from gcs.core.units import G_M_S2
 
 
@@ -398,7 +398,7 @@ def _speed_cell(airspeed_m_s: float, airspeeds_m_s: np.ndarray) -> tuple[int, fl
     v = airspeeds_m_s
     n = v.shape[0]
     x = _clip(airspeed_m_s, v[0], v[n - 1]) if math.isfinite(airspeed_m_s) else v[0]
-    i = min(max(_bisect_right(v, x) - 1, 0), n - 2)
+    i = min(max(bisect_right(v, 0, n, x) - 1, 0), n - 2)
     return i, (x - v[i]) / (v[i + 1] - v[i])
 
 
@@ -433,34 +433,6 @@ def _inverse_lookup(
 
 
 @kernel
-def _bisect_right(a: np.ndarray, x: float) -> int:
-    """Python's ``bisect.bisect_right`` (its algorithm, so the same index for any input)."""
-    lo = 0
-    hi = a.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if x < a[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return lo
-
-
-@kernel
-def _bisect_left(a: np.ndarray, x: float) -> int:
-    """Python's ``bisect.bisect_left`` (its algorithm)."""
-    lo = 0
-    hi = a.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if a[mid] < x:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@kernel
 def _interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     """Piecewise-linear ``y(x)`` on non-decreasing ``xs``, clamped at the ends.
 
@@ -470,8 +442,8 @@ def _interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     if not x > xs[0]:  # also catches NaN
         return ys[0]
     if x >= xs[last]:
-        return ys[_bisect_left(xs, xs[last])]
-    j = _bisect_right(xs, x)
+        return ys[bisect_left(xs, 0, last + 1, xs[last])]
+    j = bisect_right(xs, 0, last + 1, x)
     x0 = xs[j - 1]
     x1 = xs[j]
     return ys[j - 1] + (x - x0) / (x1 - x0) * (ys[j] - ys[j - 1])
